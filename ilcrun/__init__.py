@@ -1,0 +1,29 @@
+"""ilcrun - iterative learning control experiments on precision-motion rigs.
+
+Public API (imported lazily, so ``ilcrun --help`` starts fast)::
+
+    from ilcrun import load_config, run_experiment, resume_experiment, open_run
+"""
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "load_config": "ilcrun.config:load_config",
+    "resolve_config": "ilcrun.config:resolve",
+    "run_experiment": "ilcrun.runner:run_experiment",
+    "resume_experiment": "ilcrun.runner:resume_experiment",
+    "open_run": "ilcrun.reader:open_run",
+    "open_driver": "ilcrun.drivers:open_driver",
+    "load_profile": "ilcrun.drivers.profile:load_profile",
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        mod, _, attr = _LAZY[name].partition(":")
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'ilcrun' has no attribute {name!r}")

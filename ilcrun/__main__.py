@@ -1,0 +1,3 @@
+from ilcrun.cli import main
+
+main()

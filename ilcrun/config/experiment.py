@@ -1,0 +1,165 @@
+"""The experiment config: schema, loading, overrides and resolution.
+
+Units are explicit in key names: ``_hz``, ``_um``, ``_s``, ``_v``, ``_pct``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ilcrun.config.schema import Context, Field, ListOf, Section, Tagged
+from ilcrun.config.yamlsrc import parse_yaml, read_yaml
+from ilcrun.errors import ConfigError
+
+
+def controller_schema() -> Tagged:
+    """The ``controller`` section: one variant per registered learning law."""
+    from ilcrun.controllers import LAWS, law_class
+
+    return Tagged("law", {name: law_class(name).CONFIG for name in LAWS}, doc="the learning law and its parameters")
+
+
+def experiment_schema() -> Section:
+    from ilcrun.trajectories import TRAJECTORY_SCHEMA
+
+    schedule_item = Section({
+        "iteration": Field("int", doc="first iteration (0 = initial) from which this reference applies", min=0),
+        "delay_s": Field("float", 0.0, "delay of the reference in s (first value held)", min=0),
+        "scale": Field("float", 1.0, "scale of the reference about its offset"),
+        "trajectory": Field("any", None, "a new trajectory (same keys as 'trajectory'); default: the base one",
+                            nullable=True),
+    }, doc="a change of the reference from a given iteration on (Feng 2017 Fig. 11)")
+    return Section({
+        "name": Field("str", None, "experiment name (default: the config file name)", nullable=True),
+        "description": Field("str", "", "free text"),
+        "seed": Field("int", 0, "seed of every random stream (noise of iteration i from (seed, i))", min=0),
+        "rig": Field("str", doc="rig profile: a built-in name (see 'ilcrun drivers') or a path to a YAML profile"),
+        "trajectory": TRAJECTORY_SCHEMA,
+        "schedule": ListOf(schedule_item, doc="reference changes between iterations"),
+        "iterations": Field("int", 50, "learning iterations after the initial one", min=0, max=100000),
+        "controller": controller_schema(),
+        "convergence": Section({
+            "noise_floor_factor": Field("float", 2.0, "converged when RMS <= this multiple of the rig's noise floor",
+                                        nullable=True, min=0, exclusive_min=True),
+            "rms_pct_below": Field("float", None, "or when RMS <= this % of stroke", nullable=True,
+                                   min=0, exclusive_min=True),
+            "patience": Field("int", 3, "consecutive iterations the rule must hold", min=1),
+            "stop": Field("bool", False, "stop the run as soon as it has converged"),
+        }, doc="convergence rule: status 'converged' when it holds at the end (or at an early stop)"),
+        "watchdog": Section({
+            "rise_over_best": Field("float", 3.0, "diverged when RMS > this multiple of the lowest RMS so far",
+                                    nullable=True, min=1, exclusive_min=True),
+            "rise_over_initial": Field("float", 2.0, "diverged when RMS > this multiple of the initial RMS",
+                                       nullable=True, min=1, exclusive_min=True),
+            "saturation_share": Field("float", 0.2, "diverged when more than this share of samples is clipped "
+                                      "or saturated", nullable=True, min=0, max=1),
+            "grace_iterations": Field("int", 2, "iterations after the initial one before the rise rules apply",
+                                      min=0),
+        }, doc="stops a diverging run with status 'diverged'; non-finite values always stop it"),
+    }, doc="an ilcrun experiment")
+
+
+def _set_path(raw: dict, lines: dict, dotted: str, value_text: str):
+    if "=" in dotted and value_text is None:
+        dotted, value_text = dotted.split("=", 1)
+    keys = [k for k in dotted.strip().split(".") if k]
+    if not keys:
+        raise ConfigError(f"--set needs key.path=value, got '{dotted}'")
+    try:
+        value, _ = parse_yaml(value_text, "--set")
+    except ConfigError:
+        value = value_text
+    node = raw
+    path = ()
+    for k in keys[:-1]:
+        path += (k,)
+        if not isinstance(node.get(k), dict):
+            node[k] = {}
+        node = node[k]
+    node[keys[-1]] = value
+    lines[tuple(keys)] = f"--set {dotted}"
+
+
+def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=()) -> dict:
+    """Validate a raw config mapping (with overrides "key.path=value") and fill every default."""
+    lines = dict(lines or {})
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError("an experiment config must be a mapping of keys", where=source)
+    raw = _deep_copy(raw)
+    for ov in overrides:
+        if "=" not in ov:
+            raise ConfigError(f"--set needs key.path=value, got '{ov}'")
+        k, v = ov.split("=", 1)
+        _set_path(raw, lines, k, v)
+    ctx = Context(lines, source)
+    cfg = experiment_schema().validate(raw, (), ctx)
+    if cfg["name"] is None:
+        cfg["name"] = Path(source).stem if source and not source.startswith("<") else "experiment"
+    # Schedule entries: validate their trajectories, keep them ordered.
+    from ilcrun.trajectories import TRAJECTORY_SCHEMA
+
+    for i, item in enumerate(cfg["schedule"]):
+        if item["trajectory"] is not None:
+            item["trajectory"] = TRAJECTORY_SCHEMA.validate(item["trajectory"], ("schedule", i, "trajectory"), ctx)
+    its = [s["iteration"] for s in cfg["schedule"]]
+    if its != sorted(its) or len(set(its)) != len(its):
+        raise ctx.error(("schedule",), "entries must have increasing, distinct 'iteration' values")
+    # The rig must exist and be valid; resolved profile kept beside the config.
+    from ilcrun.drivers.profile import load_profile
+
+    rig_ref = cfg["rig"]
+    rp = Path(rig_ref)
+    if rp.suffix and not rp.is_absolute() and source and not source.startswith("<"):
+        cand = Path(source).parent / rp
+        if cand.exists():
+            rig_ref = str(cand)
+    load_profile(rig_ref, where=ctx.where(("rig",)))
+    cfg["_rig_path"] = rig_ref
+    return cfg
+
+
+def _deep_copy(x):
+    if isinstance(x, dict):
+        return {k: _deep_copy(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_deep_copy(v) for v in x]
+    return x
+
+
+def load_config(path_or_name, overrides=()) -> dict:
+    """Read, validate and resolve an experiment config file (or a built-in experiment name)."""
+    path = find_config(path_or_name)
+    raw, lines, source = read_yaml(path)
+    return resolve(raw, lines, source, overrides)
+
+
+def builtin_configs() -> dict:
+    """Name -> path of the ready experiments shipped with ilcrun."""
+    from importlib import resources
+
+    try:
+        d = Path(str(resources.files("ilcrun.experiments")))
+        if not (d.is_dir() and any(d.glob("*.yaml"))):
+            raise ModuleNotFoundError
+    except (ModuleNotFoundError, TypeError):
+        d = Path(__file__).resolve().parents[2] / "configs"
+    return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
+
+
+def find_config(path_or_name) -> Path:
+    p = Path(path_or_name)
+    if p.exists() or p.suffix:
+        return p
+    builtins = builtin_configs()
+    if str(path_or_name) in builtins:
+        return builtins[str(path_or_name)]
+    raise ConfigError(f"no config file '{path_or_name}' (built-in experiments: {', '.join(builtins) or 'none'})")
+
+
+def json_schema() -> dict:
+    s = experiment_schema().json_schema()
+    s["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    s["title"] = "ilcrun experiment config"
+    return s

@@ -1,0 +1,72 @@
+"""YAML reading that remembers where every key came from (file:line)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from ilcrun.errors import ConfigError
+
+
+class Located(dict):
+    """A plain dict of values plus ``lines``: key path tuple -> "file:line"."""
+
+
+def _where(source: str, node) -> str:
+    return f"{source}:{node.start_mark.line + 1}"
+
+
+def _to_python(node, source: str, path: tuple, lines: dict, constructor):
+    lines[path] = _where(source, node)
+    if isinstance(node, yaml.MappingNode):
+        out = {}
+        for knode, vnode in node.value:
+            if not isinstance(knode, yaml.ScalarNode):
+                raise ConfigError("mapping keys must be plain names", where=_where(source, knode))
+            key = constructor.construct_object(knode)
+            if not isinstance(key, str):
+                key = str(key)
+            if key in out:
+                raise ConfigError(f"key '{'.'.join(path + (key,))}' is given twice", where=_where(source, knode))
+            out[key] = _to_python(vnode, source, path + (key,), lines, constructor)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_to_python(v, source, path + (i,), lines, constructor) for i, v in enumerate(node.value)]
+    return constructor.construct_object(node, deep=True)
+
+
+def parse_yaml(text: str, source: str) -> tuple[object, dict]:
+    """Parse YAML text; return (value, lines) where ``lines`` maps key paths to file:line."""
+    try:
+        loader = yaml.SafeLoader(text)
+        try:
+            node = loader.get_single_node()
+            lines: dict = {}
+            if node is None:
+                return None, {(): f"{source}:1"}
+            return _to_python(node, source, (), lines, loader), lines
+        finally:
+            loader.dispose()
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"{source}:{mark.line + 1}" if mark else source
+        problem = (exc.problem or exc.context or "malformed YAML").strip()
+        raise ConfigError(f"malformed YAML: {problem}", where=where) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML: {exc}".splitlines()[0], where=source) from None
+
+
+def read_yaml(path) -> tuple[object, dict, str]:
+    """Read a YAML file; return (value, lines, source-name). Missing/unreadable files raise ConfigError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"file not found: {p}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"expected a YAML file, got a directory: {p}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read {p}: {exc}") from None
+    value, lines = parse_yaml(text, str(path))
+    return value, lines, str(path)

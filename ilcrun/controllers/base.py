@@ -1,0 +1,82 @@
+"""The learning-law contract: explicit state, two functions.
+
+A law never runs the loop, touches files or knows which driver it talks to. The
+runner calls::
+
+    state = law.start(task0)                       # state["u_ff"]: feedforward of iteration 0
+    for i ...:
+        trial = driver.trial(state["u_ff"], feedback=law.feedback, reference=task.r)
+        state = law.update(state, task, record, next_task)
+
+``state`` is a flat dict of numpy arrays and floats, written with every
+iteration so that a run resumes from disk exactly. ``law.feedback`` is the
+real-time feedback law the driver closes inside the trial (or None).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ilcrun.drivers.base import FeedbackLaw
+
+
+@dataclass
+class Task:
+    """What one iteration must do: sample instants, reference (sensor V and um), extras."""
+
+    iteration: int
+    t_s: np.ndarray
+    r: np.ndarray             # reference in sensor volts (the units the law sees)
+    r_um: np.ndarray          # the same reference in um
+    fs_hz: float
+    reference_id: int = 0     # which scheduled reference this iteration tracks
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.r.size
+
+
+@dataclass
+class Record:
+    """One iteration as measured: applied command u, its feedforward part u_ff, y and e = r - y (V)."""
+
+    u: np.ndarray
+    u_ff: np.ndarray
+    y: np.ndarray
+    e: np.ndarray
+    channels: dict = field(default_factory=dict)
+
+
+class LearningLaw:
+    """Base class: subclasses set ``name`` and implement :meth:`start` and :meth:`update`."""
+
+    name = "law"
+    feedback: FeedbackLaw | None = None
+
+    def start(self, task: Task) -> dict:
+        return {"u_ff": np.zeros(task.n)}
+
+    def update(self, state: dict, task: Task, record: Record, next_task: Task) -> dict:
+        raise NotImplementedError
+
+
+def advance(x: np.ndarray, k: int = 1) -> np.ndarray:
+    """x(n + k): the record shifted k samples earlier, its last value held."""
+    x = np.asarray(x, float)
+    if k <= 0 or x.size == 0:
+        return x.copy()
+    k = min(k, x.size)
+    return np.concatenate([x[k:], np.full(k, x[-1])])
+
+
+def fit_length(x: np.ndarray, n: int) -> np.ndarray:
+    """x cut or extended (last value held) to n samples, for a next iteration of another length."""
+    x = np.asarray(x, float)
+    if x.size == n:
+        return x
+    if x.size > n:
+        return x[:n].copy()
+    return np.concatenate([x, np.full(n - x.size, x[-1] if x.size else 0.0)])

@@ -1,0 +1,55 @@
+"""Drivers: hardware (and its simulation) behind one small interface.
+
+Drivers are found through the ``ilcrun.drivers`` entry-point group; the built-in
+simulator registers itself the same way (``sim = ilcrun.drivers.sim:SimulatedRig``).
+A third-party package adds a driver with, in its pyproject.toml::
+
+    [project.entry-points."ilcrun.drivers"]
+    mydaq = "mypkg.driver:MyDaq"
+
+A driver class is constructed with the validated rig profile and implements
+:meth:`ilcrun.drivers.base.Driver.trial`.
+"""
+
+from __future__ import annotations
+
+from ilcrun.drivers.base import Driver, FeedbackLaw, Trial
+from ilcrun.errors import ConfigError
+
+_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig"}
+
+
+def available_drivers() -> dict:
+    """Name -> "module:attr" of every registered driver (entry points, then built-ins)."""
+    found = dict(_BUILTIN)
+    try:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group="ilcrun.drivers"):
+            found[ep.name] = ep.value
+    except Exception:  # a broken third-party distribution must not hide the built-ins
+        pass
+    return found
+
+
+def _load(target: str):
+    import importlib
+
+    mod, _, attr = target.partition(":")
+    return getattr(importlib.import_module(mod), attr)
+
+
+def open_driver(profile: dict, *, where: str | None = None) -> Driver:
+    """Construct the driver a validated rig profile names."""
+    drivers = available_drivers()
+    name = profile["driver"]
+    if name not in drivers:
+        raise ConfigError(f"unknown driver '{name}' (available: {', '.join(sorted(drivers))})", where=where)
+    try:
+        cls = _load(drivers[name])
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"driver '{name}' could not be loaded: {exc}", where=where) from None
+    return cls(profile)
+
+
+__all__ = ["Driver", "FeedbackLaw", "Trial", "available_drivers", "open_driver"]

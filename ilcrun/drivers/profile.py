@@ -1,0 +1,131 @@
+"""Rig profiles: YAML descriptions of real setups, validated like configs.
+
+Built-in profiles live in the repository's ``drivers/`` folder (installed as the
+``ilcrun.rigs`` package data); a profile may also be given as a path.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ilcrun.config.schema import Context, Field, Section, Tagged
+from ilcrun.config.yamlsrc import parse_yaml, read_yaml
+from ilcrun.errors import ConfigError
+
+_CONVERTER = lambda doc: Section({  # noqa: E731
+    "bits": Field("int", doc=f"{doc} resolution in bits", min=4, max=32),
+    "range_v": Field("floats", doc=f"{doc} input/output range [low, high] in V", length=2),
+}, doc=doc)
+
+HYSTERESIS_SCHEMA = Tagged("kind", {
+    "none": Section({}),
+    "bouc_wen": Section({
+        "alpha": Field("float", doc="Bouc-Wen alpha (hysteresis gain, dimensionless)"),
+        "beta": Field("float", doc="Bouc-Wen beta (1/V)"),
+        "gamma": Field("float", doc="Bouc-Wen gamma (1/V)"),
+    }, doc="rate-independent Bouc-Wen hysteresis on the amplifier voltage: "
+           "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h"),
+}, default={"kind": "none"})
+
+RIG_SCHEMA = Section({
+    "name": Field("str", doc="profile name"),
+    "description": Field("str", "", "what real setup this models, with its source"),
+    "driver": Field("str", "sim", "driver that runs this profile (entry point in group ilcrun.drivers)"),
+    "fs_hz": Field("float", doc="sample clock in Hz", min=0, exclusive_min=True),
+    "dac": _CONVERTER("D/A converter"),
+    "amplifier": Section({
+        "gain": Field("float", doc="voltage gain (amplifier V per DAC V)"),
+        "limits_v": Field("floats", doc="output voltage limits [low, high] in V", length=2),
+    }),
+    "plant": Section({
+        "b": Field("floats", doc="numerator coefficients in z^-1 (b[0] must be 0: strictly proper)"),
+        "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0)"),
+        "gain": Field("float", 1.0, "scale applied to b (um per amplifier V overall)"),
+        "delay_samples": Field("int", 0, "extra input delay in samples", min=0),
+        "hysteresis": HYSTERESIS_SCHEMA,
+        "extra_modes": Field("any", [], "list of {b, a} discrete TFs added in series (unmodelled dynamics)"),
+    }, doc="actuator dynamics from amplifier volts to position um"),
+    "sensor": Section({
+        "gain_v_per_um": Field("float", doc="sensor gain in V per um"),
+        "offset_v": Field("float", 0.0, "sensor output at 0 um in V"),
+        "noise_v_rms": Field("float", 0.0, "white sensor noise, RMS in V", min=0),
+    }),
+    "adc": _CONVERTER("A/D converter"),
+    "stroke_um": Field("floats", doc="actuator travel [low, high] in um", length=2),
+    "limits": Section({
+        "command_v": Field("floats", None, "allowed command range [low, high] in DAC volts "
+                           "(default: amplifier limits / gain, within the DAC range)", nullable=True, length=2),
+        "slew_v_per_s": Field("float", None, "largest allowed command rate in DAC volts per second",
+                              nullable=True, min=0, exclusive_min=True),
+    }),
+    "feedback": Field("any", None, "a fixed real-time controller of this rig, {b, a} on e in V/V", nullable=True),
+}, doc="a rig profile")
+
+
+def builtin_dir() -> Path:
+    """The folder of built-in rig profiles (installed package data, or the source tree)."""
+    try:
+        p = Path(str(resources.files("ilcrun.rigs")))
+        if p.is_dir() and any(p.glob("*.yaml")):
+            return p
+    except (ModuleNotFoundError, TypeError):
+        pass
+    return Path(__file__).resolve().parents[2] / "drivers"
+
+
+def builtin_profiles() -> dict:
+    """Name -> path of every built-in rig profile."""
+    d = builtin_dir()
+    return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
+
+
+def _validate(raw, lines, source) -> dict:
+    ctx = Context(lines, source)
+    prof = RIG_SCHEMA.validate(raw, (), ctx)
+    for conv in ("dac", "adc"):
+        lo, hi = prof[conv]["range_v"]
+        if not hi > lo:
+            raise ctx.error((conv, "range_v"), f"high must exceed low, got [{lo:g}, {hi:g}]")
+    lo, hi = prof["amplifier"]["limits_v"]
+    if not hi > lo:
+        raise ctx.error(("amplifier", "limits_v"), f"high must exceed low, got [{lo:g}, {hi:g}]")
+    b, a = prof["plant"]["b"], prof["plant"]["a"]
+    if not a or a[0] == 0:
+        raise ctx.error(("plant", "a"), "a[0] must be non-zero")
+    if not b or b[0] != 0:
+        raise ctx.error(("plant", "b"), "b[0] must be 0 (the plant must be strictly proper)")
+    if prof["sensor"]["gain_v_per_um"] == 0:
+        raise ctx.error(("sensor", "gain_v_per_um"), "must be non-zero")
+    if prof["limits"]["command_v"] is None:
+        g = prof["amplifier"]["gain"]
+        la, ha = sorted((lo / g, hi / g))
+        dl, dh = prof["dac"]["range_v"]
+        prof["limits"]["command_v"] = [max(la, dl), min(ha, dh)]
+    return prof
+
+
+def load_profile(name_or_path: str, *, where: str | None = None) -> tuple[dict, str]:
+    """Load and validate a rig profile by built-in name or path; return (profile, YAML text)."""
+    builtins = builtin_profiles()
+    if name_or_path in builtins:
+        path = builtins[name_or_path]
+    else:
+        path = Path(name_or_path)
+        if not path.suffix:
+            known = ", ".join(builtins) or "none"
+            raise ConfigError(f"unknown rig '{name_or_path}' (built-in rigs: {known}; or give a path to a YAML profile)",
+                              where=where)
+        if not path.exists():
+            raise ConfigError(f"rig profile not found: {path}", where=where)
+    text = Path(path).read_text(encoding="utf-8")
+    raw, lines = parse_yaml(text, str(path))
+    return _validate(raw, lines, str(path)), text
+
+
+def profile_from_text(text: str, source: str = "<rig>") -> dict:
+    raw, lines = parse_yaml(text, source)
+    return _validate(raw, lines, source)
+
+
+__all__ = ["RIG_SCHEMA", "load_profile", "profile_from_text", "builtin_profiles", "builtin_dir", "read_yaml"]

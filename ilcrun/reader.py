@@ -1,0 +1,155 @@
+"""Reading run files: :func:`open_run`.
+
+Works on finished runs and on runs still being written (it sees the iterations
+completed so far). Corrupt, truncated or foreign files and unknown format
+versions raise :class:`ilcrun.errors.RunFileError` (exit code 2 on the CLI).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ilcrun.errors import RunFileError
+from ilcrun.store import FORMAT, FORMAT_VERSION, SUMMARY_KEYS, iteration_dir, writer_alive
+
+
+@dataclass
+class Iteration:
+    """One recorded iteration: arrays ``t, r, r_um, u, u_ff, y, e`` and ``metrics``."""
+
+    index: int
+    t: np.ndarray
+    r: np.ndarray
+    r_um: np.ndarray
+    u: np.ndarray
+    u_ff: np.ndarray
+    y: np.ndarray
+    e: np.ndarray
+    metrics: dict
+    state: dict
+    channels: dict
+
+
+class _Iterations:
+    def __init__(self, run: "Run"):
+        self._run = run
+
+    def __len__(self):
+        return len(self._run.summary["iteration"])
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+    def __getitem__(self, i: int) -> Iteration:
+        n = len(self)
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(n))]
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(f"iteration {i} is not in this run (it holds 0..{n - 1})")
+        return self._run._read_iteration(i)
+
+
+class Run:
+    """A run file opened for reading. Use :func:`open_run`."""
+
+    def __init__(self, path: Path, attrs: dict, config_text: str, rig_text: str, summary: dict):
+        self.path = path
+        self.attrs = attrs
+        self.config_text = config_text
+        self.rig_text = rig_text
+        self.summary = summary
+        self.iterations = _Iterations(self)
+
+    @property
+    def status(self) -> str:
+        """completed, converged, diverged, aborted, failed, running, or interrupted (writer gone)."""
+        s = self.attrs.get("status", "unknown")
+        if s == "running" and not writer_alive(self.path):
+            return "interrupted"
+        return s
+
+    @cached_property
+    def config(self) -> dict:
+        import yaml
+
+        return yaml.safe_load(self.config_text) or {}
+
+    @cached_property
+    def rig(self) -> dict:
+        import yaml
+
+        return yaml.safe_load(self.rig_text) or {}
+
+    @property
+    def name(self) -> str:
+        return str(self.attrs.get("name", self.path.stem))
+
+    def _read_iteration(self, i: int) -> Iteration:
+        import h5py
+
+        from ilcrun.store import read_state
+
+        p = iteration_dir(self.path) / f"{i:05d}.h5"
+        try:
+            with h5py.File(p, "r") as f:
+                arr = {k: f[k][:] for k in ("t", "r", "r_um", "u", "u_ff", "y", "e") if k in f}
+                metrics = {k: _py(v) for k, v in f.attrs.items()}
+                state = read_state(f["state"]) if "state" in f else {}
+                channels = {k: f["channels"][k][:] for k in f["channels"]} if "channels" in f else {}
+        except (OSError, KeyError) as exc:
+            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {exc}") from None
+        empty = np.zeros(0)
+        return Iteration(i, *(arr.get(k, empty) for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")),
+                         metrics=metrics, state=state, channels=channels)
+
+    def __repr__(self):
+        return f"<Run {self.path} status={self.status} iterations={len(self.iterations)}>"
+
+
+def _py(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def open_run(path) -> Run:
+    """Open a run file (the index ``NAME.h5``) for reading.
+
+    Returns a :class:`Run` with ``.status``, ``.config`` (the resolved config),
+    ``.rig``, ``.attrs``, ``.summary`` (arrays over iterations) and
+    ``.iterations[i]`` (an :class:`Iteration` with its arrays and metrics).
+    """
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        raise RunFileError(f"no run file at {path}")
+    if path.is_dir():
+        raise RunFileError(f"{path} is a folder, not a run file")
+    try:
+        with h5py.File(path, "r", locking=False) as f:
+            attrs = {k: _py(v) for k, v in f.attrs.items()}
+            if attrs.get("format") != FORMAT:
+                raise RunFileError(f"{path} is an HDF5 file but not an ilcrun run (no format='{FORMAT}' attribute)")
+            ver = attrs.get("format_version")
+            if ver != FORMAT_VERSION:
+                raise RunFileError(f"{path} has run-file format_version {ver!r}; this ilcrun reads version "
+                                   f"{FORMAT_VERSION} (upgrade ilcrun or convert the file)")
+            config_text = _py(f["config"][()])
+            rig_text = _py(f["rig"][()])
+            summary = {k: f["summary"][k][:] for k in SUMMARY_KEYS if k in f["summary"]}
+    except RunFileError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RunFileError(f"{path} is not a readable run file ({msg})") from None
+    return Run(path, attrs, config_text, rig_text, summary)

@@ -1,0 +1,301 @@
+"""The runner: the only loop.
+
+    schedule -> law -> driver -> store -> metrics -> watchdog -> law
+
+It owns the stop rules (convergence, iteration count), the watchdog (divergence
+and safety aborts), progress reporting, Ctrl-C handling and resume.
+"""
+
+from __future__ import annotations
+
+import math
+import signal as _signal
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ilcrun import trajectories
+from ilcrun.controllers import Record, Task, make_law
+from ilcrun.drivers import open_driver
+from ilcrun.drivers.profile import load_profile, profile_from_text
+from ilcrun.errors import IlcrunError, RunFileError
+from ilcrun.store import RunWriter, complete_iterations, read_state
+
+
+def rng_for(seed: int, iteration: int) -> np.random.Generator:
+    """The random stream of iteration i: derived from (seed, i) only, so a resumed run equals an uninterrupted one."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(iteration)]))
+
+
+class Schedule:
+    """Which reference each iteration tracks: the base trajectory changed by ``schedule`` entries."""
+
+    def __init__(self, cfg: dict, rig):
+        self.cfg = cfg
+        self.rig = rig
+        self.fs = rig.fs_hz
+        self._cache: dict = {}
+
+    def reference_id(self, i: int) -> int:
+        rid = 0
+        for k, item in enumerate(self.cfg["schedule"]):
+            if item["iteration"] <= i:
+                rid = k + 1
+        return rid
+
+    def task(self, i: int) -> Task:
+        rid = self.reference_id(i)
+        if rid not in self._cache:
+            base = self.cfg["trajectory"]
+            delay_s, scale = 0.0, 1.0
+            if rid:
+                item = self.cfg["schedule"][rid - 1]
+                base = item["trajectory"] or base
+                delay_s, scale = item["delay_s"], item["scale"]
+            t = trajectories.sample_times(base, self.fs)
+            r_um = trajectories.reference_um(base, t)
+            r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
+            r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
+            self._cache[rid] = (t, r_um, self.rig.um_to_sensor(r_um))
+        t, r_um, r = self._cache[rid]
+        return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
+
+
+def iteration_metrics(e_v: np.ndarray, rig, stroke_um: float) -> dict:
+    """RMS and MAX of an error record in sensor volts, um and % of stroke."""
+    e_v = np.asarray(e_v, float)
+    rms_v = float(np.sqrt(np.mean(e_v ** 2))) if e_v.size else 0.0
+    max_v = float(np.max(np.abs(e_v))) if e_v.size else 0.0
+    g = abs(rig.profile["sensor"]["gain_v_per_um"])
+    return {"rms_v": rms_v, "max_v": max_v, "rms_um": rms_v / g, "max_um": max_v / g,
+            "rms_pct": 100 * rms_v / g / stroke_um, "max_pct": 100 * max_v / g / stroke_um}
+
+
+@dataclass
+class Watchdog:
+    """Stops a diverging run (see the ``watchdog`` config section)."""
+
+    rise_over_best: float | None = 3.0
+    rise_over_initial: float | None = 2.0
+    saturation_share: float | None = 0.2
+    grace_iterations: int = 2
+
+    def check(self, i: int, rms_history: list, record: Record, n_limited: int) -> str | None:
+        """A reason to stop after iteration i (rms_history includes it), or None."""
+        if not (np.all(np.isfinite(record.e)) and np.all(np.isfinite(record.u))):
+            return "non-finite values in the error or the command"
+        n = max(record.e.size, 1)
+        if self.saturation_share is not None and n_limited / n > self.saturation_share:
+            return (f"the command was clipped or saturated on {100 * n_limited / n:.1f} % of samples "
+                    f"(limit {100 * self.saturation_share:.1f} %)")
+        if i <= self.grace_iterations:
+            return None
+        rms = rms_history[-1]
+        best = min(rms_history[:-1])
+        if self.rise_over_best is not None and rms > self.rise_over_best * best:
+            return f"RMS error rose to {rms / best:.2f}x the lowest so far (limit {self.rise_over_best:g}x)"
+        if self.rise_over_initial is not None and rms > self.rise_over_initial * rms_history[0]:
+            return f"RMS error rose to {rms / rms_history[0]:.2f}x the initial (limit {self.rise_over_initial:g}x)"
+        return None
+
+
+def converged(cfg: dict, rms_v: list, rms_pct: list, noise_floor_v: float | None) -> bool:
+    c = cfg["convergence"]
+    k = c["patience"]
+    if len(rms_v) < k:
+        return False
+    ok = False
+    if c["noise_floor_factor"] is not None and noise_floor_v:
+        ok = all(v <= c["noise_floor_factor"] * noise_floor_v for v in rms_v[-k:])
+    if not ok and c["rms_pct_below"] is not None:
+        ok = all(v <= c["rms_pct_below"] for v in rms_pct[-k:])
+    return ok
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_experiment` returns."""
+
+    path: Path
+    status: str
+    stop_reason: str
+    iterations: int
+    rms_pct: list = field(default_factory=list)
+    rms_um: list = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.status in ("completed", "converged") else 1
+
+
+class _Interrupts:
+    """First Ctrl-C: finish the current iteration and stop ('aborted'). Second: stop at once."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        try:
+            self._old = _signal.signal(_signal.SIGINT, self._handler)
+        except ValueError:  # not the main thread
+            self._old = None
+        return self
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            _signal.signal(_signal.SIGINT, self._old)
+        return False
+
+
+def _stroke_um(cfg: dict) -> float:
+    return float(cfg["trajectory"]["stroke_um"])
+
+
+def _config_text(cfg: dict) -> str:
+    public = {k: v for k, v in cfg.items() if not k.startswith("_")}
+    return yaml.safe_dump(public, sort_keys=False)
+
+
+def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> RunResult:
+    """Run a resolved experiment config and record every iteration in the run file ``out``.
+
+    Parameters
+    ----------
+    cfg : dict
+        A resolved config (:func:`ilcrun.config.load_config`).
+    out : path
+        The run file to write (``NAME.h5`` plus ``NAME.h5.d/``).
+    force : bool
+        Overwrite an existing run at ``out``.
+    progress : callable, optional
+        Called as ``progress(i, n_total, metrics)`` after every iteration.
+    """
+    profile, rig_text = load_profile(cfg["_rig_path"])
+    rig = open_driver(profile)
+    meta = _meta(cfg, rig)
+    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force)
+    return _loop(cfg, rig, writer, start=0, state=None, progress=progress)
+
+
+def resume_experiment(path, *, progress=None) -> RunResult:
+    """Continue a run from its last complete iteration, from what is on disk only."""
+    from ilcrun.config import resolve
+    from ilcrun.reader import open_run
+
+    run = open_run(path)
+    if run.status not in ("interrupted", "aborted", "failed"):
+        raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
+    raw = yaml.safe_load(run.config_text)
+    rig_file = Path(path).with_name(Path(path).name + ".d") / "rig.yaml"
+    rig_file.write_text(run.rig_text, encoding="utf-8")
+    raw["rig"] = str(rig_file)
+    cfg = resolve(raw, {}, f"{path}:config")
+    profile = profile_from_text(run.rig_text, f"{path}:rig")
+    rig = open_driver(profile)
+    done = complete_iterations(path)
+    if not done:
+        raise RunFileError(f"{path} holds no complete iteration to resume from")
+    last = done[-1]
+    import h5py
+
+    from ilcrun.store import iteration_dir
+
+    rows = []
+    for i in done:
+        with h5py.File(iteration_dir(path) / f"{i:05d}.h5", "r") as f:
+            rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
+            if i == last:
+                state = read_state(f["state"])
+    meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
+            and k not in ("format", "format_version", "status", "iterations_completed")}
+    writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
+    return _loop(cfg, rig, writer, start=last + 1, state=state, progress=progress)
+
+
+def _meta(cfg: dict, rig) -> dict:
+    stroke = _stroke_um(cfg)
+    nf_v = rig.noise_floor_v
+    g = abs(rig.profile["sensor"]["gain_v_per_um"])
+    return {
+        "name": cfg["name"], "seed": cfg["seed"], "iterations_planned": cfg["iterations"] + 1,
+        "fs_hz": rig.fs_hz, "stroke_um": stroke, "sensor_gain_v_per_um": rig.profile["sensor"]["gain_v_per_um"],
+        "law": cfg["controller"]["law"], "rig_name": rig.profile["name"],
+        "noise_floor_v": nf_v if nf_v is not None else math.nan,
+        "noise_floor_um": nf_v / g if nf_v is not None else math.nan,
+        "noise_floor_pct": 100 * nf_v / g / stroke if nf_v is not None else math.nan,
+    }
+
+
+def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunResult:
+    law = make_law(cfg["controller"], rig)
+    schedule = Schedule(cfg, rig)
+    wd = Watchdog(**cfg["watchdog"])
+    stroke = _stroke_um(cfg)
+    n_total = cfg["iterations"] + 1
+    rms_v = [r["rms_v"] for r in writer.rows]
+    rms_pct = [r["rms_pct"] for r in writer.rows]
+    status, reason = "completed", ""
+    task = schedule.task(start)
+    if state is None:
+        state = law.start(task)
+    try:
+        with _Interrupts() as intr:
+            i = start
+            while i < n_total:
+                u_ff = np.asarray(state["u_ff"], float)
+                trial = rig.trial(u_ff, reference=task.r, feedback=law.feedback, rng=rng_for(cfg["seed"], i))
+                e = task.r - trial.y
+                rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=e, channels=trial.channels)
+                m = iteration_metrics(e, rig, stroke)
+                m.update(clipped=trial.clipped, saturated=trial.saturated, reference_id=task.reference_id)
+                rms_v.append(m["rms_v"])
+                rms_pct.append(m["rms_pct"])
+                reason = wd.check(i, rms_v, rec, max(trial.clipped, trial.saturated)) or ""
+                last = i + 1 >= n_total
+                is_conv = converged(cfg, rms_v, rms_pct, rig.noise_floor_v)
+                stop_now = bool(reason) or intr.requested or (is_conv and cfg["convergence"]["stop"])
+                next_state = None
+                if not reason:
+                    next_task = schedule.task(i + 1)
+                    next_state = law.update(state, task, rec, next_task)
+                writer.write_iteration(
+                    i, {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
+                        "y": trial.y, "e": e},
+                    m, next_state if next_state is not None else {}, trial.channels)
+                if progress is not None:
+                    progress(i, n_total, m)
+                if reason:
+                    status = "diverged"
+                elif intr.requested:
+                    status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
+                elif last or stop_now:
+                    status = "converged" if is_conv else "completed"
+                if stop_now or last:
+                    writer.write_index(status, stop_reason=reason, ended=True)
+                    break
+                writer.write_index("running")
+                state, task = next_state, next_task
+                i += 1
+            else:
+                writer.write_index(status, stop_reason=reason, ended=True)
+    except KeyboardInterrupt:
+        status, reason = "aborted", "stopped at once by a second Ctrl-C"
+        writer.write_index(status, stop_reason=reason, ended=True)
+    except IlcrunError:
+        writer.write_index("failed", stop_reason="error while running", ended=True)
+        raise
+    except Exception as exc:
+        writer.write_index("failed", stop_reason=f"{type(exc).__name__}: {exc}", ended=True)
+        raise
+    finally:
+        writer.close()
+    return RunResult(writer.path, status, reason, len(writer.rows), rms_pct=rms_pct,
+                     rms_um=[v / abs(rig.profile["sensor"]["gain_v_per_um"]) for v in rms_v])

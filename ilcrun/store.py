@@ -1,0 +1,281 @@
+"""The run file: the contract between running and analysing.
+
+Layout (``format = "ilcrun-run"``, ``format_version = 1``) - a run ``NAME.h5`` is
+a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
+
+    NAME.h5                         index, replaced atomically after every iteration
+      attrs: format, format_version, name, status, started_utc, updated_utc, ended_utc,
+             stop_reason, seed, iterations_planned, iterations_completed, fs_hz,
+             stroke_um, sensor_gain_v_per_um, noise_floor_v, noise_floor_um,
+             noise_floor_pct, versions (ilcrun, numpy, scipy, h5py, python)
+      config                        the resolved config, YAML text
+      rig                           the rig profile, YAML text
+      summary/                      per-iteration arrays: iteration, rms_v, max_v, rms_um,
+                                    max_um, rms_pct, max_pct, clipped, saturated, reference_id
+      iterations/00000 ...          external links to NAME.h5.d/00000.h5 (group "/")
+    NAME.h5.d/00007.h5              one iteration, written complete then renamed into place
+      t (s), r (V), r_um (um), u (V), u_ff (V), y (V), e (V)   each with a "units" attribute
+      attrs: iteration, reference_id, rms_v, max_v, rms_um, max_um, rms_pct, max_pct,
+             clipped, saturated
+      state/                        the learning law's state for the next iteration
+      channels/                     extra per-channel records of multi-channel drivers
+
+Crash safety: every file is written under a temporary name, flushed to disk and
+renamed into place (an atomic replace on POSIX), so a run killed at any moment
+leaves an index that opens and iteration files that are complete. At most the
+iteration in flight is lost. While a run is written its folder holds a ``lock``
+file locked by the writer; a reader that finds status ``running`` and no live
+lock reports the run as ``interrupted``. Plain h5py reads it naturally:
+``h5py.File("NAME.h5")["iterations/00007/e"][:]``.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import platform
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+
+FORMAT = "ilcrun-run"
+FORMAT_VERSION = 1
+STATUSES = ("running", "completed", "converged", "diverged", "aborted", "failed", "interrupted")
+UNITS = {"t": "s", "r": "V", "r_um": "um", "u": "V", "u_ff": "V", "y": "V", "e": "V"}
+SUMMARY_KEYS = ("iteration", "rms_v", "max_v", "rms_um", "max_um", "rms_pct", "max_pct",
+                "clipped", "saturated", "reference_id")
+
+
+def _utc_now() -> str:
+    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+def iteration_dir(path) -> Path:
+    p = Path(path)
+    return p.with_name(p.name + ".d")
+
+
+def _iter_name(i: int) -> str:
+    return f"{i:05d}"
+
+
+def _fsync_dir(d: Path):
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _atomic_h5(final: Path, fill):
+    """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place."""
+    import h5py
+
+    tmp = final.with_name("." + final.name + ".tmp")
+    try:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            fill(f)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, final)
+        _fsync_dir(final.parent)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise EnvironmentProblem(f"disk full while writing {final}") from None
+        raise EnvironmentProblem(f"cannot write {final}: {exc.strerror or exc}") from None
+
+
+def _versions() -> dict:
+    import h5py
+    import scipy
+
+    from ilcrun import __version__
+
+    return {"ilcrun": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
+            "h5py": h5py.__version__, "python": platform.python_version()}
+
+
+def _write_state(group, state: dict):
+    for k, v in state.items():
+        group.create_dataset(k, data=np.asarray(v), track_times=False)
+
+
+def read_state(group) -> dict:
+    return {k: (group[k][()] if group[k].shape == () else group[k][:]) for k in group}
+
+
+class RunWriter:
+    """Writes one run: index + iteration files, each committed atomically."""
+
+    def __init__(self, path, meta: dict, config_text: str, rig_text: str, *, resume_rows=None):
+        self.path = Path(path)
+        self.dir = iteration_dir(self.path)
+        self.meta = dict(meta)
+        self.config_text = config_text
+        self.rig_text = rig_text
+        self.rows: list[dict] = list(resume_rows or [])
+        self._lock_fh = None
+
+    # -- creation ---------------------------------------------------------------------------------
+    @classmethod
+    def create(cls, path, meta, config_text, rig_text, *, force=False) -> "RunWriter":
+        path = Path(path)
+        d = iteration_dir(path)
+        if path.exists() or d.exists():
+            if not force:
+                raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)")
+            _remove_run(path)
+        parent = path.parent if str(path.parent) else Path(".")
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            d.mkdir()
+        except OSError as exc:
+            raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
+        if not os.access(parent, os.W_OK):
+            raise EnvironmentProblem(f"output folder is not writable: {parent}")
+        w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
+        w._lock()
+        w.write_index("running")
+        return w
+
+    @classmethod
+    def reopen(cls, path, meta, config_text, rig_text, rows) -> "RunWriter":
+        w = cls(path, meta, config_text, rig_text, resume_rows=rows)
+        w._lock()
+        return w
+
+    def _lock(self):
+        self._lock_fh = open(self.dir / "lock", "a+")
+        try:
+            fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock_fh.close()
+            self._lock_fh = None
+            raise IlcrunError(f"{self.path} is being written by another process") from None
+        self._lock_fh.seek(0)
+        self._lock_fh.truncate()
+        self._lock_fh.write(f"{os.getpid()}\n")
+        self._lock_fh.flush()
+
+    def close(self):
+        if self._lock_fh is not None:
+            fcntl.flock(self._lock_fh, fcntl.LOCK_UN)
+            self._lock_fh.close()
+            self._lock_fh = None
+
+    # -- writing ----------------------------------------------------------------------------------
+    def write_iteration(self, i: int, arrays: dict, metrics: dict, state: dict | None, channels: dict | None = None):
+        def fill(f):
+            for k, v in arrays.items():
+                ds = f.create_dataset(k, data=np.asarray(v, dtype=float), track_times=False)
+                ds.attrs["units"] = UNITS.get(k, "")
+            f.attrs["iteration"] = i
+            for k, v in metrics.items():
+                f.attrs[k] = v
+            if state is not None:
+                _write_state(f.create_group("state"), state)
+            if channels:
+                g = f.create_group("channels")
+                for k, v in channels.items():
+                    g.create_dataset(k, data=np.asarray(v), track_times=False)
+
+        _atomic_h5(self.dir / f"{_iter_name(i)}.h5", fill)
+        self.rows = [r for r in self.rows if r["iteration"] < i] + [{"iteration": i, **metrics}]
+
+    def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
+        import h5py
+
+        self.meta["status"] = status
+        self.meta["stop_reason"] = stop_reason
+        self.meta["updated_utc"] = _utc_now()
+        if ended:
+            self.meta["ended_utc"] = self.meta["updated_utc"]
+        rel = self.dir.name
+
+        def fill(f):
+            f.attrs["format"] = FORMAT
+            f.attrs["format_version"] = FORMAT_VERSION
+            for k, v in self.meta.items():
+                if isinstance(v, dict):
+                    for kk, vv in v.items():
+                        f.attrs[f"{k}.{kk}"] = vv
+                elif v is not None:
+                    f.attrs[k] = v
+            f.attrs["iterations_completed"] = len(self.rows)
+            f.create_dataset("config", data=self.config_text)
+            f.create_dataset("rig", data=self.rig_text)
+            s = f.create_group("summary")
+            for k in SUMMARY_KEYS:
+                dt = int if k in ("iteration", "clipped", "saturated", "reference_id") else float
+                s.create_dataset(k, data=np.array([r.get(k, 0) for r in self.rows], dtype=dt), track_times=False)
+            g = f.create_group("iterations", track_order=True)
+            for r in self.rows:
+                name = _iter_name(r["iteration"])
+                g[name] = h5py.ExternalLink(f"{rel}/{name}.h5", "/")
+
+        _atomic_h5(self.path, fill)
+
+
+def _remove_run(path: Path):
+    import shutil
+
+    d = iteration_dir(path)
+    try:
+        if path.exists():
+            path.unlink()
+        if d.exists():
+            shutil.rmtree(d)
+    except OSError as exc:
+        raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+
+
+def writer_alive(path) -> bool:
+    """True when a process holds the run's lock (the run is being written now)."""
+    lock = iteration_dir(path) / "lock"
+    if not lock.exists():
+        return False
+    try:
+        with open(lock, "r") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            return False
+    except OSError:
+        return False
+
+
+def complete_iterations(path) -> list[int]:
+    """Indices 0..k of the contiguous, readable iteration files of a run (for resume)."""
+    import h5py
+
+    d = iteration_dir(path)
+    out = []
+    i = 0
+    while True:
+        p = d / f"{_iter_name(i)}.h5"
+        if not p.exists():
+            break
+        try:
+            with h5py.File(p, "r") as f:
+                if "e" not in f or "state" not in f:
+                    break
+        except OSError:
+            break
+        out.append(i)
+        i += 1
+    return out

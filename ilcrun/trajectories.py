@@ -1,0 +1,71 @@
+"""Reference trajectories, in micrometres, sampled at the rig's rate.
+
+Every trajectory starts at rest at ``offset_um`` and spans ``stroke_um`` peak to
+peak, ``cycles`` periods of ``frequency_hz`` per iteration:
+
+* ``sine``      r(t) = offset + stroke/2 (1 - cos 2 pi f t)                (Lee 2008 Fig. 4, solid)
+* ``multisine`` a fundamental plus harmonics (default: 2nd harmonic at half amplitude,
+  Lee 2008 Fig. 4, dotted), each term a (1 - cos) so it starts at rest, scaled
+  to the stroke
+* ``triangle``  a symmetric triangle from offset to offset + stroke and back (Feng 2017)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcrun.config.schema import Field, Section, Tagged
+
+
+
+def _common(**extra):
+    fields = {
+        "frequency_hz": Field("float", doc="fundamental frequency in Hz", min=0, exclusive_min=True),
+        "stroke_um": Field("float", doc="peak-to-peak stroke in um", min=0, exclusive_min=True),
+        "offset_um": Field("float", 0.0, "position at rest (start of every cycle) in um"),
+        "cycles": Field("int", 5, "periods per iteration", min=1),
+    }
+    fields.update(extra)
+    return Section(fields)
+
+
+TRAJECTORY_SCHEMA = Tagged("kind", {
+    "sine": _common(),
+    "multisine": _common(harmonics=Field("floats", [1.0, 0.5], "relative amplitude of harmonics 1, 2, ...")),
+    "triangle": _common(),
+}, doc="reference trajectory")
+
+
+def sample_times(spec: dict, fs_hz: float) -> np.ndarray:
+    """Sample instants t_s (s) of one iteration: cycles/frequency seconds at fs_hz."""
+    n = int(round(spec["cycles"] * fs_hz / spec["frequency_hz"]))
+    return np.arange(n) / fs_hz
+
+
+def shape(spec: dict, t_s: np.ndarray) -> np.ndarray:
+    """The normalised shape in [0, 1] of a trajectory at times t_s."""
+    ph = 2 * np.pi * spec["frequency_hz"] * t_s
+    kind = spec["kind"]
+    if kind == "sine":
+        return 0.5 * (1 - np.cos(ph))
+    if kind == "multisine":
+        x = sum(a * (1 - np.cos((k + 1) * ph)) for k, a in enumerate(spec["harmonics"]))
+        lo, hi = float(np.min(x)), float(np.max(x))
+        return (x - lo) / (hi - lo) if hi > lo else np.zeros_like(t_s)
+    if kind == "triangle":
+        frac = (spec["frequency_hz"] * t_s) % 1.0
+        return 1 - np.abs(1 - 2 * frac)
+    raise ValueError(f"unknown trajectory kind {kind!r}")
+
+
+def reference_um(spec: dict, t_s: np.ndarray) -> np.ndarray:
+    """Reference position in um at times t_s."""
+    return spec["offset_um"] + spec["stroke_um"] * shape(spec, t_s)
+
+
+def delayed(r: np.ndarray, delay_samples: int) -> np.ndarray:
+    """r delayed by whole samples, the first value held (a reference change of Feng 2017 Fig. 11)."""
+    if delay_samples <= 0:
+        return r.copy()
+    d = min(delay_samples, r.size)
+    return np.concatenate([np.full(d, r[0]), r[: r.size - d]])
