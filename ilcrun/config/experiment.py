@@ -77,7 +77,7 @@ def _set_path(raw: dict, lines: dict, dotted: str, value_text: str):
             node[k] = {}
         node = node[k]
     node[keys[-1]] = value
-    lines[tuple(keys)] = f"--set {dotted}"
+    lines[tuple(keys)] = f"--set {dotted}={value_text}"
 
 
 def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=()) -> dict:
@@ -137,13 +137,8 @@ def load_config(path_or_name, overrides=()) -> dict:
 
 def builtin_configs() -> dict:
     """Name -> path of the ready experiments shipped with ilcrun."""
-    from importlib import resources
-
-    try:
-        d = Path(str(resources.files("ilcrun.experiments")))
-        if not (d.is_dir() and any(d.glob("*.yaml"))):
-            raise ModuleNotFoundError
-    except (ModuleNotFoundError, TypeError):
+    d = Path(__file__).resolve().parents[1] / "experiments"
+    if not d.is_dir():
         d = Path(__file__).resolve().parents[2] / "configs"
     return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
 

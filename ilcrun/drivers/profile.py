@@ -6,7 +6,6 @@ Built-in profiles live in the repository's ``drivers/`` folder (installed as the
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from ilcrun.config.schema import Context, Field, Section, Tagged
@@ -65,12 +64,9 @@ RIG_SCHEMA = Section({
 
 def builtin_dir() -> Path:
     """The folder of built-in rig profiles (installed package data, or the source tree)."""
-    try:
-        p = Path(str(resources.files("ilcrun.rigs")))
-        if p.is_dir() and any(p.glob("*.yaml")):
-            return p
-    except (ModuleNotFoundError, TypeError):
-        pass
+    installed = Path(__file__).resolve().parents[1] / "rigs"
+    if installed.is_dir():
+        return installed
     return Path(__file__).resolve().parents[2] / "drivers"
 
 

@@ -1,0 +1,156 @@
+"""ilcrun experiment / validate / schema / drivers."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+DEFAULT_EXPERIMENT = "lee2008-scilc-bsn"
+
+
+def _progress_printer(quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+
+    def show(i, n, m):
+        click.echo(f"  iteration {i:4d}/{n - 1}  RMS {m['rms_um']:.4f} um  {m['rms_pct']:.3f} % of stroke"
+                   f"  MAX {m['max_um']:.4f} um", err=True)
+
+    return show
+
+
+def _summary_lines(run) -> list[str]:
+    s = run.summary
+    lines = [f"run      {run.path}", f"status   {run.status}" + (f" ({run.attrs.get('stop_reason')})"
+                                                               if run.attrs.get("stop_reason") else ""),
+             f"rig      {run.attrs.get('rig_name', '?')}  law {run.attrs.get('law', '?')}",
+             f"iterations {len(s['iteration'])} of {run.attrs.get('iterations_planned', '?')}"]
+    if len(s["iteration"]):
+        nf = run.attrs.get("noise_floor_pct")
+        k = int(s["rms_pct"].argmin())
+        lines += [f"RMS      initial {s['rms_um'][0]:.4f} um ({s['rms_pct'][0]:.3f} %)  "
+                  f"final {s['rms_um'][-1]:.4f} um ({s['rms_pct'][-1]:.3f} %)  "
+                  f"best {s['rms_pct'][k]:.3f} % at iteration {k}",
+                  f"MAX      initial {s['max_um'][0]:.4f} um  final {s['max_um'][-1]:.4f} um "
+                  f"({s['max_pct'][-1]:.3f} %)"]
+        if nf == nf and nf is not None:
+            lines.append(f"noise floor {run.attrs.get('noise_floor_um'):.4f} um ({nf:.3f} % of stroke); "
+                         f"final/floor = {s['rms_pct'][-1] / nf:.2f}")
+    return lines
+
+
+@click.command()
+@click.argument("config", required=False, metavar="CONFIG")
+@click.option("--out", "-o", type=click.Path(dir_okay=False), help="Run file to write (default runs/NAME.h5).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
+              help="Override a config value, e.g. --set controller.learning_gain=-4 (repeatable).")
+@click.option("--force", is_flag=True, help="Overwrite an existing run file.")
+@click.option("--resume", type=click.Path(dir_okay=False), metavar="RUN",
+              help="Continue an interrupted or aborted run from its last complete iteration.")
+@click.option("--quiet", "-q", is_flag=True, help="No per-iteration progress.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def experiment(config, out, overrides, force, resume, quiet, as_json):
+    """Run the experiment CONFIG and record every iteration in one run file.
+
+    CONFIG is a YAML file or the name of a ready experiment (see 'ilcrun drivers');
+    without it the default experiment, lee2008-scilc-bsn, runs. Progress is shown
+    per iteration on a terminal. One Ctrl-C finishes the current iteration and stops
+    with status 'aborted'; a second stops at once. Either way the run file stays
+    consistent and '--resume RUN' continues it.
+
+    \b
+    Examples:
+      ilcrun experiment configs/lee2008-scilc-bsn.yaml --out runs/scilc.h5
+      ilcrun experiment configs/lee2008-scilc-bsn.yaml --set controller.filter.half_width=5
+      ilcrun experiment --resume runs/scilc.h5
+    """
+    from ilcrun.config import load_config
+    from ilcrun.errors import IlcrunError
+    from ilcrun.reader import open_run
+    from ilcrun.runner import resume_experiment, run_experiment
+
+    show = _progress_printer(quiet)
+    if resume:
+        if config or overrides:
+            raise IlcrunError("--resume takes the run file only (its config is inside it)")
+        result = resume_experiment(resume, progress=show)
+    else:
+        cfg = load_config(config or DEFAULT_EXPERIMENT, overrides)
+        out = out or str(Path("runs") / f"{cfg['name']}.h5")
+        result = run_experiment(cfg, out, force=force, progress=show)
+    run = open_run(result.path)
+    if as_json:
+        s = run.summary
+        click.echo(json.dumps({"path": str(run.path), "status": run.status, "stop_reason": result.stop_reason,
+                               "iterations": len(s["iteration"]),
+                               "rms_pct": [float(v) for v in s["rms_pct"]],
+                               "max_pct": [float(v) for v in s["max_pct"]],
+                               "noise_floor_pct": run.attrs.get("noise_floor_pct")}, indent=2))
+    else:
+        click.echo("\n".join(_summary_lines(run)))
+    return result.exit_code
+
+
+@click.command()
+@click.argument("config", metavar="CONFIG")
+@click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE", help="Override a config value.")
+@click.option("--print", "show", is_flag=True, help="Print the resolved config (all defaults filled).")
+def validate(config, overrides, show):
+    """Check CONFIG (and its rig profile) without running it. Exit 0 when valid, 2 otherwise."""
+    import yaml
+
+    from ilcrun.config import load_config
+
+    cfg = load_config(config, overrides)
+    if show:
+        click.echo(yaml.safe_dump({k: v for k, v in cfg.items() if not k.startswith("_")}, sort_keys=False))
+    else:
+        click.echo(f"{config}: valid ({cfg['controller']['law']} on {cfg['rig']}, {cfg['iterations'] + 1} iterations)")
+    return 0
+
+
+@click.command()
+def schema():
+    """Print the JSON Schema of experiment configs (for editor completion).
+
+    \b
+    Example (VS Code with the YAML extension): save it and add
+      # yaml-language-server: $schema=ilcrun-config.schema.json
+    at the top of a config.
+    """
+    from ilcrun.config import json_schema
+
+    click.echo(json.dumps(json_schema(), indent=2))
+    return 0
+
+
+@click.command()
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+def drivers(as_json):
+    """List registered drivers, built-in rig profiles and ready experiments."""
+    from ilcrun.config import builtin_configs
+    from ilcrun.drivers import available_drivers
+    from ilcrun.drivers.profile import builtin_profiles, load_profile
+
+    drv = available_drivers()
+    rigs = {}
+    for name in builtin_profiles():
+        prof, _ = load_profile(name)
+        rigs[name] = {"driver": prof["driver"], "fs_hz": prof["fs_hz"], "description": prof["description"]}
+    exps = {k: str(v) for k, v in builtin_configs().items()}
+    if as_json:
+        click.echo(json.dumps({"drivers": drv, "rigs": rigs, "experiments": exps}, indent=2))
+        return 0
+    click.echo("drivers (entry-point group ilcrun.drivers):")
+    for k, v in drv.items():
+        click.echo(f"  {k:14s} {v}")
+    click.echo("rig profiles:")
+    for k, v in rigs.items():
+        click.echo(f"  {k:24s} {v['driver']:5s} {v['fs_hz']:8g} Hz  {v['description']}")
+    click.echo("ready experiments:")
+    for k in exps:
+        click.echo(f"  {k}")
+    return 0

@@ -1,0 +1,48 @@
+"""ilcrun inspect."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command("inspect")
+@click.argument("run", metavar="RUN", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@click.option("--config", "show_config", is_flag=True, help="Also print the resolved config.")
+def inspect_cmd(run, as_json, show_config):
+    """Show what the run file RUN holds: status, metadata, per-iteration RMS and MAX.
+
+    Works on a run that is still being written (it shows the iterations completed so far).
+    """
+    from ilcrun.reader import open_run
+
+    r = open_run(run)
+    s = r.summary
+    if as_json:
+        out = {"path": str(r.path), "status": r.status,
+               "attrs": {k: v for k, v in r.attrs.items()},
+               "summary": {k: v.tolist() for k, v in s.items()}}
+        if show_config:
+            out["config"] = r.config
+        click.echo(json.dumps(out, indent=2, default=str))
+        return 0
+    a = r.attrs
+    click.echo(f"run        {r.path}")
+    click.echo(f"name       {a.get('name')}   status {r.status}" + (f" ({a['stop_reason']})" if a.get("stop_reason") else ""))
+    click.echo(f"rig        {a.get('rig_name')}   law {a.get('law')}   seed {a.get('seed')}   fs {a.get('fs_hz')} Hz")
+    click.echo(f"started    {a.get('started_utc')}   ended {a.get('ended_utc', '-')}")
+    click.echo(f"format     {a.get('format')} v{a.get('format_version')}   ilcrun {a.get('versions.ilcrun')}  "
+               f"numpy {a.get('versions.numpy')}  scipy {a.get('versions.scipy')}  h5py {a.get('versions.h5py')}")
+    click.echo(f"iterations {len(s['iteration'])} of {a.get('iterations_planned')}   "
+               f"noise floor {a.get('noise_floor_um', float('nan')):.4f} um ({a.get('noise_floor_pct', float('nan')):.3f} %)")
+    if len(s["iteration"]):
+        click.echo("  iter      RMS um   RMS %      MAX um   MAX %  clipped  ref")
+        for k in range(len(s["iteration"])):
+            click.echo(f"  {s['iteration'][k]:4d}  {s['rms_um'][k]:10.4f}  {s['rms_pct'][k]:6.3f}  "
+                       f"{s['max_um'][k]:10.4f}  {s['max_pct'][k]:6.3f}  {s['clipped'][k]:7d}  {s['reference_id'][k]:3d}")
+    if show_config:
+        click.echo("config:")
+        click.echo(r.config_text)
+    return 0

@@ -1,0 +1,38 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run the CLI in-process; return (exit_code, stdout, stderr)."""
+    from ilcrun.cli import main
+
+    def run(*args):
+        try:
+            main(list(map(str, args)))
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def lee_runs(tmp_path_factory):
+    """The SCILC and CITE-ILC reference runs of Lee 2008, run once per test session."""
+    from ilcrun import load_config, run_experiment
+
+    d = tmp_path_factory.mktemp("lee")
+    out = {}
+    for name in ("lee2008-scilc-bsn", "lee2008-cite-bsn"):
+        cfg = load_config(CONFIGS / f"{name}.yaml")
+        res = run_experiment(cfg, d / f"{name}.h5")
+        out[name] = res.path
+    return out

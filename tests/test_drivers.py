@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+
+from ilcrun.drivers import FeedbackLaw, available_drivers, open_driver
+from ilcrun.drivers.kernel import quantize
+from ilcrun.drivers.profile import builtin_profiles, load_profile, profile_from_text
+from ilcrun.errors import ConfigError
+
+
+@pytest.fixture
+def lee():
+    prof, _ = load_profile("lee2008-12bit")
+    return open_driver(prof)
+
+
+def test_builtin_registered():
+    assert "sim" in available_drivers()
+    assert "lee2008-12bit" in builtin_profiles()
+
+
+def test_quantize_12_bit():
+    lsb = 2.0 / 4095
+    v = quantize([-2.0, -1.0, 0.3, 1.0, 3.0], 12, -1.0, 1.0)
+    np.testing.assert_allclose(v[[0, 1]], -1.0)
+    np.testing.assert_allclose(v[[3, 4]], 1.0)
+    assert abs(v[2] - 0.3) <= lsb / 2 + 1e-15
+    codes = (v + 1.0) / lsb
+    np.testing.assert_allclose(codes, np.round(codes), atol=1e-9)
+
+
+def test_static_gain_matches_identified_plant(lee):
+    """DC gain DAC V -> sensor V equals Gp(1) = -0.0327/0.127 of Lee section 7.1.2."""
+    u = np.full(300, 1.0)
+    y = lee.trial(u, rng=np.random.default_rng(0)).y
+    assert abs(np.mean(y[-100:]) - (-0.0327 / 0.127)) < 2e-3
+
+
+def test_command_limits_enforced_and_counted(lee):
+    u = np.linspace(-3, 8, 400)
+    tr = lee.trial(u, rng=np.random.default_rng(1))
+    lo, hi = lee.profile["limits"]["command_v"]
+    assert tr.u.min() >= lo - 1e-12 and tr.u.max() <= hi + 1e-12
+    assert tr.clipped == np.count_nonzero((u < lo) | (u > hi))
+
+
+def test_closed_loop_limits_and_feedback(lee):
+    r = np.full(400, -0.5)
+    tr = lee.trial(np.zeros(400), reference=r, feedback=FeedbackLaw.proportional(-5.0),
+                   rng=np.random.default_rng(2))
+    lo, hi = lee.profile["limits"]["command_v"]
+    assert tr.u.min() >= lo and tr.u.max() <= hi
+    # proportional loop settles with the static error 1/(1 + K G(1))
+    g = -0.0327 / 0.127
+    expect = -0.5 * (-5 * g) / (1 - 5 * g)
+    assert abs(np.mean(tr.y[-100:]) - expect) < 5e-3
+    huge = lee.trial(np.zeros(400), reference=r, feedback=FeedbackLaw.proportional(-500.0),
+                     rng=np.random.default_rng(2))
+    assert huge.u.max() <= hi and huge.clipped > 0
+
+
+def test_closed_loop_with_zero_gain_equals_open_loop(lee):
+    u = 2 + np.sin(np.arange(500) / 20)
+    a = lee.trial(u, rng=np.random.default_rng(5))
+    b = lee.trial(u, reference=np.zeros(500), feedback=FeedbackLaw.proportional(0.0), rng=np.random.default_rng(5))
+    np.testing.assert_array_equal(a.u, b.u)
+    lsb = 2.0 / 4095
+    assert np.max(np.abs(a.y - b.y)) <= lsb + 1e-12
+
+
+def test_noise_is_seeded_and_at_the_documented_level(lee):
+    u = np.zeros(20000)
+    y1 = lee.trial(u, rng=np.random.default_rng(7)).y
+    y2 = lee.trial(u, rng=np.random.default_rng(7)).y
+    np.testing.assert_array_equal(y1, y2)
+    assert abs(np.std(y1) / lee.noise_floor_v - 1) < 0.05
+    # 0.15 % of a 32 um stroke (Lee 2008 sec. 7.2)
+    assert abs(lee.sensor_to_um(0) - lee.sensor_to_um(lee.noise_floor_v)) == pytest.approx(0.048, rel=0.02)
+
+
+def test_hysteresis_loop_has_area():
+    prof, text = load_profile("lee2008-12bit")
+    text = text.replace("hysteresis: {kind: none}", "hysteresis: {kind: bouc_wen, alpha: 0.3, beta: 0.02, gamma: 0.005}")
+    rig = open_driver(profile_from_text(text))
+    t = np.arange(3000) / 1000
+    u = 2 + 2 * np.sin(2 * np.pi * 1 * t)
+    y = rig.trial(u, rng=np.random.default_rng(0)).y
+    up = (np.gradient(u) > 0)
+    mid = np.abs(u - 2) < 0.05
+    # same input on rising and falling branches gives different output
+    assert abs(np.mean(y[mid & up][5:]) - np.mean(y[mid & ~up][5:])) > 0.01
+
+
+def test_bad_profile_errors():
+    _, text = load_profile("lee2008-12bit")
+    with pytest.raises(ConfigError, match=r"plant.b.*strictly proper"):
+        profile_from_text(text.replace("b: [0.0, -0.0823", "b: [0.1, -0.0823"), "r.yaml")
+    with pytest.raises(ConfigError, match=r"did you mean 'bits'"):
+        profile_from_text(text.replace("  bits: 12\n  range_v: [-5.0", "  bitz: 12\n  range_v: [-5.0"), "r.yaml")
