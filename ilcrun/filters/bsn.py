@@ -62,9 +62,14 @@ def bsn_frequency_response(half_width: int, a, f):
     return shift * hzp / b
 
 
-def _knots(n_samples: int, b: int) -> int:
-    """Number of splines M+1 covering samples 0..N-1 (spline k centred on k*B)."""
-    return (n_samples - 1) // b + 2
+def _active_splines(x, half_width):
+    """(x, B, k1, a, M+1): the left active spline k1 = floor(n/B) and fraction a of every
+    sample (eq. 10, 12), and the number of splines covering samples 0..N-1."""
+    b = _check_half_width(half_width)
+    x = np.asarray(x, dtype=float)
+    n = np.arange(x.size)
+    k1 = n // b
+    return x, b, k1, n / b - k1, (x.size - 1) // b + 2
 
 
 def bsn_network(x, half_width: int):
@@ -73,12 +78,7 @@ def bsn_network(x, half_width: int):
     Weights ``w_k = (1/B) sum_m mu_k(m) x(m)`` (eq. 7, one learning step from zero
     weights), output ``y(n) = sum_k mu_k(n) w_k`` (eq. 6).
     """
-    b = _check_half_width(half_width)
-    x = np.asarray(x, dtype=float)
-    n = np.arange(x.size)
-    k1 = n // b
-    a = n / b - k1
-    m = _knots(x.size, b)
+    x, b, k1, a, m = _active_splines(x, half_width)
     w = np.bincount(k1, weights=(1.0 - a) * x, minlength=m) + np.bincount(k1 + 1, weights=a * x, minlength=m)
     w /= b
     return (1.0 - a) * w[k1] + a * w[k1 + 1]
@@ -99,12 +99,7 @@ def bsn_filter(x, half_width: int):
     half_width : int
         Half support width ``B`` in samples.
     """
-    b = _check_half_width(half_width)
-    x = np.asarray(x, dtype=float)
-    n = np.arange(x.size)
-    k1 = n // b
-    a = n / b - k1
-    m = _knots(x.size, b)
+    x, b, k1, a, m = _active_splines(x, half_width)
     tri = 1.0 - np.abs(np.arange(-b + 1, b)) / b  # the l = +-B taps are zero
     c = np.convolve(np.concatenate([x, np.zeros(m * b - x.size + b)]), tri)  # c[j + b-1] = (h_zp*x)(j)
     ck = c[np.arange(m) * b + b - 1]
