@@ -1,0 +1,22 @@
+"""Design tools: pure functions that size the learning filters before an experiment.
+
+* BSN-filtered SCILC / CITE-ILC (Lee, Wang & Chien 2008, sections 5 and 7.1):
+  :func:`convergence_rate` (eq. 32), :func:`convergence_bandwidth` (eq. 33-34),
+  :func:`bsn_cutoff`, :func:`bsn_design`, :func:`select_half_width` (section 7.1.4).
+* Q-filter convergence conditions (Feng et al. 2017):
+  :func:`qfilter_condition` (eq. 5, LTI Q) and :func:`ltv_condition` (eq. 27, LTV Q).
+* Plots live in :mod:`ilcrun.design.plots` (matplotlib is imported only there, lazily).
+"""
+
+from ilcrun.design.bsn import (LEE2008_PLANT, BsnDesign, bsn_cutoff, bsn_design, convergence_bandwidth,
+                               convergence_rate, select_half_width)
+
+__all__ = [
+    "LEE2008_PLANT",
+    "BsnDesign",
+    "bsn_cutoff",
+    "bsn_design",
+    "convergence_bandwidth",
+    "convergence_rate",
+    "select_half_width",
+]
