@@ -10,6 +10,8 @@
 
 from ilcrun.design.bsn import (LEE2008_PLANT, BsnDesign, bsn_cutoff, bsn_design, convergence_bandwidth,
                                convergence_rate, select_half_width)
+from ilcrun.design.qfilter import (FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_PLANT, LtvCondition,
+                                   QFilterCondition, ltv_condition, qfilter_condition, zero_phase_butter_response)
 
 __all__ = [
     "LEE2008_PLANT",
@@ -19,4 +21,12 @@ __all__ = [
     "convergence_bandwidth",
     "convergence_rate",
     "select_half_width",
+    "FENG2017_PLANT",
+    "FENG2017_FEEDBACK",
+    "FENG2017_FS_HZ",
+    "QFilterCondition",
+    "LtvCondition",
+    "qfilter_condition",
+    "ltv_condition",
+    "zero_phase_butter_response",
 ]
