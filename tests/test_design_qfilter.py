@@ -129,3 +129,29 @@ def test_bad_q_inputs():
         qfilter_condition(FENG2017_PLANT, None, 4, 2000.0, FS)
     with pytest.raises(ValueError):
         qfilter_condition(FENG2017_PLANT, None, 4, 100.0, FS, learning="pinv")
+
+
+def test_plots_write_pngs(tmp_path):
+    from ilcrun.design import LEE2008_PLANT, bsn_design
+    from ilcrun.design import plots
+
+    d = bsn_design(LEE2008_PLANT, -5, -5, [3, 4], a_grid=np.linspace(0, 1, 11), n_plot=201)
+    c = qfilter_condition(FENG2017_PLANT, FENG2017_FEEDBACK, 4, 300.0, FS, n_freq=512)
+    paths = [
+        plots.plot_convergence_rate(d, 4, tmp_path / "rho.png"),
+        plots.plot_convergence_bandwidth(d, tmp_path / "fb.png"),
+        plots.plot_bsn_response(d, 4, tmp_path / "h.png"),
+        plots.plot_cutoff(d, tmp_path / "fc.png", 0.08, 0.15),
+        plots.plot_qfilter_condition(c, tmp_path / "q.png"),
+    ]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_design_import_does_not_import_matplotlib():
+    import subprocess
+    import sys
+
+    code = "import sys, ilcrun.design, ilcrun.design.plots; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -1,0 +1,140 @@
+"""Design plots (PNG). matplotlib is imported inside each function, with the Agg backend.
+
+* :func:`plot_convergence_rate` - ``rho(a, f)`` for the plotted a values with the unity
+  line and ``f_b(a)`` marked (Lee 2008 Figs. 5-6).
+* :func:`plot_convergence_bandwidth` - ``f_b(a)`` vs a for each B (Fig. 7).
+* :func:`plot_bsn_response` - ``|H(a, f)|`` in dB with the cutoff threshold, and the phase
+  (Figs. 9-10).
+* :func:`plot_cutoff` - ``f_c(a)`` vs a for each B, with the signal/disturbance band
+  edges if given (Fig. 11).
+* :func:`plot_qfilter_condition` - ``|Q(1 - L S P)|`` vs frequency (Feng 2017 eq. 5).
+
+Each takes a result of :func:`~ilcrun.design.bsn_design` or
+:func:`~ilcrun.design.qfilter_condition`, writes ``path`` and returns it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    _plt().close(fig)
+    return path
+
+
+def plot_convergence_rate(design, half_width: int, path, f_max_cps: float = 0.5):
+    """``rho(a, f)`` (eq. 32) for ``design.a_plot``, one panel each; dashed unity line, f_b marked."""
+    from ilcrun.design.bsn import convergence_bandwidth
+
+    plt = _plt()
+    i = design.index(half_width)
+    a_vals = design.a_plot
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5), sharex=True)
+    f = design.f_plot_cps
+    keep = f <= f_max_cps
+    for ax, a, rho in zip(axes.flat, a_vals, design.rho_plot[i]):
+        fb = convergence_bandwidth(design.plant, design.learning_gain, design.feedback_gain, half_width, float(a),
+                                   design.law)
+        ax.plot(f[keep], rho[keep], lw=1.5, label=r"$\rho(a, f)$")
+        ax.axhline(1.0, ls="--", color="k", lw=1, label="unity")
+        ax.axvline(fb, color="C3", lw=1, ls=":", label=f"$f_b$ = {fb:.3f}")
+        ax.set_title(f"a = {a:g}")
+        ax.set_ylabel(r"convergence rate $\rho$ (-)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left")
+    for ax in axes[-1]:
+        ax.set_xlabel("digital frequency f (cycles/sample)")
+    fig.suptitle(f"Convergence rate, {design.law.upper()}, B = {half_width}, "
+                 f"L = {design.learning_gain:g}, K = {design.feedback_gain:g} (Lee 2008 eq. 32)")
+    return _save(fig, path)
+
+
+def plot_convergence_bandwidth(design, path):
+    """``f_b(a)`` vs a for every designed B (eq. 34, Lee Fig. 7)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for b, fb in zip(design.half_widths, design.f_b):
+        ax.plot(design.a_grid, fb, lw=1.5, label=f"B = {b}")
+    ax.set_xlabel("normalised time fraction a (-)")
+    ax.set_ylabel("convergence bandwidth $f_b$ (cycles/sample)")
+    ax.set_title(f"Convergence bandwidth $f_b(a)$, {design.law.upper()} (Lee 2008 eq. 34)")
+    ax.set_ylim(0, 0.52)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_bsn_response(design, half_width: int, path):
+    """``|H(a, f)|`` in dB with the cutoff threshold and ``arg H(a, f)`` (eq. 19, Lee Figs. 9-10)."""
+    plt = _plt()
+    i = design.index(half_width)
+    f = design.f_plot_cps
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    with np.errstate(divide="ignore"):
+        for j, (a, h) in enumerate(zip(design.a_plot, design.h_plot[i])):
+            ls = "-" if j % 2 == 0 else "--"  # |H(a)| = |H(1 - a)|: dashes keep overlapping curves visible
+            ax_m.plot(f, 20 * np.log10(np.abs(h)), lw=1.3, ls=ls, label=f"a = {a:g}")
+            ax_p.plot(f, np.degrees(np.unwrap(np.angle(h))), lw=1.3, ls=ls, label=f"a = {a:g}")
+    ax_m.axhline(design.threshold_db, ls="--", color="k", lw=1, label=f"{design.threshold_db:g} dB cutoff")
+    ax_m.set_ylim(-60, 5)
+    ax_m.set_ylabel("|H(a, f)| (dB)")
+    ax_m.set_title(f"BSN filter response, B = {half_width} (Lee 2008 eq. 19)")
+    ax_p.set_ylabel("phase of H(a, f) (deg)")
+    ax_p.set_xlabel("digital frequency f (cycles/sample)")
+    for ax in (ax_m, ax_p):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_cutoff(design, path, band_low: float | None = None, band_high: float | None = None):
+    """``f_c(a)`` vs a for every designed B (Lee Fig. 11), with the band edges if given."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for b, fc in zip(design.half_widths, design.f_c):
+        ax.plot(design.a_grid, fc, lw=1.5, label=f"B = {b}")
+    if band_low is not None:
+        ax.axhline(band_low, ls="--", color="k", lw=1, label=f"signal band edge {band_low:g}")
+    if band_high is not None:
+        ax.axhline(band_high, ls=":", color="k", lw=1, label=f"disturbance band edge {band_high:g}")
+    ax.set_xlabel("normalised time fraction a (-)")
+    ax.set_ylabel("cutoff frequency $f_c$ (cycles/sample)")
+    ax.set_title(f"BSN cutoff $f_c(a)$ at {design.threshold_db:g} dB (Lee 2008 section 7.1.4)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_qfilter_condition(cond, path):
+    """``|Q(1 - L S P)|`` and ``|Q|`` vs frequency in Hz, with the unity bound (Feng 2017 eq. 5)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    f = cond.f_hz
+    ax.semilogy(f[1:], cond.value[1:], lw=1.5, label="|Q (1 - L S P)|")
+    ax.semilogy(f[1:], cond.q_mag[1:], lw=1, alpha=0.7, label="|Q|")
+    ax.axhline(1.0, ls="--", color="k", lw=1, label="unity")
+    ax.plot([cond.f_peak_hz], [cond.norm_inf], "o", color="C3",
+            label=f"sup = {cond.norm_inf:.3f} at {cond.f_peak_hz:.0f} Hz")
+    for lo, hi in cond.fail_bands_hz:
+        ax.axvspan(lo, hi, color="C3", alpha=0.15)
+    ax.set_ylim(max(1e-6, np.min(cond.value[1:]) * 0.5), max(2.0, cond.norm_inf * 2))
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("magnitude (-)")
+    verdict = "holds" if cond.holds else "fails"
+    ax.set_title(f"Q-filter condition, order {cond.q_order} Butterworth at {cond.q_cutoff_hz:g} Hz, "
+                 f"fs = {cond.fs_hz:g} Hz: {verdict}")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
