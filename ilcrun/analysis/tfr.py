@@ -54,7 +54,7 @@ __all__ = [
 
 # Complex elements per working block; bounds memory to ~ 16 * _BLOCK bytes per
 # temporary, independently of the record length.
-_BLOCK = 1 << 21
+_BLOCK = 1 << 19
 
 
 def analytic_signal(x):
@@ -246,24 +246,41 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     return tfr, times / fs, f_hz
 
 
-def instantaneous_frequency(tfr, f_hz):
+def instantaneous_frequency(tfr, f_hz, circular=False):
     """Instantaneous frequency per time, Lee et al. (2008) eq. (37).
 
     ``IF[n] = sum_k f_k W[k, n] / sum_k W[k, n]``: the first moment of the
     distribution in frequency, in Hz (``f_hz`` as returned by
     :func:`wigner_ville`).  Columns whose total (the time marginal, ``|x[n]|**2``
     for the WVD) is not positive give NaN.
+
+    On the finite axis ``[0, fs/2)`` the moment of the *plain* discrete WVD
+    is biased by the sinc ripple of its rectangular lag truncation (a few
+    bins for a chirp); the PWVD / SPWVD taper the lags and give the IF of a
+    linear chirp within a bin.  For a real record the DFT analytic signal of
+    a truncated chirp ripples as well; the time smoothing of the SPWVD
+    averages that out, so use the SPWVD for real error records (as Lee does
+    in Fig. 8).  ``circular=True`` uses the circular first
+    moment instead, ``f_max/pi * arg(sum_k W[k, n] exp(2j*pi*k/M))`` mod
+    ``f_max = fs/2``; for the WVD that is the phase of the lag-1 kernel
+    ``x[n+1] x*[n-1]`` scaled by ``fs/(4 pi)``, exact for a linear chirp.
     """
     tfr = np.asarray(tfr, dtype=float)
     f_hz = np.asarray(f_hz, dtype=float)
     if tfr.ndim != 2 or tfr.shape[0] != f_hz.size:
         raise ValueError(f"tfr must have shape (len(f_hz), T), got {tfr.shape}")
     den = tfr.sum(axis=0)
-    num = f_hz @ tfr
     tiny = np.finfo(float).tiny
     scale = np.max(np.abs(den)) if den.size else 0.0
     ok = den > max(1e-12 * scale, tiny)
     out = np.full(den.shape, np.nan)
+    if circular:
+        m_bins = f_hz.size
+        f_max = m_bins * (f_hz[1] - f_hz[0]) if m_bins > 1 else 1.0
+        phasor = np.exp(2j * np.pi * np.arange(m_bins) / m_bins) @ tfr
+        out[ok] = np.mod(np.angle(phasor[ok]), 2 * np.pi) / (2 * np.pi) * f_max + f_hz[0]
+        return out
+    num = f_hz @ tfr
     out[ok] = num[ok] / den[ok]
     return out
 
@@ -291,18 +308,21 @@ def energy_density(tfr, f_hz, times=None):
     return tfr @ np.gradient(times)
 
 
-def energy_bands(f_hz, eds, threshold=0.05, smooth_bins=None, merge_gap_hz=None):
+def energy_bands(f_hz, eds, threshold=0.02, smooth_bins=None, merge_gap_hz=None):
     """Frequency bands holding the energy of an energy density spectrum.
 
     Rule (robust against ripple and isolated bins):
 
     1. negative values (possible for smoothed distributions) are set to 0;
     2. the EDS is smoothed by a moving average of ``smooth_bins`` bins
-       (default: 1% of the bins, at least 3, odd);
+       (default: 2% of the bins, at least 3, odd);
     3. a band is a contiguous run of bins where the smoothed EDS is at least
-       ``threshold`` times its peak (default 0.05, i.e. -13 dB);
-    4. bands separated by a gap narrower than ``merge_gap_hz`` (default 2% of
-       the axis span) are merged.
+       ``threshold`` times its peak (default 0.02, i.e. -17 dB);
+    4. bands separated by a gap narrower than ``merge_gap_hz`` (default 5% of
+       the axis span, i.e. 0.025 fs) are merged.
+
+    The threshold is relative to the peak, so a weak broadband band next to
+    strong narrow tones may need a lower ``threshold`` (or more smoothing).
 
     Parameters
     ----------
@@ -332,7 +352,7 @@ def energy_bands(f_hz, eds, threshold=0.05, smooth_bins=None, merge_gap_hz=None)
         return []
     k = f_hz.size
     if smooth_bins is None:
-        smooth_bins = max(3, k // 100)
+        smooth_bins = max(3, k // 50)
     smooth_bins = int(smooth_bins) | 1
     sm = np.convolve(e, np.ones(smooth_bins) / smooth_bins, mode="same")
     above = sm >= threshold * sm.max()
@@ -342,7 +362,7 @@ def energy_bands(f_hz, eds, threshold=0.05, smooth_bins=None, merge_gap_hz=None)
     stops = np.flatnonzero(d == -1) - 1
     df = f_hz[1] - f_hz[0]
     if merge_gap_hz is None:
-        merge_gap_hz = 0.02 * (f_hz[-1] - f_hz[0])
+        merge_gap_hz = 0.05 * (f_hz[-1] - f_hz[0])
     runs = []
     for a, b in zip(starts, stops):
         if runs and (f_hz[a] - f_hz[runs[-1][1]] - df) < merge_gap_hz:
