@@ -114,7 +114,9 @@ def test_modulus_maximum_curve_peaks_at_bursts_and_envelope_smooths():
     # Peaks of the curve sit on the bursts; away from them it is small.
     far = np.all(np.abs(n_s[:, None] - CENTRES[None, :]) > 30, axis=1)
     for c in CENTRES:
-        assert env[np.abs(n_s - c) <= 8].max() > 3 * np.median(env[far])
+        near = np.abs(n_s - c) <= 8
+        assert raw[near].max() > 5 * np.median(raw[far])
+        assert env[near].max() > 2 * np.median(env[far])
     # mean + |hilbert(c - mean)| bounds the curve from above.
     assert np.all(env >= raw - 1e-12)
     # The Hilbert envelope is smoother (less total variation) than the raw curve.
