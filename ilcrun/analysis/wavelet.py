@@ -196,13 +196,16 @@ def modulus_maximum_curve(e, fs, level=2, band=None, envelope=True, wavelet="db1
 
 
 def high_frequency_locations(e, fs, level=2, band=None, count=5, envelope=True, wavelet="db1",
-                             decomposition_level=4, min_separation=None):
+                             decomposition_level=4, min_separation=None, min_prominence=0.05):
     """Sample indices of the ``count`` strongest high-frequency regions of ``e``.
 
     Feng et al. (2017), sec. III.B: peaks of the (Hilbert-envelope smoothed)
     modulus-maximum curve of ``cD_q``, see :func:`modulus_maximum_curve`.
     The ``count`` highest local peaks at least ``min_separation`` samples
-    apart (default ``4 * 2**q``) are kept; each peak is refined to the
+    apart (default ``4 * 2**q``) and standing out by a prominence of at
+    least ``min_prominence`` times the curve's range (default 0.05, which
+    rejects shoulders on the flank of a larger peak) are kept, fewer if the
+    curve has fewer such peaks; each peak is refined to the
     energy centroid of ``|cD_q|**2`` over the ``+-(separation/2)``
     coefficients around it, and mapped to the original record by
     ``n = 2**q k + (2**q - 1) - c_q`` (module notes: ``2**q`` downsampling
@@ -223,7 +226,8 @@ def high_frequency_locations(e, fs, level=2, band=None, count=5, envelope=True, 
     if min_separation is None:
         min_separation = 4 * 2**q
     distance = max(1, int(np.ceil(min_separation / 2**q)))
-    peaks, _ = _signal.find_peaks(curve, distance=distance)
+    span = float(np.ptp(curve)) if curve.size else 0.0
+    peaks, _ = _signal.find_peaks(curve, distance=distance, prominence=min_prominence * span)
     if peaks.size == 0:
         peaks = np.array([int(np.argmax(curve))])
     peaks = peaks[np.argsort(curve[peaks])[::-1][:count]]
