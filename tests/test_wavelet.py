@@ -131,3 +131,14 @@ def test_count_limits_and_sorts():
     assert set(three) <= set(five)
     with pytest.raises(ValueError):
         high_frequency_locations(e, FS, count=0)
+
+
+@pytest.mark.parametrize("wavelet", ["db1", "db4"])
+def test_prominence_rejects_ripple_peaks(wavelet):
+    e = _error(8)
+    # Asked for more peaks than there are bursts: only the five bursts stand out.
+    loc = high_frequency_locations(e, FS, count=8, wavelet=wavelet)
+    assert loc.size == 5
+    assert np.max(np.abs(loc - CENTRES)) <= 3
+    # Without the prominence rule, ripples on the flanks count as peaks.
+    assert high_frequency_locations(e, FS, count=8, wavelet=wavelet, min_prominence=0).size == 8
