@@ -35,8 +35,10 @@ frequency bin:
   so the marginal is ``|X(f_k)|**2 / (2*M)`` on ``0..fs/2`` (eq. 38).
 * energy           ``sum_{k,n} W[k, n] = sum_n |x[n]|**2``       (WVD, exact)
 
-The PWVD and SPWVD keep these up to the smoothing: the lag window is scaled
-so ``h[0] = 1`` and the time window so ``sum g = 1``.
+The PWVD keeps the time marginal exactly (its lag window is scaled so
+``h[0] = 1``); the SPWVD keeps the energy up to the time smoothing at the
+record ends (its time window is scaled so ``sum g = 1`` and, unlike tftb,
+is not renormalised where it overhangs the record).
 """
 
 from __future__ import annotations
@@ -261,9 +263,10 @@ def instantaneous_frequency(tfr, f_hz, circular=False):
     a truncated chirp ripples as well; the time smoothing of the SPWVD
     averages that out, so use the SPWVD for real error records (as Lee does
     in Fig. 8).  ``circular=True`` uses the circular first
-    moment instead, ``f_max/pi * arg(sum_k W[k, n] exp(2j*pi*k/M))`` mod
-    ``f_max = fs/2``; for the WVD that is the phase of the lag-1 kernel
-    ``x[n+1] x*[n-1]`` scaled by ``fs/(4 pi)``, exact for a linear chirp.
+    moment instead, ``(fs/2) * a / (2 pi)`` with
+    ``a = arg(sum_k W[k, n] exp(2j*pi*k/M))`` taken in ``[0, 2 pi)``; since
+    ``sum_k W[k, n] exp(2j*pi*k/M) = h[1] R[n, 1]``, for the WVD this is the
+    phase of ``x[n+1] x*[n-1]`` times ``fs/(4 pi)``, exact for a linear chirp.
     """
     tfr = np.asarray(tfr, dtype=float)
     f_hz = np.asarray(f_hz, dtype=float)
@@ -278,7 +281,7 @@ def instantaneous_frequency(tfr, f_hz, circular=False):
         m_bins = f_hz.size
         f_max = m_bins * (f_hz[1] - f_hz[0]) if m_bins > 1 else 1.0
         phasor = np.exp(2j * np.pi * np.arange(m_bins) / m_bins) @ tfr
-        out[ok] = np.mod(np.angle(phasor[ok]), 2 * np.pi) / (2 * np.pi) * f_max + f_hz[0]
+        out[ok] = np.mod(np.angle(phasor[ok]), 2 * np.pi) / (2 * np.pi) * f_max
         return out
     num = f_hz @ tfr
     out[ok] = num[ok] / den[ok]
