@@ -258,3 +258,11 @@ def test_bad_arguments_raise():
         wigner_ville(x, FS, kind="pwvd", freq_window=33)  # longer than n_freq
     with pytest.raises(ValueError):
         wigner_ville(x, FS, times=np.array([16]))
+
+
+def test_default_windows_follow_tftb_convention():
+    # n_freq//4 -> odd Hamming lag window, n_freq//10 -> odd Hamming time window.
+    x = np.random.default_rng(11).standard_normal(200)
+    a, _, _ = wigner_ville(x, FS, kind="spwvd", n_freq=128)
+    b, _, _ = wigner_ville(x, FS, kind="spwvd", n_freq=128, freq_window=33, time_window=13)
+    assert np.allclose(a, b)

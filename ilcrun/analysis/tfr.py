@@ -115,8 +115,9 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
         symmetric).  ``freq_window`` is the lag window, normalised to
         ``h[0] = 1`` at its centre; ``time_window`` is normalised to unit sum.
         Defaults follow tftb / the Time-Frequency Toolbox: ``freq_window`` a
-        Hamming window of ``N//4`` points and ``time_window`` one of ``N//10``
-        points (each rounded up to odd).  Ignored where ``kind`` does not use
+        Hamming window of ``n_freq//4`` points and ``time_window`` one of
+        ``n_freq//10`` points (each rounded up to odd; 513 and 205 points for
+        2048 bins).  Ignored where ``kind`` does not use
         them.
     n_freq : int, optional
         Number of frequency bins ``M`` (FFT length over the lag axis); default
@@ -190,7 +191,7 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     else:
         hw = _window(freq_window, "freq_window")
         if hw is None:
-            hw = _signal.windows.hamming(_default_length(n, 4))
+            hw = _signal.windows.hamming(_default_length(m_bins, 4))
         if hw.size > m_bins:
             raise ValueError(f"freq_window ({hw.size} points) is longer than n_freq ({m_bins})")
         lag_max = (hw.size - 1) // 2
@@ -201,7 +202,7 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     if kind == "spwvd":
         g = _window(time_window, "time_window")
         if g is None:
-            g = _signal.windows.hamming(_default_length(n, 10))
+            g = _signal.windows.hamming(_default_length(m_bins, 10))
         g = g / g.sum()
     else:
         g = np.ones(1)
