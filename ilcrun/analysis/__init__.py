@@ -13,6 +13,7 @@ from ilcrun.analysis.tfr import (
     wigner_ville,
 )
 from ilcrun.analysis.wavelet import (
+    coefficient_to_sample,
     dwt_details,
     high_frequency_locations,
     modulus_maxima,
@@ -29,6 +30,7 @@ __all__ = [
     "subband_ranges",
     "dwt_details",
     "modulus_maxima",
+    "coefficient_to_sample",
     "modulus_maximum_curve",
     "high_frequency_locations",
 ]

@@ -34,6 +34,7 @@ __all__ = [
     "subband_ranges",
     "dwt_details",
     "modulus_maxima",
+    "coefficient_to_sample",
     "modulus_maximum_curve",
     "high_frequency_locations",
 ]
@@ -120,7 +121,11 @@ def _equivalent_delay(wavelet, q):
 
 
 def coefficient_to_sample(k, q, wavelet="db1"):
-    """Original-sample position (float) on which coefficient ``k`` of ``cD_q`` is centred."""
+    """Original-sample position (float) on which coefficient ``k`` of ``cD_q`` is centred.
+
+    ``n(k) = 2**q * k + (2**q - 1) - c_q`` with ``c_q`` the energy centroid of
+    the equivalent level-``q`` detail filter (module notes).
+    """
     q = int(q)
     return 2.0**q * np.asarray(k, dtype=float) + (2.0**q - 1.0) - _equivalent_delay(wavelet, q)
 
