@@ -1,0 +1,144 @@
+"""Drive-frequency schedules and the commutation angle they produce.
+
+Aarnoudse (2019): the drive frequency ``f_alpha`` [Hz] is integrated to the
+commutation angle (eq. 1.1),
+
+    alpha(t) = 2 pi int_0^t f_alpha(tau) d tau,
+
+and sampled at the constant rate ``f_s`` (eq. 1.2), which makes the alpha
+samples iteration-varying and, when ``f_alpha`` changes, non-equidistant.
+Every iteration starts at ``alpha = 0`` and spans whole steps, so that
+Assumptions 2.1-2.3 hold (same initial condition, fixed alpha-length
+``2 pi n_steps``, alpha strictly monotone in time).
+
+A *profile* is one of
+
+* a number: constant drive frequency (negative: the mover walks backwards);
+* ``(t_change_s, freqs_hz)``: piecewise constant, ``freqs_hz[i]`` from
+  ``t_change_s[i]`` on (Table 5.1);
+* a callable ``f(t_s) -> Hz`` (vectorised).
+
+The discrete integral is the left Riemann sum ``alpha[n+1] = alpha[n] + 2 pi
+f(t_n) h``, exact for profiles that are constant between samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+#: Fig. 5.2 / 5.5: standard alpha-domain ILC, walking, iteration-varying frequencies.
+FIG_5_2_HZ = (1.0, 7.0, 11.0, 10.0, 6.0, 2.0, 9.0)
+#: Fig. 5.9: basis-function ILC, clamping, 1-15 Hz.
+FIG_5_9_HZ = (1.0, 7.0, 11.0, 10.0, 6.0, 2.0, 9.0, 15.0)
+#: Fig. 5.10 / 5.11 / 5.18: basis-function ILC, walking, 1-9 Hz.
+FIG_5_10_HZ = (1.0, 3.0, 7.0, 5.0, 9.0, 4.0)
+#: Fig. 5.12: walking at higher drive frequencies, 20-35 Hz.
+FIG_5_12_HZ = (30.0, 35.0, 25.0, 28.0, 22.0, 20.0, 27.0, 32.0)
+#: Fig. 5.6: negative drive frequencies.
+FIG_5_6_HZ = (-1.0, -5.0, -10.0, -2.0)
+
+#: Table 5.1: drive frequency changes within an iteration, ``(t_change_s, freqs_hz)``
+#: per pair of iterations 0-1, 2-3, 4-5, 6-7, 8-9.
+TABLE_5_1 = (
+    ((0.0, 2.0, 4.0, 6.0), (1.0, 2.0, 3.0, 4.0)),
+    ((0.0, 2.5, 4.5, 6.5), (1.0, 3.0, 7.0, 6.0)),
+    ((0.0, 2.5, 4.5, 6.5), (1.0, 6.0, 3.0, 8.0)),
+    ((0.0, 2.5, 4.5, 6.5), (1.0, 2.5, 4.5, 5.5)),
+    ((0.0, 2.5, 4.5, 6.5), (1.0, 3.8, 5.1, 3.6)),
+)
+
+
+def profile_function(profile):
+    """Turn a profile (see module doc) into a vectorised ``f(t_s) -> Hz``."""
+    if callable(profile):
+        return lambda t: np.broadcast_to(np.asarray(profile(np.asarray(t, float)), float), np.shape(t))
+    if np.isscalar(profile):
+        f0 = float(profile)
+        if f0 == 0.0:
+            raise ValueError("a drive frequency of 0 Hz never completes a step")
+        return lambda t: np.full(np.shape(t), f0)
+    t_change, freqs = profile
+    t_change = np.asarray(t_change, dtype=float)
+    freqs = np.asarray(freqs, dtype=float)
+    if t_change.shape != freqs.shape or t_change.ndim != 1 or t_change.size == 0:
+        raise ValueError("piecewise profile needs equally long 1-D t_change_s and freqs_hz")
+    if np.any(np.diff(t_change) <= 0) or t_change[0] != 0.0:
+        raise ValueError("t_change_s must start at 0 and increase")
+    if np.any(freqs == 0) or not (np.all(freqs > 0) or np.all(freqs < 0)):
+        raise ValueError("drive frequencies within an iteration must be nonzero and of one sign "
+                         "(Assumption 2.3: alpha monotone in time)")
+
+    def f(t):
+        idx = np.searchsorted(t_change, np.asarray(t, float), side="right") - 1
+        return freqs[np.clip(idx, 0, freqs.size - 1)]
+
+    return f
+
+
+def alpha_trajectory(drive_hz_profile, fs_hz: float = 10_000.0, n_steps: int = 1, max_samples: int = 50_000_000):
+    """Sample times, commutation angle and drive frequency for one iteration.
+
+    Returns ``(t_s, alpha, drive_hz_per_sample)``, 1-D arrays of equal length.
+    ``alpha[0] = 0``; the iteration ends with the last sample before
+    ``|alpha| = 2 pi n_steps`` (eq. 1.2: ``N = floor(T f_s)`` samples per step),
+    so it spans exactly ``n_steps`` whole steps (Assumption 2.2 per step).
+    ``alpha`` is increasing for positive and decreasing for negative drive
+    frequencies; the sign may not change within an iteration (Assumption 2.3).
+    """
+    n_steps = int(n_steps)
+    if n_steps < 1:
+        raise ValueError(f"an iteration spans at least one step, got n_steps={n_steps}")
+    f = profile_function(drive_hz_profile)
+    h = 1.0 / float(fs_hz)
+    target = TWO_PI * n_steps
+    # Grow the horizon until the angle covers all steps (profiles may change in time).
+    n = 1024
+    while True:
+        t = np.arange(n) * h
+        fr = np.asarray(f(t), dtype=float)
+        if np.any(fr == 0) or not (np.all(fr > 0) or np.all(fr < 0)):
+            raise ValueError("drive frequency must be nonzero and keep one sign within an iteration")
+        alpha = np.concatenate(([0.0], np.cumsum(TWO_PI * fr[:-1] * h)))
+        if abs(alpha[-1]) >= target:
+            break
+        if n >= max_samples:
+            raise ValueError(f"{n_steps} steps need more than {max_samples} samples")
+        n = min(4 * n, max_samples)
+    keep = np.abs(alpha) < target - 1e-12
+    return t[keep], alpha[keep], fr[keep]
+
+
+def between_iterations(freqs_hz, n_iterations: int, iterations_per_frequency: int = 2):
+    """Per-iteration constant drive frequencies, changing between iterations.
+
+    Each entry of ``freqs_hz`` (e.g. :data:`FIG_5_10_HZ`) is held for
+    ``iterations_per_frequency`` consecutive iterations, cycling through the
+    sequence, as in Figs. 5.2, 5.9, 5.10 and 5.12.
+    """
+    freqs = list(freqs_hz)
+    return [float(freqs[(j // iterations_per_frequency) % len(freqs)]) for j in range(int(n_iterations))]
+
+
+def within_iteration(n_iterations: int = 10, table=TABLE_5_1):
+    """Table 5.1 profiles for iterations ``0 .. n_iterations-1`` (each row for two iterations)."""
+    return [table[min(j // 2, len(table) - 1)] for j in range(int(n_iterations))]
+
+
+def negated(profile):
+    """The same schedule with the opposite drive direction (section 4.4, Fig. 5.6)."""
+    if callable(profile):
+        return lambda t: -np.asarray(profile(t), float)
+    if np.isscalar(profile):
+        return -float(profile)
+    t_change, freqs = profile
+    return tuple(t_change), tuple(-np.asarray(freqs, float))
+
+
+def steps_for_duration(drive_hz_profile, duration_s: float, min_steps: int = 1) -> int:
+    """Whole steps completed within ``duration_s`` (at least ``min_steps``)."""
+    f = profile_function(drive_hz_profile)
+    t = np.linspace(0.0, duration_s, 4001)
+    cycles = abs(np.trapezoid(f(t), t)) if hasattr(np, "trapezoid") else abs(np.trapz(f(t), t))
+    return max(int(min_steps), int(np.floor(cycles + 1e-9)))
