@@ -1,0 +1,142 @@
+"""Waveform enhancement and the per-step error of a piezo-stepper (Aarnoudse 2019, 5.1).
+
+* :func:`split_compensation` - section 5.1.1, eq. 5.1: a learned compensating
+  input ``u(alpha)`` on ``[0, 2 pi]`` (the input *seen by the mover*) is divided
+  into two shear waveforms ``s_comp,1`` and ``s_comp,2`` that
+
+  - follow ``u`` exactly wherever their group can hold the mover, so the
+    derivatives are equal during take-over (``alpha`` outside the reset
+    intervals);
+  - use the reset interval of their group (group 2: ``[pi/3, 2pi/3]``, group 1:
+    ``[4pi/3, 5pi/3]``, eq. 1.4) to remove the net change ``u(2 pi) - u(0)``,
+    so that ``s_comp,i(0) = s_comp,i(2 pi)`` and repeated steps do not jump.
+
+  Explicitly ``s_comp,i(a) = u(a) - (u(2 pi) - u(0)) lambda_i(a)`` with
+  ``lambda_i`` a linear ramp from 0 to 1 over group ``i``'s reset interval.
+
+* :func:`step_windows`, :func:`window_error`, :func:`trend_line_deviation` -
+  Algorithms 5.1/5.2 "separate data into windows of one step": the samples of
+  each whole step ``k`` with the angle relative to the step, ``alpha_rel in
+  [0, 2 pi]``. The error of a window is re-zeroed at the start of the step
+  (Assumption 2.1, ``y_j(0) = 0``): with ``e = y_d - y`` and ``y_d = c_r alpha``
+  (walking, Definition 1.1) or ``y_d = 0`` (clamping, Definition 1.2),
+  ``e_win(alpha) = e(alpha) - e(alpha_start)``, i.e. ``c_r (alpha - alpha_start)
+  - (y(alpha) - y(alpha_start))``. The deviation from a linear trend line
+  (section 5.2.1, 5.3.1) subtracts, per window, the least-squares line through
+  the position.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+#: Reset interval of each shear group: the other group alone holds the mover (eq. 1.4, 5.1).
+RESET_INTERVAL = {1: (4.0 * np.pi / 3.0, 5.0 * np.pi / 3.0), 2: (np.pi / 3.0, 2.0 * np.pi / 3.0)}
+
+
+def wrap_alpha(alpha):
+    """``alpha mod 2 pi`` in ``[0, 2 pi)``."""
+    return np.mod(np.asarray(alpha, dtype=float), TWO_PI)
+
+
+def reset_ramp(alpha_rel, group: int):
+    """``lambda_group(alpha)``: 0 before, 1 after the group's reset interval, linear inside."""
+    a0, a1 = RESET_INTERVAL[group]
+    return np.clip((np.asarray(alpha_rel, float) - a0) / (a1 - a0), 0.0, 1.0)
+
+
+def split_compensation(u, alpha):
+    """Split a compensating input into the two shear waveforms (eq. 5.1).
+
+    ``u`` is a vectorised callable on ``[0, 2 pi]`` (the learned ``u_j``); the
+    waveforms are evaluated at ``alpha`` (any angles; wrapped per step).
+    Returns ``(s_comp1, s_comp2)`` in volts, same shape as ``alpha``.
+    """
+    a = wrap_alpha(alpha)
+    jump = float(np.asarray(u(np.array([TWO_PI])))[0] - np.asarray(u(np.array([0.0])))[0])
+    ua = np.asarray(u(a), dtype=float)
+    return ua - jump * reset_ramp(a, 1), ua - jump * reset_ramp(a, 2)
+
+
+def step_windows(alpha):
+    """Split a monotone angle record into whole steps.
+
+    Returns a list of ``(index_slice, alpha_rel, start_rel)`` for every complete
+    step: ``alpha_rel = alpha - 2 pi k`` lies in ``[0, 2 pi)`` for increasing and in
+    ``(0, 2 pi]`` for decreasing angle; ``start_rel`` is where the step starts
+    (0 for increasing, ``2 pi`` for decreasing angle). A trailing step whose
+    samples do not reach its end (within one sample spacing) is left out.
+    """
+    a = np.asarray(alpha, dtype=float)
+    if a.size < 2:
+        return []
+    d = np.diff(a)
+    if not (np.all(d > 0) or np.all(d < 0)):
+        raise ValueError("alpha must be strictly monotone within an iteration (Assumption 2.3)")
+    forward = d[0] > 0
+    k = np.floor(a / TWO_PI) if forward else np.ceil(a / TWO_PI) - 1.0
+    k = k.astype(np.int64)
+    dmax = float(np.max(np.abs(d)))
+    edges = np.flatnonzero(np.diff(k)) + 1
+    starts = np.concatenate(([0], edges))
+    stops = np.concatenate((edges, [a.size]))
+    out = []
+    for s, e in zip(starts, stops):
+        rel = a[s:e] - TWO_PI * k[s]
+        start_rel = 0.0 if forward else TWO_PI
+        end_rel = TWO_PI - start_rel
+        if abs(rel[-1] - end_rel) > dmax * (1.0 + 1e-9) or abs(rel[0] - start_rel) > dmax * (1.0 + 1e-9):
+            continue  # incomplete step
+        out.append((slice(int(s), int(e)), rel, start_rel))
+    return out
+
+
+def _value_at_start(x, alpha, sl, start_rel, k_alpha):
+    """Linear interpolation of ``x`` at the absolute angle where the window starts."""
+    s = sl.start
+    if s == 0:  # first step of the record: its first sample is the start (alpha(0) = 0)
+        return float(x[0])
+    a0, a1 = alpha[s - 1], alpha[s]
+    w = (k_alpha - a0) / (a1 - a0)
+    return float((1.0 - w) * x[s - 1] + w * x[s])
+
+
+def window_error(e, alpha):
+    """Per-step error windows re-zeroed at the start of each step (Assumption 2.1).
+
+    ``e`` is ``y_d - y`` with a global reference (``c_r alpha`` or 0). Returns a
+    list of ``(alpha_rel, e_win)`` per complete step.
+    """
+    e = np.asarray(e, dtype=float)
+    a = np.asarray(alpha, dtype=float)
+    out = []
+    for sl, rel, start_rel in step_windows(a):
+        k_alpha = a[sl][0] - rel[0] + start_rel
+        out.append((rel, e[sl] - _value_at_start(e, a, sl, start_rel, k_alpha)))
+    return out
+
+
+def tracking_error(y, alpha, c_r: float = 0.0):
+    """Windows of ``e = c_r alpha - y`` re-zeroed per step; ``c_r = 0`` for clamping."""
+    a = np.asarray(alpha, dtype=float)
+    return window_error(c_r * a - np.asarray(y, dtype=float), a)
+
+
+def trend_line_deviation(y, alpha):
+    """Per-step deviation of the position from its own least-squares line in alpha."""
+    y = np.asarray(y, dtype=float)
+    out = []
+    for sl, rel, _ in step_windows(alpha):
+        A = np.column_stack((np.ones(rel.size), rel))
+        coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
+        out.append((rel, y[sl] - A @ coef))
+    return out
+
+
+def windows_rms(windows) -> float:
+    """RMS over all samples of a list of ``(alpha_rel, value)`` windows."""
+    if not windows:
+        raise ValueError("no complete step in the record")
+    v = np.concatenate([w for _, w in windows])
+    return float(np.sqrt(np.mean(v**2)))
