@@ -1,0 +1,345 @@
+"""Simulated piezo-stepper actuator (Aarnoudse 2019, ch. 1 and 4).
+
+Mechanics (section 1.1, Fig. 1.1-1.3)
+-------------------------------------
+Two groups, each one clamp (longitudinal) element and shear elements. The
+standard waveforms (:func:`standard_waveforms`, Fig. 1.3) map the commutation
+angle to four channel voltages:
+
+* clamps: trapezoids between ``clamp_v = (-150, 150)`` V; both half extended
+  (0 V) at ``alpha = 0`` and ``pi``; clamp 1 fully extended on ``[pi/3, 2pi/3]``
+  and retracted on ``[4pi/3, 5pi/3]``, clamp 2 the opposite (the five parts of
+  section 1.1.1; linear ramps in between are the gray take-over regions);
+* shears: ramp from -150 V to +150 V over the ``5 pi / 3`` rad in which their
+  group can hold the mover, and reset during the ``pi / 3`` in which their clamp
+  is retracted (group 1 on ``[4pi/3, 5pi/3]``, group 2 on ``[pi/3, 2pi/3]``),
+  so the connected shears always move with the same rate ``300 V / (5pi/3)``
+  (eq. 1.4) and the combined input ``u_s`` rises 360 V per step.
+
+Contact follows the clamp voltage with the sitoff/liftoff voltages of Table 4.1
+(group 1: -9.5 / -20.5 V, group 2: -16 / -23.5 V): a group engages when its
+clamp rises above sitoff and releases when it falls below liftoff (a relay,
+vectorised with running maxima of crossing indices). The mover follows the
+displacement of the engaged shears (both engaged: their mean; none: it stays).
+
+Shear gain. The thesis gives ``G^-1 = 1.67e8 V/m`` and a movement rate of
+3.4e-7 m/rad (section 5.1); these agree with each other (``6.0e-9 m/V x 300 V /
+(5pi/3)``) but not with the quoted "3.0e-6 m per 250 V" (1.2e-8 m/V), which
+would give 6.9e-7 m/rad. The internally consistent value ``G = 6e-9 m/V`` is
+used as the nominal model ``h0`` (:data:`H0_M_PER_V`). The simulated gain is
+set by ``step_um``, the step with standard waveforms in the limit of low drive
+frequency and without hysteresis: ``G_sim = step_um 1e-6 / 360 V``.
+
+Rate dependence (section 4.5, Fig. 4.13): the shear displacement is multiplied
+by ``k(f) = 1 - rate_kappa (1 - exp(-|f| / rate_fc_hz))`` - the step falls
+slightly as the drive frequency rises and the effect flattens above ~20 Hz
+(the thesis' 20-35 Hz runs converge closer to monotonically).
+
+Shear hysteresis (section 4.1, Fig. 4.2): a rate-independent Prandtl-Ishlinskii
+operator ``H[s] = w0 s + sum_i w_i P_{r_i}[s]`` with play operators of radii
+``hyst_radii_v``. The play recursion ``p_n = clip(p_{n-1}, s_n - r, s_n + r)``
+is evaluated without a per-sample loop: clips compose into clips, so the prefix
+compositions are an associative scan done by log2(N) vectorised doubling steps
+(:func:`play_operator`). The play states start as if the current branch had
+been running since the last reversal.
+
+Disturbance (ch. 4). A tilted clamp (Fig. 4.8, section 4.3) displaces the
+mover at the sitoff and liftoff moments: ``d(alpha) = sum_k A_k S(wrap(alpha -
+alpha_k))`` with periodic smooth steps ``S(x) = (1 + tanh((x - lag) / w)) / 2 -
+x / (2 pi)``, ``x`` wrapped to ``(-pi, pi]``, just after (in time) each event angle
+``alpha_k`` found from the clamp waveforms and Table 4.1. ``sum A_k = 0``, so the
+ramps cancel and ``d`` is smooth and repeats every step. The largest displacement
+follows the sitoff of group 1, a slightly smaller one that of group 2 (section
+4.3). For negative drive frequency the same clamp events happen at ``pi -
+alpha_k`` and the disturbance is ``d_neg(alpha) = -d_pos(pi - alpha)``: the
+alpha-velocity ``dd/dalpha`` flipped over the y-axis and shifted by pi equals the
+positive one (section 4.4, Fig. 4.11), so a compensation learned for one sign
+does not fit the other. In walking the engaging group additionally slips during
+take-over: the shear displacement is scaled by ``1 + m(alpha)`` with bumps at the
+sitoff angles whose amplitudes differ per direction (``slip_pos``, ``slip_neg``),
+larger for positive drive frequency (Fig. 4.12); during clamping the shears do not
+move, so the slip has no effect there.
+
+Sensor (section 4.2): an encoder of ``encoder_resolution_nm`` sampled at
+``fs_hz = 10 kHz`` after additive white noise of ``noise_nm`` (std).
+
+Calibration (only against the thesis' open-loop figures)
+--------------------------------------------------------
+With the error of Definitions 1.1/1.2 re-zeroed per step
+(:func:`ilcrun.controllers.waveform_enhancement.tracking_error`):
+
+* tilt amplitudes so that open-loop clamping at 1-15 Hz gives RMS(e) near
+  2.0e-7 m (Table 5.2, basis-function ILC, clamping) with the shape of Fig. 4.4:
+  near-square, high between the take-overs at ``alpha ~ 0`` and ``alpha ~ pi``;
+* ``step_um``, the hysteresis weights and the slip so that open-loop walking at
+  1 Hz against ``c_r = 3e-7 m/rad`` gives RMS(e) near 3.5e-7 m and a deviation
+  from a per-step trend line near 7.5e-8 m (Table 5.2: 3.5e-7 and 7.4-7.7e-8);
+* ``rate_kappa``, ``rate_fc_hz`` so that the slope falls by a few percent from
+  1 to 10 Hz (Fig. 4.13b) and the 1-9 Hz slope spread is of the order of the
+  thesis' converged walking error (5.5e-8 m, which it attributes to this slope).
+
+The values and the measured open-loop RMS are asserted in ``tests/test_stepper.py``.
+The ILC outcomes were not used for tuning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+#: Nominal shear gain of the thesis, G = 1 / 1.67e8 m/V (section 5.1).
+H0_M_PER_V = 1.0 / 1.67e8
+#: Reference slope for walking, c_r [m/rad] (section 5.1).
+C_R_M_PER_RAD = 3.0e-7
+CHANNELS = ("clamp1", "shear1", "clamp2", "shear2")
+
+
+@dataclass(frozen=True)
+class StepperParams:
+    """Parameters of :class:`PiezoStepper`; units in the names or comments."""
+
+    fs_hz: float = 10_000.0                 # encoder sample rate
+    step_um: float = 2.20                   # step at low drive frequency, no hysteresis [um]
+    shear_v: tuple = (-150.0, 150.0)        # standard shear waveform range [V]
+    clamp_v: tuple = (-150.0, 150.0)        # standard clamp waveform range [V]
+    shear_limit_v: tuple = (-250.0, 250.0)  # amplifier limits, applied voltages are clipped [V]
+    clamp_limit_v: tuple = (-250.0, 250.0)
+    sitoff_v: tuple = (-9.5, -16.0)         # Table 4.1, groups 1 and 2 [V]
+    liftoff_v: tuple = (-20.5, -23.5)       # Table 4.1 [V]
+    # rate dependence of the step (section 4.5)
+    rate_kappa: float = 0.10                # relative step loss at high drive frequency
+    rate_fc_hz: float = 8.0                 # corner of the rate dependence [Hz]
+    # Prandtl-Ishlinskii shear hysteresis (section 4.1); weights normalised to sum 1 with w0
+    hyst_w0: float = 0.70
+    hyst_radii_v: tuple = (8.0, 25.0, 60.0)
+    hyst_weights: tuple = (0.14, 0.10, 0.06)
+    # tilted-clamp disturbance (sections 4.3-4.4), displacement at each event [m]
+    tilt_sitoff_m: tuple = (2.0e-7, -1.75e-7)   # after sitoff of groups 1, 2
+    tilt_liftoff_m: tuple = (-1.35e-7, 1.1e-7)  # after liftoff of groups 1, 2 (sum of all = 0)
+    tilt_width_rad: float = 0.05
+    tilt_lag_rad: float = 0.12
+    # take-over slip during walking: relative gain change at sitoff of groups 1, 2
+    slip_pos: tuple = (0.9, 0.6)
+    slip_neg: tuple = (-0.9, -0.6)
+    slip_width_rad: float = 0.12
+    # sensor
+    encoder_resolution_nm: float = 1.0
+    noise_nm: float = 1.0
+
+    def __post_init__(self):
+        total = sum(self.tilt_sitoff_m) + sum(self.tilt_liftoff_m)
+        if abs(total) > 1e-15:
+            raise ValueError(f"tilt displacements must sum to zero to repeat every step, sum={total:g} m")
+        if len(self.hyst_radii_v) != len(self.hyst_weights):
+            raise ValueError("hyst_radii_v and hyst_weights must have equal length")
+        if self.encoder_resolution_nm < 0 or self.noise_nm < 0:
+            raise ValueError("encoder resolution and noise must be non-negative")
+
+    @property
+    def shear_gain_m_per_v(self) -> float:
+        """Simulated shear gain [m/V]: a step moves the combined input by 1.2 x span (360 V)."""
+        lo, hi = self.shear_v
+        return self.step_um * 1e-6 / (1.2 * (hi - lo))
+
+
+def standard_waveforms(alpha, params: StepperParams | None = None):
+    """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
+
+    Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha).
+    """
+    p = params or StepperParams()
+    a = np.mod(np.asarray(alpha, dtype=float), TWO_PI)
+    cl, ch = p.clamp_v
+    cm = 0.5 * (cl + ch)
+    third = np.pi / 3.0
+    knots = np.array([0, 1, 2, 4, 5, 6]) * third
+    clamp1 = np.interp(a, knots, [cm, ch, ch, cl, cl, cm])
+    clamp2 = np.interp(a, knots, [cm, cl, cl, ch, ch, cm])
+    sl, sh = p.shear_v
+    span = sh - sl
+    shear1 = np.interp(a, [0, 4 * third, 5 * third, TWO_PI], [sl + span / 5, sh, sl, sl + span / 5])
+    shear2 = np.interp(a, [0, third, 2 * third, TWO_PI], [sl + 4 * span / 5, sh, sl, sl + 4 * span / 5])
+    return {"clamp1": clamp1, "shear1": shear1, "clamp2": clamp2, "shear2": shear2}
+
+
+def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None):
+    """Channel voltages for a walking (Definition 1.1) or clamping (Definition 1.2) run.
+
+    ``s_comp = (s_comp1, s_comp2)`` (volts, per sample) are added to the shear
+    channels (waveform enhancement, section 5.1.1); for clamping the standard
+    shear input is 0 V.
+    """
+    v = standard_waveforms(alpha, params)
+    if mode == "clamping":
+        v["shear1"] = np.zeros_like(v["shear1"])
+        v["shear2"] = np.zeros_like(v["shear2"])
+    elif mode != "walking":
+        raise ValueError(f"mode must be 'walking' or 'clamping', got {mode!r}")
+    if s_comp is not None:
+        v["shear1"] = v["shear1"] + np.asarray(s_comp[0], float)
+        v["shear2"] = v["shear2"] + np.asarray(s_comp[1], float)
+    return v
+
+
+def play_operator(x, radii, p0):
+    """Play (backlash) operators ``p_n = clip(p_{n-1}, x_n - r, x_n + r)``, vectorised.
+
+    ``x``: (N,) input; ``radii``: (R,); ``p0``: (R,) state before sample 0.
+    Returns (R, N). Each step is the clip map ``c_n(p) = clip(p, lo_n, hi_n)``;
+    ``clip(., C, D) o clip(., A, B) = clip(., clip(A, C, D), clip(B, C, D))``, so
+    the prefix compositions follow from a Hillis-Steele scan in ceil(log2 N) passes.
+    """
+    x = np.asarray(x, dtype=float)
+    r = np.asarray(radii, dtype=float)[:, None]
+    lo = x[None, :] - r
+    hi = x[None, :] + r
+    n = x.size
+    s = 1
+    while s < n:
+        lo_l, hi_l = lo[:, s:], hi[:, s:]
+        new_lo = np.minimum(np.maximum(lo[:, :-s], lo_l), hi_l)
+        new_hi = np.minimum(np.maximum(hi[:, :-s], lo_l), hi_l)
+        lo[:, s:] = new_lo
+        hi[:, s:] = new_hi
+        s *= 2
+    return np.minimum(np.maximum(np.asarray(p0, float)[:, None], lo), hi)
+
+
+def contact_relay(v, on_v: float, off_v: float):
+    """Contact state of a clamp: on above ``on_v`` (sitoff), off below ``off_v`` (liftoff)."""
+    v = np.asarray(v, dtype=float)
+    idx = np.arange(v.size)
+    last_on = np.maximum.accumulate(np.where(v >= on_v, idx, -1))
+    last_off = np.maximum.accumulate(np.where(v <= off_v, idx, -1))
+    init = bool(v[0] > off_v)  # before any crossing: in contact unless retracted past liftoff
+    never = (last_on < 0) & (last_off < 0)
+    return np.where(never, init, last_on > last_off)
+
+
+def contact_events(params: StepperParams | None = None, direction: int = 1, n: int = 200_001):
+    """Angles [rad, in [0, 2pi)] of sitoff and liftoff of both groups for one direction.
+
+    Found on the standard clamp waveforms and the voltages of Table 4.1.
+    Returns ``{"sitoff1", "liftoff1", "sitoff2", "liftoff2"}``.
+    """
+    p = params or StepperParams()
+    a = np.linspace(0.0, 2.0 * TWO_PI, n)
+    if direction < 0:
+        a = -a
+    w = standard_waveforms(a, p)
+    out = {}
+    for g in (1, 2):
+        c = contact_relay(w[f"clamp{g}"], p.sitoff_v[g - 1], p.liftoff_v[g - 1])
+        second = np.abs(a) >= TWO_PI  # skip the start-up transient
+        on = np.flatnonzero(np.diff(c.astype(int)) == 1) + 1
+        off = np.flatnonzero(np.diff(c.astype(int)) == -1) + 1
+        on = on[second[on]]
+        off = off[second[off]]
+        out[f"sitoff{g}"] = float(np.mod(a[on[0]], TWO_PI))
+        out[f"liftoff{g}"] = float(np.mod(a[off[0]], TWO_PI))
+    return out
+
+
+def _wrap_pm_pi(x):
+    return np.mod(x + np.pi, TWO_PI) - np.pi
+
+
+class PiezoStepper:
+    """Simulated piezo-stepper; see the module docstring for the model and calibration."""
+
+    def __init__(self, params: StepperParams | None = None):
+        self.params = params or StepperParams()
+        self._events = contact_events(self.params, +1)
+
+    # -- alpha-domain pieces ---------------------------------------------------
+    def tilt_disturbance(self, alpha, direction: int = 1):
+        """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``."""
+        p = self.params
+        a = np.asarray(alpha, dtype=float)
+        if direction < 0:
+            return -self.tilt_disturbance(np.pi - a, +1)
+        ev = self._events
+        amps = {"sitoff1": p.tilt_sitoff_m[0], "sitoff2": p.tilt_sitoff_m[1],
+                "liftoff1": p.tilt_liftoff_m[0], "liftoff2": p.tilt_liftoff_m[1]}
+        d = np.zeros_like(a)
+        for name, amp in amps.items():
+            x = _wrap_pm_pi(a - ev[name])
+            # periodic smooth step: tanh step minus its wrapped ramp, continuous at x = +-pi
+            d += amp * (0.5 * (1.0 + np.tanh((x - p.tilt_lag_rad) / p.tilt_width_rad)) - x / TWO_PI)
+        return d
+
+    def slip_modulation(self, alpha, direction: int = 1):
+        """Relative change ``m(alpha)`` of the shear gain during take-over (walking)."""
+        p = self.params
+        a = np.asarray(alpha, dtype=float)
+        if direction < 0:
+            amps, ev = p.slip_neg, {k: np.pi - v for k, v in self._events.items()}
+            sgn = -1.0
+        else:
+            amps, ev, sgn = p.slip_pos, self._events, 1.0
+        m = np.zeros_like(a)
+        for g, amp in zip((1, 2), amps):
+            x = _wrap_pm_pi(a - ev[f"sitoff{g}"]) - sgn * p.tilt_lag_rad
+            m += amp * np.exp(-0.5 * (x / p.slip_width_rad) ** 2)
+        return m
+
+    def rate_factor(self, drive_hz):
+        """Step-size factor ``k(f)`` of section 4.5 (1 at 0 Hz, falling with |f|)."""
+        p = self.params
+        return 1.0 - p.rate_kappa * (1.0 - np.exp(-np.abs(np.asarray(drive_hz, float)) / p.rate_fc_hz))
+
+    def hysteresis(self, s, direction: int = 1):
+        """Prandtl-Ishlinskii output (volts-equivalent) of one shear channel."""
+        p = self.params
+        s = np.asarray(s, dtype=float)
+        if not p.hyst_radii_v:
+            return s.copy()
+        r = np.asarray(p.hyst_radii_v, float)
+        w = np.asarray(p.hyst_weights, float)
+        p0 = s[0] - np.sign(direction or 1) * r
+        play = play_operator(s, r, p0)
+        return p.hyst_w0 * s + w @ play
+
+    # -- the experiment ---------------------------------------------------------
+    def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):
+        """Mover position [m] at the encoder samples of one experiment.
+
+        ``voltages``: dict with ``clamp1, shear1, clamp2, shear2`` [V] per sample;
+        ``alpha`` [rad] and ``drive_hz`` [Hz] per sample (from
+        :func:`ilcrun.drivers.schedules.alpha_trajectory`); ``rng`` draws the
+        sensor noise. The position starts at 0 (Assumption 2.1).
+        """
+        p = self.params
+        a = np.asarray(alpha, dtype=float)
+        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
+        missing = [c for c in CHANNELS if c not in voltages]
+        if missing:
+            raise ValueError(f"missing voltage channels {missing}")
+        v = {c: np.broadcast_to(np.asarray(voltages[c], dtype=float), a.shape) for c in CHANNELS}
+        for c in ("shear1", "shear2"):
+            v[c] = np.clip(v[c], *p.shear_limit_v)
+        for c in ("clamp1", "clamp2"):
+            v[c] = np.clip(v[c], *p.clamp_limit_v)
+        direction = 1 if np.mean(f) >= 0 else -1
+        sign = np.where(f >= 0, 1, -1)
+
+        c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
+        c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
+        n_on = c1.astype(float) + c2.astype(float)
+        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
+        dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
+        m = np.where(sign > 0, self.slip_modulation(a, 1), self.slip_modulation(a, -1))
+        gain = p.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
+        y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
+        d = np.where(sign > 0, self.tilt_disturbance(a, 1), self.tilt_disturbance(a, -1))
+        y = y_shear + d - d[0]
+        if p.noise_nm > 0:
+            y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
+        if p.encoder_resolution_nm > 0:
+            q = p.encoder_resolution_nm * 1e-9
+            y = np.round(y / q) * q
+        return y
