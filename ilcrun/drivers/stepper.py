@@ -101,7 +101,7 @@ class StepperParams:
     """Parameters of :class:`PiezoStepper`; units in the names or comments."""
 
     fs_hz: float = 10_000.0                 # encoder sample rate
-    step_um: float = 2.20                   # step at low drive frequency, no hysteresis [um]
+    step_um: float = 2.10                   # step at low drive frequency, no hysteresis [um]
     shear_v: tuple = (-150.0, 150.0)        # standard shear waveform range [V]
     clamp_v: tuple = (-150.0, 150.0)        # standard clamp waveform range [V]
     shear_limit_v: tuple = (-250.0, 250.0)  # amplifier limits, applied voltages are clipped [V]
@@ -118,10 +118,10 @@ class StepperParams:
     # tilted-clamp disturbance (sections 4.3-4.4), displacement at each event [m]
     tilt_sitoff_m: tuple = (2.0e-7, -1.75e-7)   # after sitoff of groups 1, 2
     tilt_liftoff_m: tuple = (-1.35e-7, 1.1e-7)  # after liftoff of groups 1, 2 (sum of all = 0)
-    tilt_width_rad: float = 0.05
-    tilt_lag_rad: float = 0.12
+    tilt_width_rad: float = 0.10
+    tilt_lag_rad: float = 0.20
     # take-over slip during walking: relative gain change at sitoff of groups 1, 2
-    slip_pos: tuple = (0.9, 0.6)
+    slip_pos: tuple = (1.0, 1.0)
     slip_neg: tuple = (-0.9, -0.6)
     slip_width_rad: float = 0.12
     # sensor
