@@ -1,0 +1,171 @@
+"""Alpha-domain ILC with basis functions (Aarnoudse 2019, ch. 3; Algorithm 5.2).
+
+Per iteration ``j``:
+
+1. the error record ``e = y_d - y`` (eq. 3.3) is split into whole steps and
+   re-zeroed at the start of each step (Assumption 2.1; see
+   :mod:`ilcrun.controllers.waveform_enhancement`);
+2. each step's error, sampled at iteration-varying, possibly non-equidistant
+   angles (eq. 1.2), is fitted on the basis (Theorem 3.5, eq. 3.41,
+   ``theta_e = (psi psi^T)^-1 psi e``), after checking that the sampled basis
+   matrix has full column rank (section 3.5.4 suggests checking it every fit);
+   a rank-deficient matrix raises :class:`RankDeficientBasisError`;
+3. the step fits are averaged (Algorithm 5.2, remark in 5.1.2);
+4. the parameters follow the norm-optimal update of Theorem 3.3 (eq. 3.11):
+   ``theta_u <- Q_psi theta_u + L_psi theta_e`` with ``Q_psi, L_psi`` from the
+   weights ``W_e, W_u, W_du`` (scalars or functions of alpha);
+5. the next input ``u = psi^T theta_u`` (eq. 3.4) is sampled on the next task's
+   angles and split into the two shear waveforms (eq. 5.1).
+
+``gamma = sigma_max(Q_psi - L_psi h0)`` (eq. 3.33) is reported in the state;
+Theorem 3.4: ``gamma < 1`` (monotonic convergence of the parameters) whenever
+``W_e`` or ``W_u`` is positive everywhere and the basis is linearly independent.
+
+Contract: ``start(task) -> state`` and ``update(state, trial, next_task) ->
+state``; ``task`` has ``alpha`` (and ``t_s``, ``drive_hz``, ``reference``),
+``trial`` has ``e`` (or ``y`` plus ``task["reference"]``). ``state`` holds
+numpy arrays and floats only; ``state["u_ff"]`` is the combined compensating
+input [V] per sample of the next task, ``state["s_comp1"]``/``["s_comp2"]``
+the shear waveforms to add to the standard ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcrun.bases import RBFBasis, gram_matrix
+from ilcrun.controllers.waveform_enhancement import relative_alpha, split_compensation, window_error
+from ilcrun.errors import IlcrunError
+
+#: Nominal shear gain h0 = G = 1 / 1.67e8 m/V (section 5.1).
+H0_M_PER_V = 1.0 / 1.67e8
+
+
+class RankDeficientBasisError(IlcrunError, ValueError):
+    """The sampled basis matrix of a step does not have full column rank (Theorem 3.5)."""
+
+
+def fit_error(basis, alpha, e, where: str | None = None):
+    """Least-squares basis fit of one step's sampled error (Theorem 3.5, eq. 3.41).
+
+    Returns ``(theta_e, rank, residual_rms)``. Raises
+    :class:`RankDeficientBasisError` if ``psi_bar^T`` (``n_samples x M``) has rank
+    below ``M`` - e.g. more basis functions than samples in the step - since then
+    the fit is not unique and is meaningless between the samples.
+    """
+    a = np.asarray(alpha, dtype=float).reshape(-1)
+    e = np.asarray(e, dtype=float).reshape(-1)
+    P = basis(a)
+    n, m = P.shape
+    if n < m:
+        raise RankDeficientBasisError(
+            f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
+            f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
+            where=where)
+    u_, s, vt = np.linalg.svd(P, full_matrices=False)
+    tol = s[0] * max(n, m) * np.finfo(float).eps if s.size else 0.0
+    rank = int(np.sum(s > tol))
+    if rank < m:
+        raise RankDeficientBasisError(
+            f"sampled basis matrix ({n} samples x {m} functions) has rank {rank} < {m}: the samples "
+            f"of this step do not separate the basis functions (e.g. centres without nearby samples "
+            f"or too large a shape factor); the least-squares fit is not unique",
+            where=where)
+    theta = vt.T @ ((u_.T @ e) / s)
+    resid = e - P @ theta
+    return theta, rank, float(np.sqrt(np.mean(resid**2)))
+
+
+def _weight_value(w, a):
+    return np.full(np.shape(a), float(w)) if np.isscalar(w) else np.asarray(w(a), dtype=float)
+
+
+def norm_optimal_filters(basis, h0: float, W_e=1.0, W_u=0.0, W_du=0.0, n_quad: int = 4001):
+    """``(Q_psi, L_psi)`` of Theorem 3.3, eq. 3.11 (scalars or callables of alpha as weights)."""
+    def wsum(*terms):
+        if all(np.isscalar(t) for _, t in terms):
+            return sum(c * t for c, t in terms)
+        return lambda a: sum(c * _weight_value(t, a) for c, t in terms)
+
+    A = gram_matrix(basis, wsum((h0**2, W_e), (1.0, W_u), (1.0, W_du)), n_quad)
+    B = gram_matrix(basis, wsum((h0**2, W_e), (1.0, W_du)), n_quad)
+    C = gram_matrix(basis, wsum((h0, W_e)), n_quad)
+    if np.linalg.matrix_rank(A) < A.shape[0]:
+        raise RankDeficientBasisError("the weighted Gram matrix of eq. 3.27 is singular: a weight must be "
+                                      "positive on all of [0, 2 pi] and the basis linearly independent")
+    return np.linalg.solve(A, B), np.linalg.solve(A, C)
+
+
+def monotonic_convergence_factor(Q, L, h0: float) -> float:
+    """``sigma_max(Q_psi - L_psi h0)`` of eq. 3.33 (< 1: monotonic convergence)."""
+    return float(np.linalg.norm(np.asarray(Q) - np.asarray(L) * h0, 2))
+
+
+class AlphaBasisILC:
+    """Basis-function alpha-domain ILC (ch. 3), Algorithm 5.2.
+
+    Parameters: ``basis`` (default 30 inverse quadratic RBFs, eta = 1, eq. 3.48),
+    ``h0`` [m/V] model gain, ``W_e`` [1/m^2-ish, relative], ``W_u``, ``W_du``
+    [weights of eq. 3.10; thesis: ``W_e = 1, W_u = 0, W_du = 3.6e-17`` (clamping)
+    or ``4.68e-17`` (walking)].
+
+    ``remove_step_offset`` (default on) subtracts each step's mean error before
+    the fit. A constant added to ``u`` moves neither shear relative to the mover
+    within a step, so it has no effect on the per-step error; the anchored error
+    (zero at the step start) nevertheless contains an offset wherever the basis
+    cannot follow an edge near the start, and with ``Q_psi = I`` (``W_u = 0``)
+    learning that offset makes ``theta_u`` drift without bound while the error
+    stalls. Removing the mean keeps the learned part to what the input can change.
+    """
+
+    def __init__(self, basis=None, h0: float = H0_M_PER_V, W_e=1.0, W_u=0.0, W_du=4.68e-17, n_quad: int = 4001,
+                 remove_step_offset: bool = True):
+        self.remove_step_offset = bool(remove_step_offset)
+        self.basis = basis if basis is not None else RBFBasis("inverse_quadratic", 30, 1.0)
+        self.h0 = float(h0)
+        self.Q, self.L = norm_optimal_filters(self.basis, self.h0, W_e, W_u, W_du, n_quad)
+        self.gamma = monotonic_convergence_factor(self.Q, self.L, self.h0)
+
+    def u_of_alpha(self, theta):
+        """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
+        return lambda a: self.basis(np.asarray(a, float)) @ theta
+
+    def _command(self, theta, task):
+        a = np.asarray(task["alpha"], dtype=float)
+        u = self.u_of_alpha(theta)
+        s1, s2 = split_compensation(u, relative_alpha(a))
+        return u(relative_alpha(a)), s1, s2
+
+    def start(self, task):
+        theta = np.zeros(self.basis.n_basis)
+        u_ff, s1, s2 = self._command(theta, task)
+        return {"theta_u": theta, "theta_e": np.zeros_like(theta), "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
+                "alpha": np.asarray(task["alpha"], float).copy(), "iteration": 0.0, "gamma": self.gamma,
+                "rank_min": float("nan"), "fit_residual_rms": float("nan"), "n_windows": 0.0}
+
+    def update(self, state, trial, next_task):
+        alpha = np.asarray(trial.get("alpha", state["alpha"]), dtype=float)
+        if "e" in trial:
+            e = np.asarray(trial["e"], dtype=float)
+        else:
+            e = np.asarray(trial["reference"], float) - np.asarray(trial["y"], float)
+        windows = window_error(e, alpha)
+        if not windows:
+            raise ValueError("the trial contains no complete step; iterations must span whole steps "
+                             "(Assumption 2.2)")
+        thetas, ranks, resid = [], [], []
+        it = int(state["iteration"])
+        for k, (a_rel, e_win) in enumerate(windows):
+            if self.remove_step_offset:
+                e_win = e_win - e_win.mean()
+            th, rk, rr = fit_error(self.basis, a_rel, e_win, where=f"iteration {it}, step {k}")
+            thetas.append(th)
+            ranks.append(rk)
+            resid.append(rr)
+        theta_e = np.mean(thetas, axis=0)
+        theta_u = self.Q @ state["theta_u"] + self.L @ theta_e          # eq. 3.11
+        u_ff, s1, s2 = self._command(theta_u, next_task)
+        return {"theta_u": theta_u, "theta_e": theta_e, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
+                "alpha": np.asarray(next_task["alpha"], float).copy(), "iteration": float(it + 1),
+                "gamma": self.gamma, "rank_min": float(min(ranks)),
+                "fit_residual_rms": float(np.sqrt(np.mean(np.square(resid)))), "n_windows": float(len(windows))}
