@@ -140,3 +140,15 @@ def windows_rms(windows) -> float:
         raise ValueError("no complete step in the record")
     v = np.concatenate([w for _, w in windows])
     return float(np.sqrt(np.mean(v**2)))
+
+
+def relative_alpha(alpha):
+    """Angle within its step, as :func:`step_windows` assigns it, for every sample.
+
+    ``[0, 2 pi)`` for increasing, ``(0, 2 pi]`` for decreasing angle (a single
+    sample counts as increasing).
+    """
+    a = np.asarray(alpha, dtype=float)
+    forward = a.size < 2 or a[1] > a[0]
+    k = np.floor(a / TWO_PI) if forward else np.ceil(a / TWO_PI) - 1.0
+    return a - TWO_PI * k
