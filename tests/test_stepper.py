@@ -1,0 +1,153 @@
+"""Simulated piezo-stepper (thesis ch. 1 and 4) and its open-loop calibration."""
+
+import numpy as np
+import pytest
+
+from ilcrun.controllers.waveform_enhancement import tracking_error, trend_line_deviation, windows_rms
+from ilcrun.drivers.schedules import alpha_trajectory
+from ilcrun.drivers.stepper import (C_R_M_PER_RAD, PiezoStepper, StepperParams, contact_events, contact_relay,
+                                    experiment_voltages, play_operator, standard_waveforms)
+
+TWO_PI = 2 * np.pi
+
+
+def run(mode, f, n_steps=3, seed=0, stepper=None):
+    st = stepper or PiezoStepper()
+    t, a, fr = alpha_trajectory(f, st.params.fs_hz, n_steps)
+    y = st.simulate(experiment_voltages(a, mode), a, fr, np.random.default_rng(seed))
+    return a, y
+
+
+def test_standard_waveforms_fig_1_3():
+    a = np.linspace(0, TWO_PI, 60001)
+    w = standard_waveforms(a)
+    for ch in ("clamp1", "clamp2", "shear1", "shear2"):
+        assert np.isclose(w[ch].min(), -150) and np.isclose(w[ch].max(), 150)
+        assert np.isclose(w[ch][0], w[ch][-1])  # periodic
+    assert np.isclose(w["clamp1"][0], 0.0) and np.isclose(w["clamp2"][0], 0.0)  # both half extended
+    d1, d2 = np.gradient(w["shear1"], a), np.gradient(w["shear2"], a)
+    ramp = 300.0 / (5 * np.pi / 3)
+    both = (np.mod(a, np.pi) < np.pi / 3 - 0.01) | (np.mod(a, np.pi) > 2 * np.pi / 3 + 0.01)
+    assert np.allclose(d1[both], ramp) and np.allclose(d2[both], ramp)  # eq. 1.4, equal derivatives
+    g1 = (a > np.pi / 3 + 0.01) & (a < 2 * np.pi / 3 - 0.01)
+    assert np.allclose(d1[g1], ramp) and np.all(d2[g1] < -ramp)  # shear 2 resets, group 1 holds
+    assert np.all(w["clamp2"][g1] == -150) and np.all(w["clamp1"][g1] == 150)
+
+
+def test_contact_events_follow_table_4_1_and_flip_for_negative_direction():
+    p = StepperParams()
+    ev = contact_events(p, +1)
+    w = standard_waveforms(np.array([ev["sitoff1"], ev["liftoff1"], ev["sitoff2"], ev["liftoff2"]]))
+    assert np.allclose([w["clamp1"][0], w["clamp1"][1], w["clamp2"][2], w["clamp2"][3]],
+                       [-9.5, -20.5, -16.0, -23.5], atol=0.05)
+    neg = contact_events(p, -1)
+    for k in ev:  # section 4.4: the same clamp moments sit at pi - alpha for f < 0
+        assert np.isclose(np.mod(np.pi - ev[k], TWO_PI), neg[k], atol=1e-3)
+
+
+def test_play_operator_scan_equals_recursion():
+    rng = np.random.default_rng(1)
+    x = np.cumsum(rng.normal(0, 5, 3001))
+    r = np.array([0.0, 3.0, 20.0])
+    p0 = np.array([x[0], x[0] + 1.0, x[0] - 15.0])
+    got = play_operator(x, r, p0)
+    ref = np.empty_like(got)
+    state = p0.copy()
+    for n, xn in enumerate(x):
+        state = np.clip(state, xn - r, xn + r)
+        ref[:, n] = state
+    assert np.allclose(got, ref)
+
+
+def test_contact_relay_has_sitoff_liftoff_hysteresis():
+    v = np.array([-30, -15, -5, -15, -19, -22, -15, -30.0])
+    c = contact_relay(v, on_v=-9.5, off_v=-20.5)
+    assert c.tolist() == [False, False, True, True, True, False, False, False]
+
+
+def test_open_loop_clamping_rms_matches_table_5_2():
+    for f in (1.0, 7.0, 15.0):
+        a, y = run("clamping", f)
+        rms = windows_rms(tracking_error(y, a, 0.0))
+        assert 1.6e-7 < rms < 2.4e-7, (f, rms)  # thesis: 2.0e-7 m
+
+
+def test_open_loop_walking_rms_and_trend_deviation_match_table_5_2():
+    a, y = run("walking", 1.0)
+    rms = windows_rms(tracking_error(y, a, C_R_M_PER_RAD))
+    trend = windows_rms(trend_line_deviation(y, a))
+    assert 2.9e-7 < rms < 4.2e-7, rms        # thesis: 3.5e-7 m
+    assert 5.5e-8 < trend < 1.0e-7, trend    # thesis: 7.4e-8 .. 7.7e-8 m
+
+
+def test_step_size_falls_slightly_with_drive_frequency():
+    slopes = []
+    for f in (1.0, 5.0, 10.0, 20.0):
+        a, y = run("walking", f)
+        slopes.append((y[-1] - y[0]) / (a[-1] - a[0]))
+    assert slopes[0] > slopes[1] > slopes[2] > slopes[3] > 0
+    drop = 1 - slopes[2] / slopes[0]
+    assert 0.02 < drop < 0.12, drop  # Fig. 4.13b: a few percent
+
+
+def test_clamping_disturbance_repeats_in_alpha_not_in_time():
+    a1, y1 = run("clamping", 1.0, seed=1)
+    a5, y5 = run("clamping", 5.0, seed=2)
+    grid = np.linspace(0.1, TWO_PI - 0.1, 200)
+    (r1, e1), = tracking_error(y1, a1, 0.0)[:1]
+    (r5, e5), = tracking_error(y5, a5, 0.0)[:1]
+    d = np.interp(grid, r1, e1) - np.interp(grid, r5, e5)
+    assert np.sqrt(np.mean(d**2)) < 0.05 * np.sqrt(np.mean(e1**2))
+
+
+def test_directionality_flip_and_shift_section_4_4():
+    ap, yp = run("clamping", 1.0)
+    an, yn = run("clamping", -1.0)
+    grid = np.linspace(0.05, TWO_PI - 0.05, 400)
+    (rp, ep), = tracking_error(yp, ap, 0.0)[:1]
+    (rn, en), = tracking_error(yn, an, 0.0)[:1]
+    vp = np.gradient(np.interp(grid, rp, -ep), grid)
+    vn = lambda g: np.interp(np.mod(g, TWO_PI), np.sort(rn), (-en)[np.argsort(rn)])
+    v_neg_flipped = np.gradient(vn(np.pi - grid), grid) * -1  # dd/dalpha at pi - alpha
+    assert np.corrcoef(vp, v_neg_flipped)[0, 1] > 0.95
+    v_neg_same = np.gradient(vn(grid), grid)
+    assert np.corrcoef(vp, v_neg_same)[0, 1] < 0.5  # a compensation for one sign misfits the other
+
+
+def test_negative_walking_disturbance_smaller_than_positive():
+    ap, yp = run("walking", 1.0)
+    an, yn = run("walking", -1.0)
+    assert windows_rms(trend_line_deviation(yn, an)) < windows_rms(trend_line_deviation(yp, ap))
+    assert yn[-1] < -5e-6 < 5e-6 < yp[-1]  # three steps of ~2 um, backwards for f < 0
+
+
+def test_encoder_quantisation_and_determinism():
+    st = PiezoStepper(StepperParams(encoder_resolution_nm=5.0))
+    a, y = run("walking", 3.0, stepper=st, seed=7)
+    _, y2 = run("walking", 3.0, stepper=st, seed=7)
+    assert np.array_equal(y, y2)
+    assert np.allclose(np.round(y / 5e-9) * 5e-9, y, atol=1e-15)
+    assert np.isclose(st.params.fs_hz, 10_000.0)
+
+
+def test_hysteresis_bends_the_mover_velocity_in_walking():
+    ideal = PiezoStepper(StepperParams(hyst_radii_v=(), hyst_weights=(), hyst_w0=1.0, noise_nm=0.0,
+                                       encoder_resolution_nm=0.0, slip_pos=(0.0, 0.0),
+                                       tilt_sitoff_m=(0.0, 0.0), tilt_liftoff_m=(0.0, 0.0)))
+    hyst = PiezoStepper(StepperParams(noise_nm=0.0, encoder_resolution_nm=0.0, slip_pos=(0.0, 0.0),
+                                      tilt_sitoff_m=(0.0, 0.0), tilt_liftoff_m=(0.0, 0.0)))
+    a, y0 = run("walking", 1.0, stepper=ideal)
+    _, y1 = run("walking", 1.0, stepper=hyst)
+    assert windows_rms(trend_line_deviation(y0, a)) < 1e-10  # constant rate without hysteresis
+    assert windows_rms(trend_line_deviation(y1, a)) > 2e-9
+
+
+def test_bad_inputs_raise():
+    st = PiezoStepper()
+    a = np.linspace(0, 1, 10)
+    with pytest.raises(ValueError):
+        st.simulate({"clamp1": a}, a, 1.0, np.random.default_rng(0))
+    with pytest.raises(ValueError):
+        StepperParams(tilt_sitoff_m=(1e-7, 0.0))
+    with pytest.raises(ValueError):
+        experiment_voltages(a, "running")
