@@ -17,9 +17,11 @@ Per iteration ``j``:
 5. the next input ``u = psi^T theta_u`` (eq. 3.4) is sampled on the next task's
    angles and split into the two shear waveforms (eq. 5.1).
 
-``gamma = sigma_max(Q_psi - L_psi h0)`` (eq. 3.33) is reported in the state;
-Theorem 3.4: ``gamma < 1`` (monotonic convergence of the parameters) whenever
-``W_e`` or ``W_u`` is positive everywhere and the basis is linearly independent.
+``gamma = sigma_max(Q_psi - L_psi h0)`` (eq. 3.33) is reported in the state,
+with ``rho``, the spectral radius. Theorem 3.4 claims ``gamma < 1`` whenever
+``W_e`` or ``W_u`` is positive everywhere and the basis is linearly independent;
+that holds for scalar weights, while for weight functions only ``rho < 1`` is
+guaranteed (see :func:`convergence_spectral_radius`).
 
 Contract: ``start(task) -> state`` and ``update(state, trial, next_task) ->
 state``; ``task`` has ``alpha`` (and ``t_s``, ``drive_hz``, ``reference``),
@@ -97,8 +99,23 @@ def norm_optimal_filters(basis, h0: float, W_e=1.0, W_u=0.0, W_du=0.0, n_quad: i
 
 
 def monotonic_convergence_factor(Q, L, h0: float) -> float:
-    """``sigma_max(Q_psi - L_psi h0)`` of eq. 3.33 (< 1: monotonic convergence)."""
+    """``sigma_max(Q_psi - L_psi h0)`` of eq. 3.33 (< 1: monotonic convergence in the 2-norm)."""
     return float(np.linalg.norm(np.asarray(Q) - np.asarray(L) * h0, 2))
+
+
+def convergence_spectral_radius(Q, L, h0: float) -> float:
+    """Spectral radius of ``Q_psi - L_psi h0`` (< 1: convergence).
+
+    With the filters of eq. 3.11, ``Q_psi - L_psi h0 = (A + B)^-1 B`` (eq. 3.35)
+    with ``A = int (h0^2 W_e + W_u) psi psi^T > 0`` and ``B = int W_du psi psi^T >= 0``.
+    Its eigenvalues lie in ``[0, 1)``, so the iteration converges and is monotone
+    in the norm weighted by ``A + B``. Its largest *singular value* (eq. 3.33) is
+    below 1 when the weights are scalars (then it is ``W_du / (h0^2 W_e + W_u +
+    W_du)``), but for weight *functions* on a poorly conditioned basis it can
+    exceed 1 (the tests show a case), so Theorem 3.4's 2-norm claim needs scalar
+    weights; both numbers are reported.
+    """
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(Q) - np.asarray(L) * h0))))
 
 
 class AlphaBasisILC:
@@ -125,6 +142,7 @@ class AlphaBasisILC:
         self.h0 = float(h0)
         self.Q, self.L = norm_optimal_filters(self.basis, self.h0, W_e, W_u, W_du, n_quad)
         self.gamma = monotonic_convergence_factor(self.Q, self.L, self.h0)
+        self.rho = convergence_spectral_radius(self.Q, self.L, self.h0)
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
@@ -140,7 +158,7 @@ class AlphaBasisILC:
         theta = np.zeros(self.basis.n_basis)
         u_ff, s1, s2 = self._command(theta, task)
         return {"theta_u": theta, "theta_e": np.zeros_like(theta), "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
-                "alpha": np.asarray(task["alpha"], float).copy(), "iteration": 0.0, "gamma": self.gamma,
+                "alpha": np.asarray(task["alpha"], float).copy(), "iteration": 0.0, "gamma": self.gamma, "rho": self.rho,
                 "rank_min": float("nan"), "fit_residual_rms": float("nan"), "n_windows": 0.0}
 
     def update(self, state, trial, next_task):
@@ -167,5 +185,5 @@ class AlphaBasisILC:
         u_ff, s1, s2 = self._command(theta_u, next_task)
         return {"theta_u": theta_u, "theta_e": theta_e, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
                 "alpha": np.asarray(next_task["alpha"], float).copy(), "iteration": float(it + 1),
-                "gamma": self.gamma, "rank_min": float(min(ranks)),
+                "gamma": self.gamma, "rho": self.rho, "rank_min": float(min(ranks)),
                 "fit_residual_rms": float(np.sqrt(np.mean(np.square(resid)))), "n_windows": float(len(windows))}
