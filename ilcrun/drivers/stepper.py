@@ -78,8 +78,14 @@ With the error of Definitions 1.1/1.2 re-zeroed per step
   1 to 10 Hz (Fig. 4.13b) and the 1-9 Hz slope spread is of the order of the
   thesis' converged walking error (5.5e-8 m, which it attributes to this slope).
 
-The values and the measured open-loop RMS are asserted in ``tests/test_stepper.py``.
-The ILC outcomes were not used for tuning.
+Result with the defaults (3 steps, seed 0): clamping RMS(e) 2.03e-7 m at 1, 9
+and 30 Hz; walking at 1 Hz RMS(e) 3.55e-7 m, trend-line deviation 8.1e-8 m,
+slope 3.56e-7 m/rad (1 Hz) falling to 3.36e-7 (9 Hz) and 3.24e-7 (30 Hz). To
+reach 3.5e-7 with a per-step error the open-loop slope must sit ~19 % above
+``c_r``; the thesis does not give the measured slope, so this is a fitted
+choice, not a thesis number. Negative walking: RMS(e) 2.0e-7, trend 7.4e-8
+(smaller than positive, section 4.2.2). The bands are asserted in
+``tests/test_stepper.py``. ILC outcomes were not used for tuning.
 """
 
 from __future__ import annotations
