@@ -15,6 +15,10 @@ _LAZY = {
     "open_run": "ilcrun.reader:open_run",
     "open_driver": "ilcrun.drivers:open_driver",
     "load_profile": "ilcrun.drivers.profile:load_profile",
+    "rms_convergence": "ilcrun.analysis.run:rms_convergence",
+    "wvd_report": "ilcrun.analysis.run:wvd_report",
+    "dwt_report": "ilcrun.analysis.run:dwt_report",
+    "dwt_locations": "ilcrun.analysis.run:dwt_locations",
 }
 
 __all__ = ["__version__", *_LAZY]

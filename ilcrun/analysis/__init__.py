@@ -5,6 +5,7 @@ Pure functions (arrays in, arrays out).  Plotting lives in
 package does not import matplotlib.
 """
 
+from ilcrun.analysis.run import dwt_locations, dwt_report, rms_convergence, wvd_report
 from ilcrun.analysis.tfr import (
     analytic_signal,
     energy_bands,
@@ -33,4 +34,8 @@ __all__ = [
     "coefficient_to_sample",
     "modulus_maximum_curve",
     "high_frequency_locations",
+    "rms_convergence",
+    "wvd_report",
+    "dwt_report",
+    "dwt_locations",
 ]

@@ -36,7 +36,8 @@ def _save(fig, path):
     return path
 
 
-def plot_wvd(e, fs, tfr, t_s, f_hz, if_hz, eds, path, title="WVD analysis of tracking error"):
+def plot_wvd(e, fs, tfr, t_s, f_hz, if_hz, eds, path, title="WVD analysis of tracking error",
+             error_label="error"):
     """Four-panel WVD analysis of an error record, like Lee et al. (2008) Fig. 8.
 
     (a) the error record over time, (b) the instantaneous-frequency estimate
@@ -44,7 +45,8 @@ def plot_wvd(e, fs, tfr, t_s, f_hz, if_hz, eds, path, title="WVD analysis of tra
     distribution (e.g. the SPWVD, eq. 39) as an image; time in s, frequency
     in Hz.  Arguments are the outputs of :func:`~ilcrun.analysis.wigner_ville`,
     :func:`~ilcrun.analysis.instantaneous_frequency` and
-    :func:`~ilcrun.analysis.energy_density`.
+    :func:`~ilcrun.analysis.energy_density`.  ``error_label`` is the y label
+    of panel (a), e.g. ``"error [V]"``.
     """
     e = np.asarray(e, dtype=float)
     tfr = np.asarray(tfr, dtype=float)
@@ -54,7 +56,7 @@ def plot_wvd(e, fs, tfr, t_s, f_hz, if_hz, eds, path, title="WVD analysis of tra
     ax = fig.subplots(2, 2)
     t_e = np.arange(e.size) / float(fs)
     ax[0, 0].plot(t_e, e, lw=0.8)
-    ax[0, 0].set(title="(a) error record", xlabel="time [s]", ylabel="error")
+    ax[0, 0].set(title="(a) error record", xlabel="time [s]", ylabel=error_label)
     ax[0, 1].plot(t_s, if_hz, lw=0.8)
     ax[0, 1].set(title="(b) instantaneous frequency (eq. 37)", xlabel="time [s]",
                  ylabel="frequency [Hz]", ylim=(0, fs / 2))
@@ -97,7 +99,8 @@ def plot_dwt(details, ranges, path, title="Wavelet detail coefficients"):
     return _save(fig, path)
 
 
-def plot_modulus_maxima(curve, locations, path, title="Smoothed modulus-maximum curve"):
+def plot_modulus_maxima(curve, locations, path, title="Smoothed modulus-maximum curve",
+                        ylabel="|cD| at modulus maxima"):
     """Modulus-maximum curve with the located peaks, like Feng et al. (2017) Fig. 5.
 
     ``curve`` is the output of :func:`~ilcrun.analysis.modulus_maximum_curve`
@@ -123,6 +126,6 @@ def plot_modulus_maxima(curve, locations, path, title="Smoothed modulus-maximum 
         for i, (lx, ly) in enumerate(zip(locations, yl), start=1):
             ax.annotate(f"t{i}={int(lx)}", (lx, ly), textcoords="offset points", xytext=(0, 6),
                         ha="center", fontsize=8)
-    ax.set(title=title, xlabel=xlabel, ylabel="|cD| at modulus maxima")
+    ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
     ax.legend(loc="upper right")
     return _save(fig, path)

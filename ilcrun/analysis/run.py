@@ -1,0 +1,259 @@
+"""Analysis of a recorded run: convergence, WVD and DWT reports per iteration.
+
+These functions take a run (a :class:`ilcrun.reader.Run` or a path to one)
+and return plain dicts of numbers and arrays; ``ilcrun analyze`` only wraps
+them and draws the figures.  Nothing here writes to the run file.
+
+* :func:`rms_convergence` - per-iteration RMS / MAX (Lee et al. 2008, Fig. 12),
+  the reference id and drive frequency of each iteration and where they changed.
+* :func:`wvd_report` - the WVD / PWVD / SPWVD of one error record with its
+  instantaneous frequency, energy density spectrum and energy bands (Lee Fig. 8).
+* :func:`dwt_report` - detail coefficients with their Hz ranges, the
+  modulus-maximum curve and the high-frequency locations (Feng et al. 2017,
+  Fig. 4 and 5).
+* :func:`dwt_locations` - the high-frequency locations over several
+  iterations (Feng Fig. 15).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_frequency, wigner_ville
+from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
+from ilcrun.errors import IlcrunError
+
+__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations"]
+
+DEFAULT_MAX_TIMES = 1024
+DEFAULT_N_FREQ = 1024
+
+
+def _open(run):
+    if isinstance(run, (str, os.PathLike)):
+        from ilcrun.reader import open_run
+
+        return open_run(run)
+    return run
+
+
+def _float_or_none(v):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(v) else v
+
+
+def _drive_frequencies(run, reference_id):
+    """Drive frequency [Hz] of each iteration from the resolved config (NaN if the trajectory has none)."""
+    cfg = run.config or {}
+    base = cfg.get("trajectory") or {}
+    schedule = cfg.get("schedule") or []
+    out = np.full(len(reference_id), np.nan)
+    for i, rid in enumerate(reference_id):
+        traj = base
+        if 0 < rid <= len(schedule):
+            traj = schedule[rid - 1].get("trajectory") or base
+        f = _float_or_none(traj.get("frequency_hz"))
+        out[i] = np.nan if f is None else f
+    return out
+
+
+def _changes(values):
+    """Iterations (positions > 0) where ``values`` differ from the previous entry."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return np.zeros(0, dtype=int)
+    a, b = v[1:], v[:-1]
+    diff = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    return np.flatnonzero(diff) + 1
+
+
+def rms_convergence(run) -> dict:
+    """Per-iteration tracking-error RMS and MAX of a run (Lee et al. 2008, Fig. 12).
+
+    Returns a dict of arrays with one entry per completed iteration:
+    ``iteration``, ``rms_v``, ``max_v`` (sensor V), ``rms_um``, ``max_um``,
+    ``rms_pct``, ``max_pct`` (% of stroke), ``clipped``, ``saturated``,
+    ``reference_id``, ``drive_frequency_hz``; the iterations where the
+    schedule changed the reference (``reference_changes``) or the drive
+    frequency (``frequency_changes``); and the scalars ``name``, ``status``,
+    ``fs_hz``, ``stroke_um``, ``noise_floor_v``, ``noise_floor_um``,
+    ``noise_floor_pct`` (``None`` when the rig's noise floor is unknown).
+    """
+    run = _open(run)
+    s = run.summary
+    n = len(s.get("iteration", []))
+    out = {"name": run.name, "status": run.status, "path": str(run.path)}
+    for k in ("iteration", "clipped", "saturated", "reference_id"):
+        out[k] = np.asarray(s.get(k, np.zeros(n)), dtype=int)
+    for k in ("rms_v", "max_v", "rms_um", "max_um", "rms_pct", "max_pct"):
+        out[k] = np.asarray(s.get(k, np.full(n, np.nan)), dtype=float)
+    out["drive_frequency_hz"] = _drive_frequencies(run, out["reference_id"])
+    out["reference_changes"] = out["iteration"][_changes(out["reference_id"])]
+    out["frequency_changes"] = out["iteration"][_changes(out["drive_frequency_hz"])]
+    for k in ("fs_hz", "stroke_um", "noise_floor_v", "noise_floor_um", "noise_floor_pct"):
+        out[k] = _float_or_none(run.attrs.get(k))
+    return out
+
+
+def _iteration(run, iteration):
+    n = len(run.iterations)
+    if n == 0:
+        raise IlcrunError(f"{run.path} holds no completed iteration yet")
+    i = int(iteration)
+    if not 0 <= i < n:
+        raise IlcrunError(f"iteration {i} is not in {run.path} (it holds 0..{n - 1})")
+    it = run.iterations[i]
+    if it.e.size == 0:
+        raise IlcrunError(f"iteration {i} of {run.path} has no error record")
+    return it
+
+
+def _fs(run):
+    fs = _float_or_none(run.attrs.get("fs_hz"))
+    if not fs or fs <= 0:
+        raise IlcrunError(f"{run.path} has no valid fs_hz attribute")
+    return fs
+
+
+def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq=None,
+               time_window=None, freq_window=None, threshold=0.02) -> dict:
+    """Time-frequency analysis of the error of one iteration (Lee et al. 2008, Fig. 8).
+
+    Parameters
+    ----------
+    run : Run or path
+    iteration : int
+    kind : {"wvd", "pwvd", "spwvd"}
+        See :func:`ilcrun.analysis.wigner_ville`.
+    max_times : int
+        At most this many evaluation times, evenly spaced over the record
+        (time decimation; the columns kept are exact).  ``None`` keeps all.
+    n_freq : int, optional
+        Frequency bins over ``[0, fs/2)``; default ``min(N, 1024)``.
+    time_window, freq_window : int, optional
+        Odd Hamming window lengths (SPWVD time smoothing, PWVD / SPWVD lag
+        window); default those of :func:`wigner_ville` for ``n_freq``.
+    threshold : float
+        Relative EDS level that defines an energy band (:func:`energy_bands`).
+
+    Returns
+    -------
+    dict with ``tfr`` (n_freq x T), ``t_s``, ``f_hz``, ``times`` (sample
+    indices), ``if_hz`` (eq. 37), ``eds`` (eq. 38), ``e_v`` and ``t`` (the
+    record), ``bands`` (list of dicts ``f_lo_hz, f_hi_hz, f_lo_fs, f_hi_fs,
+    share`` - of the EDS energy - and ``periodogram_share`` - of the
+    record's periodogram energy in the same Hz range, a cross-check) and the parameters used (``kind, n_freq, time_window,
+    freq_window, max_times, fs_hz, iteration, reference_id, name``).
+    """
+    run = _open(run)
+    it = _iteration(run, iteration)
+    fs = _fs(run)
+    e = np.asarray(it.e, dtype=float)
+    n = e.size
+    m = int(n_freq) if n_freq else min(n, DEFAULT_N_FREQ)
+    if max_times is None or int(max_times) >= n:
+        times = np.arange(n)
+    else:
+        if int(max_times) < 2:
+            raise IlcrunError(f"max_times must be >= 2, got {max_times!r}")
+        times = np.unique(np.rint(np.linspace(0, n - 1, int(max_times))).astype(int))
+    try:
+        tfr, t_s, f_hz = wigner_ville(e, fs, kind=kind, time_window=time_window, freq_window=freq_window,
+                                      n_freq=m, times=times)
+    except ValueError as exc:
+        raise IlcrunError(str(exc)) from None
+    if_hz = instantaneous_frequency(tfr, f_hz)
+    eds = energy_density(tfr, f_hz, times=times)
+    # Cross-check of each band against the periodogram of the record: the
+    # EDS of a distribution on the half-band axis wraps the smoothed image of
+    # a strong component near 0 Hz onto the top of the axis (near fs/2).
+    spec = np.abs(np.fft.rfft(e)) ** 2
+    f_spec = np.fft.rfftfreq(n, 1.0 / fs)
+    spec_total = spec.sum() or 1.0
+    bands = []
+    for lo, hi, share in energy_bands(f_hz, eds, threshold=threshold):
+        df = f_hz[1] - f_hz[0] if f_hz.size > 1 else 0.0
+        sel = (f_spec >= lo - df / 2) & (f_spec <= hi + df / 2)
+        bands.append({"f_lo_hz": lo, "f_hi_hz": hi, "f_lo_fs": lo / fs, "f_hi_fs": hi / fs, "share": share,
+                      "periodogram_share": float(spec[sel].sum() / spec_total)})
+    return {"name": run.name, "iteration": int(it.index),
+            "reference_id": int(it.metrics.get("reference_id", 0)), "fs_hz": fs, "kind": kind,
+            "n_samples": int(n), "n_freq": m, "max_times": None if max_times is None else int(max_times),
+            "time_window": time_window, "freq_window": freq_window, "threshold": threshold,
+            "t": np.asarray(it.t, dtype=float), "e_v": e, "times": times, "t_s": t_s, "f_hz": f_hz,
+            "tfr": tfr, "if_hz": if_hz, "eds": eds, "bands": bands}
+
+
+def _dwt_args(level, depth):
+    if int(level) > int(depth):
+        raise IlcrunError(f"detail level {level} exceeds the decomposition depth {depth}")
+
+
+def dwt_report(run, iteration, level=2, count=5, wavelet="db1", depth=4) -> dict:
+    """Wavelet analysis of the error of one iteration (Feng et al. 2017, Fig. 4 and 5).
+
+    ``depth`` stages of DWT (``p``); ``level`` is the detail ``cD_q`` whose
+    smoothed modulus-maximum curve locates the ``count`` strongest
+    high-frequency regions (Feng uses ``p = 4``, ``q = 2``).
+
+    Returns a dict with ``details`` (``{"cD1": array, ...}``), ``cA``,
+    ``ranges_hz`` (``{"cD1": (lo, hi), ..., "cA<p>": (lo, hi)}``), ``curve_n``
+    (sample position of each ``cD_q`` coefficient), ``curve``, ``level``,
+    ``locations`` (sample indices), ``locations_s`` and the record ``t``,
+    ``e_v``.
+    """
+    run = _open(run)
+    it = _iteration(run, iteration)
+    fs = _fs(run)
+    _dwt_args(level, depth)
+    e = np.asarray(it.e, dtype=float)
+    try:
+        details, ca, ranges = dwt_details(e, fs, wavelet=wavelet, level=depth)
+        curve_n, curve, q = modulus_maximum_curve(e, fs, level=level, wavelet=wavelet,
+                                                  decomposition_level=depth)
+        loc = high_frequency_locations(e, fs, level=level, count=count, wavelet=wavelet,
+                                       decomposition_level=depth)
+    except ValueError as exc:
+        raise IlcrunError(str(exc)) from None
+    return {"name": run.name, "iteration": int(it.index),
+            "reference_id": int(it.metrics.get("reference_id", 0)), "fs_hz": fs, "wavelet": wavelet,
+            "depth": int(depth), "level": int(q), "count": int(count),
+            "t": np.asarray(it.t, dtype=float), "e_v": e, "details": details, "cA": ca,
+            "ranges_hz": {k: (float(a), float(b)) for k, (a, b) in ranges.items()},
+            "curve_n": curve_n, "curve": curve, "locations": loc, "locations_s": loc / fs}
+
+
+def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> dict:
+    """High-frequency locations of several iterations (Feng et al. 2017, Fig. 15).
+
+    Returns ``iterations``, ``reference_id``, ``locations`` (an
+    ``len(iterations) x count`` int array, ``-1`` where an iteration has fewer
+    locations), ``locations_s`` (NaN there), ``curves`` (one smoothed
+    modulus-maximum curve per iteration) with ``curve_n``, and the
+    parameters.
+    """
+    run = _open(run)
+    its = [int(i) for i in iterations]
+    if not its:
+        raise IlcrunError("no iterations to compare")
+    fs = _fs(run)
+    count = int(count)
+    locs = np.full((len(its), count), -1, dtype=int)
+    rids, curves, curve_n = [], [], None
+    for row, i in enumerate(its):
+        rep = dwt_report(run, i, level=level, count=count, wavelet=wavelet, depth=depth)
+        locs[row, : rep["locations"].size] = rep["locations"]
+        rids.append(rep["reference_id"])
+        curves.append(rep["curve"])
+        curve_n = rep["curve_n"] if curve_n is None else curve_n
+        level_used = rep["level"]
+    locs_s = np.where(locs >= 0, locs / fs, np.nan)
+    return {"name": run.name, "fs_hz": fs, "wavelet": wavelet, "depth": int(depth), "level": level_used,
+            "count": count, "iterations": np.asarray(its), "reference_id": np.asarray(rids),
+            "locations": locs, "locations_s": locs_s, "curve_n": curve_n, "curves": curves}

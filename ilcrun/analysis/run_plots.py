@@ -1,0 +1,92 @@
+"""Figures of a run's analysis: convergence (Lee et al. 2008, Fig. 12) and
+high-frequency locations over iterations (Feng et al. 2017, Fig. 15).
+
+Like :mod:`ilcrun.analysis.plots`: Agg canvas without pyplot, format from the
+extension of ``path``; each function returns the path written.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcrun.analysis.plots import _figure, _save
+
+__all__ = ["plot_convergence", "plot_locations"]
+
+
+def plot_convergence(conv, path, log=False, title=None):
+    """RMS error in % of stroke vs iteration, like Lee et al. (2008) Fig. 12.
+
+    ``conv`` is the output of :func:`~ilcrun.analysis.run.rms_convergence`.
+    Draws the rig's noise floor as a horizontal line when known and a
+    vertical mark at every iteration where the schedule changed the
+    reference or the drive frequency.
+    """
+    it = np.asarray(conv["iteration"])
+    fig = _figure((8, 4.5))
+    ax = fig.subplots()
+    ax.plot(it, conv["rms_pct"], "o-", ms=3, lw=1.0, label="RMS error")
+    nf = conv.get("noise_floor_pct")
+    if nf is not None and np.isfinite(nf):
+        ax.axhline(nf, color="C2", ls="--", lw=1.0, label=f"noise floor {nf:.3g} %")
+    ref = set(int(i) for i in conv.get("reference_changes", []))
+    frq = set(int(i) for i in conv.get("frequency_changes", []))
+    first = True
+    for i in sorted(ref | frq):
+        what = "reference and frequency" if i in ref and i in frq else ("frequency" if i in frq else "reference")
+        ax.axvline(i - 0.5, color="C3", ls=":", lw=1.2, label="schedule change" if first else None)
+        ax.annotate(f"{what} change @ {i}", (i - 0.5, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -3), textcoords="offset points", rotation=90, va="top", fontsize=7,
+                    color="C3")
+        first = False
+    if log:
+        ax.set_yscale("log")
+    ax.set(xlabel="iteration", ylabel="RMS error [% of stroke]",
+           title=title or f"{conv.get('name', 'run')}: RMS tracking error vs iteration")
+    if it.size:
+        ax.set_xlim(it.min() - 0.5, it.max() + 0.5)
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(loc="upper right")
+    return _save(fig, path)
+
+
+def plot_locations(loc, path, title=None):
+    """High-frequency locations over iterations, like Feng et al. (2017) Fig. 15.
+
+    ``loc`` is the output of :func:`~ilcrun.analysis.run.dwt_locations`:
+    (a) each location ``t1..tn`` (time in s) against the iteration, (b) the
+    smoothed modulus-maximum curves of the iterations with their locations.
+    """
+    its = np.asarray(loc["iterations"])
+    ls = np.asarray(loc["locations_s"], dtype=float)
+    fs = float(loc["fs_hz"])
+    fig = _figure((9, 7))
+    fig.suptitle(title or f"{loc.get('name', 'run')}: high-frequency locations (cD{loc['level']}), "
+                          f"iterations {its.min()}-{its.max()}")
+    ax = fig.subplots(2, 1)
+    for j in range(ls.shape[1]):
+        ax[0].plot(its, ls[:, j], "o-", ms=4, lw=0.8, label=f"t{j + 1}")
+    ax[0].set(xlabel="iteration", ylabel="location [s]", title="(a) locations vs iteration")
+    ax[0].grid(True, alpha=0.3)
+    ax[0].legend(loc="upper right", fontsize=7, ncol=min(ls.shape[1], 6))
+    cmap = _cmap(len(its))
+    for row, (i, curve) in enumerate(zip(its, loc["curves"])):
+        n = np.asarray(loc["curve_n"], dtype=float)
+        curve = np.asarray(curve, dtype=float)
+        if n.size != curve.size:  # a reference of another length
+            n = np.linspace(0, 2.0 ** loc["level"] * curve.size, curve.size)
+        ax[1].plot(n / fs, curve, lw=0.8, color=cmap[row], label=f"iteration {i}")
+        good = ls[row][np.isfinite(ls[row])]
+        ax[1].plot(good, np.interp(good, n / fs, curve), "v", color=cmap[row], ms=5)
+    ax[1].set(xlabel="time [s]", ylabel=f"|cD{loc['level']}| envelope [V]",
+              title="(b) smoothed modulus-maximum curves with locations")
+    if len(its) <= 12:
+        ax[1].legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
+def _cmap(n):
+    from matplotlib import colormaps
+
+    cm = colormaps["viridis"]
+    return [cm(x) for x in np.linspace(0.0, 0.9, max(n, 1))]
