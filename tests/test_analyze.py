@@ -116,6 +116,11 @@ def test_wvd_bounded_options_and_text(lee_runs, cli, tmp_path):
     assert "100 times x 128 bins" in out and "f_lo/fs" in out
     assert (tmp_path / "w.pdf").read_bytes()[:4] == b"%PDF" and (tmp_path / "w.npz").exists()
     assert np.load(tmp_path / "w.npz")["tfr"].shape == (128, 100)
+    code, out, err = cli("analyze", run, "wvd", "-i", 2, "--remove-mean", "--json", "--no-figure")
+    data = json.loads(out)
+    assert code == 0 and data["remove_mean"] is True
+    assert [b["share"] for b in data["bands"]] == pytest.approx(
+        [b["share"] for b in wvd_report(run, 2, remove_mean=True)["bands"]])
     code, _, err = cli("analyze", run, "wvd", "-i", 3, "--n-freq", 64, "--freq-window", 101, "--no-figure")
     assert code == 2 and len(err.strip().splitlines()) == 1
 

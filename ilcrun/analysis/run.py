@@ -122,7 +122,7 @@ def _fs(run):
 
 
 def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq=None,
-               time_window=None, freq_window=None, threshold=0.02) -> dict:
+               time_window=None, freq_window=None, threshold=0.02, remove_mean=False) -> dict:
     """Time-frequency analysis of the error of one iteration (Lee et al. 2008, Fig. 8).
 
     Parameters
@@ -141,6 +141,11 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
         window); default those of :func:`wigner_ville` for ``n_freq``.
     threshold : float
         Relative EDS level that defines an energy band (:func:`energy_bands`).
+    remove_mean : bool
+        Subtract the record's mean first.  A DC offset in the error sits at
+        bin 0, and the lag-window smoothing spreads it circularly onto the top
+        bins (just below fs/2), where it shows as a spurious band; the
+        ``periodogram_share`` of such a band is near 0.
 
     Returns
     -------
@@ -155,6 +160,8 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
     it = _iteration(run, iteration)
     fs = _fs(run)
     e = np.asarray(it.e, dtype=float)
+    if remove_mean:
+        e = e - e.mean()
     n = e.size
     m = int(n_freq) if n_freq else min(n, DEFAULT_N_FREQ)
     if max_times is None or int(max_times) >= n:
@@ -186,7 +193,8 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
             "reference_id": int(it.metrics.get("reference_id", 0)), "fs_hz": fs, "kind": kind,
             "n_samples": int(n), "n_freq": m, "max_times": None if max_times is None else int(max_times),
             "time_window": time_window, "freq_window": freq_window, "threshold": threshold,
-            "t": np.asarray(it.t, dtype=float), "e_v": e, "times": times, "t_s": t_s, "f_hz": f_hz,
+            "remove_mean": bool(remove_mean), "t": np.asarray(it.t, dtype=float), "e_v": e, "times": times,
+            "t_s": t_s, "f_hz": f_hz,
             "tfr": tfr, "if_hz": if_hz, "eds": eds, "bands": bands}
 
 

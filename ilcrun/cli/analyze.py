@@ -280,20 +280,22 @@ max-times doubles (8 MB with the defaults) plus working blocks of bounded size.
               help="PWVD/SPWVD lag Hamming window, odd number of lags, <= n-freq  [default: n-freq/4].")
 @click.option("--threshold", type=click.FloatRange(0, 1, min_open=True, max_open=True), default=0.02,
               show_default=True, help="EDS level, relative to its peak, that bounds an energy band.")
+@click.option("--remove-mean", is_flag=True,
+              help="Subtract the error's mean first (a DC offset otherwise shows as a band just below fs/2).")
 @_figure_options
 @click.pass_context
-def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, as_json, out,
-            figure, out_dir, no_figure):
+def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, remove_mean, as_json,
+            out, figure, out_dir, no_figure):
     from ilcrun.analysis.run import wvd_report
 
     run, out_dir, no_figure = _settings(ctx, out_dir, no_figure)
     _check_figure_path(figure)
     k = _default_iteration(run, iteration)
     rep = wvd_report(run, k, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
-                     freq_window=freq_window, threshold=threshold)
+                     freq_window=freq_window, threshold=threshold, remove_mean=remove_mean)
     numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "kind", "n_samples",
                                          "n_freq", "max_times", "time_window", "freq_window", "threshold",
-                                         "bands", "t_s", "f_hz", "if_hz", "eds")}
+                                         "remove_mean", "bands", "t_s", "f_hz", "if_hz", "eds")}
     arrays = {key: rep[key] for key in ("tfr", "t_s", "f_hz", "times", "if_hz", "eds", "t", "e_v")}
     outs = _Outputs(run, out_dir, no_figure)
 
