@@ -122,7 +122,7 @@ def _fs(run):
 
 
 def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq=None,
-               time_window=None, freq_window=None, threshold=0.02, remove_mean=False) -> dict:
+               time_window=None, freq_window=None, threshold=0.02, remove_mean=True) -> dict:
     """Time-frequency analysis of the error of one iteration (Lee et al. 2008, Fig. 8).
 
     Parameters
@@ -142,7 +142,7 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
     threshold : float
         Relative EDS level that defines an energy band (:func:`energy_bands`).
     remove_mean : bool
-        Subtract the record's mean first.  A DC offset in the error sits at
+        Subtract the record's mean first (default).  A DC offset in the error sits at
         bin 0, and the lag-window smoothing spreads it circularly onto the top
         bins (just below fs/2), where it shows as a spurious band; the
         ``periodogram_share`` of such a band is near 0.

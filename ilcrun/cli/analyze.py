@@ -280,8 +280,9 @@ max-times doubles (8 MB with the defaults) plus working blocks of bounded size.
               help="PWVD/SPWVD lag Hamming window, odd number of lags, <= n-freq  [default: n-freq/4].")
 @click.option("--threshold", type=click.FloatRange(0, 1, min_open=True, max_open=True), default=0.02,
               show_default=True, help="EDS level, relative to its peak, that bounds an energy band.")
-@click.option("--remove-mean", is_flag=True,
-              help="Subtract the error's mean first (a DC offset otherwise shows as a band just below fs/2).")
+@click.option("--remove-mean/--keep-mean", default=True, show_default=True,
+              help="Subtract the error's mean first. The discrete WVD's frequency axis is periodic over "
+                   "fs/2, so a DC offset smoothed by the lag window would also show as a band just below fs/2.")
 @_figure_options
 @click.pass_context
 def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, remove_mean, as_json,
