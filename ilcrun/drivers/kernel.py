@@ -10,9 +10,13 @@ With a feedback law C(z) the command is ``u(n) = u_ff(n) + C(z)[r(n) - y(n)]``,
 closed inside the trial; the plant is strictly proper, so y(n) depends only on
 commands before n and the loop has no algebraic loop.
 
-:func:`open_loop` is vectorized (``scipy.signal.lfilter``); :func:`closed_loop`
-steps sample by sample through :func:`closed_loop_kernel`, written in plain
-loops over float arrays so a compiler can take it as it is.
+:func:`open_loop` is vectorized (``scipy.signal.lfilter``) except for the two
+recursions that cannot be (the slew limit and the Bouc-Wen hysteresis);
+:func:`closed_loop` steps sample by sample through :func:`closed_loop_kernel`.
+The loop kernels (:func:`closed_loop_kernel`, :func:`slew_limit_kernel`,
+:func:`bouc_wen_kernel`) are written in plain loops over float arrays: each is the
+pure-Python reference and, through :func:`ilcrun._jit.compiled`, the numba-compiled
+code that runs (cached on disk, compiled on first use). One kernel serves every rig.
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+
+from ilcrun._jit import compiled
 
 
 @dataclass(frozen=True)
@@ -97,23 +102,35 @@ def limit_command(u, lo: float, hi: float, slew_step: float, u0: float = 0.0):
     u = np.asarray(u, float)
     out = np.clip(u, lo, hi)
     if np.isfinite(slew_step) and out.size and np.any(np.abs(np.diff(out, prepend=u0)) > slew_step):
-        prev = u0
-        for n in range(out.size):
-            v = min(max(out[n], prev - slew_step), prev + slew_step)
-            out[n] = v
-            prev = v
+        slew_limit_jit(out, float(u0), float(slew_step))
     return out, int(np.count_nonzero(out != u))
 
 
-def bouc_wen(v, alpha: float, beta: float, gamma: float):
-    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n)."""
-    h = np.empty_like(v)
-    hp, vp = 0.0, 0.0
-    for n in range(v.size):
+def slew_limit_kernel(out, u0, step):
+    """In place: limit each sample's change from the previous (limited) one to +-step."""
+    prev = u0
+    for n in range(out.shape[0]):
+        v = min(max(out[n], prev - step), prev + step)
+        out[n] = v
+        prev = v
+
+
+def bouc_wen_kernel(v, alpha, beta, gamma, h):
+    """Fill ``h`` with the Bouc-Wen hysteresis state of the record ``v`` (see :func:`bouc_wen`)."""
+    hp = 0.0
+    vp = 0.0
+    for n in range(v.shape[0]):
         dv = v[n] - vp
         hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
         h[n] = hp
         vp = v[n]
+
+
+def bouc_wen(v, alpha: float, beta: float, gamma: float):
+    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n)."""
+    v = np.ascontiguousarray(v, float)
+    h = np.empty_like(v)
+    bouc_wen_jit(v, float(alpha), float(beta), float(gamma), h)
     return h
 
 
@@ -126,6 +143,8 @@ def open_loop(chain: Chain, u_ff, noise):
     v_amp = np.clip(v_raw, c.amp_lo, c.amp_hi)
     if c.hyst[0]:
         v_amp = v_amp - bouc_wen(v_amp, c.hyst[1], c.hyst[2], c.hyst[3])
+    from scipy import signal  # imported here: closed-loop-only runs never pay for scipy.signal
+
     x_um = signal.lfilter(c.b, c.a, v_amp)
     v_s = c.sensor_offset + c.sensor_gain * x_um + noise
     y = quantize(v_s, c.adc_bits, c.adc_lo, c.adc_hi)
@@ -201,6 +220,17 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     return clipped, saturated
 
 
+closed_loop_jit = compiled(closed_loop_kernel)
+slew_limit_jit = compiled(slew_limit_kernel)
+bouc_wen_jit = compiled(bouc_wen_kernel)
+
+
+def kernel_params(c: Chain) -> np.ndarray:
+    """The ``p`` vector of :func:`closed_loop_kernel` for a chain."""
+    return np.array([c.dac_bits, c.dac_lo, c.dac_hi, c.adc_bits, c.adc_lo, c.adc_hi, c.amp_gain, c.amp_lo,
+                     c.amp_hi, c.sensor_gain, c.sensor_offset, c.cmd_lo, c.cmd_hi, c.slew_step], float)
+
+
 def closed_loop(chain: Chain, u_ff, r, noise, cb, ca):
     """Closed-loop trial under C(z) = cb/ca; returns (y_v, u_applied_v, n_clipped, n_saturated)."""
     c = chain
@@ -208,11 +238,10 @@ def closed_loop(chain: Chain, u_ff, r, noise, cb, ca):
     ca = np.asarray(ca, float) / ca[0]
     m = max(cb.size, ca.size)
     cb, ca = np.pad(cb, (0, m - cb.size)), np.pad(ca, (0, m - ca.size))
-    p = np.array([c.dac_bits, c.dac_lo, c.dac_hi, c.adc_bits, c.adc_lo, c.adc_hi, c.amp_gain, c.amp_lo,
-                  c.amp_hi, c.sensor_gain, c.sensor_offset, c.cmd_lo, c.cmd_hi, c.slew_step], float)
+    p = kernel_params(c)
     u_ff = np.ascontiguousarray(u_ff, float)
     y = np.empty_like(u_ff)
     u = np.empty_like(u_ff)
-    clipped, sat = closed_loop_kernel(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
+    clipped, sat = closed_loop_jit(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
                                       c.b, c.a, cb, ca, p, c.hyst, y, u)
     return y, u, int(clipped), int(sat)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 
 def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
@@ -24,6 +23,8 @@ def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
     """
     if not 0 < cutoff_hz < fs_hz / 2:
         raise ValueError(f"cutoff_hz must lie in (0, {fs_hz / 2:g}) Hz, got {cutoff_hz!r}")
+    from scipy import signal  # imported here: scipy.signal takes about a second to import
+
     sos = signal.butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
     x = np.asarray(x, dtype=float)
     padlen = min(3 * (2 * len(sos) + 1), x.size - 1)

@@ -1,0 +1,131 @@
+"""The compiled loop kernels equal their pure-Python definitions bit for bit."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from ilcrun.drivers import kernel as K
+from ilcrun.drivers.profile import load_profile
+
+# Feng 2017 eq. 28 (plant) and eq. 29 (feedback), in z^-1, 16-bit converters.
+FENG_B = [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]
+FENG_A = [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]
+FENG_CB = [0.05239, -0.03764, -0.03892, 0.05112]
+FENG_CA = [1.0, -2.355, 2.226, -0.871]
+
+
+def _lee_chain():
+    prof, _ = load_profile(ROOT / "drivers" / "lee2008-12bit.yaml")
+    return K.Chain.from_profile(prof)
+
+
+def _feng_chain(hyst=False, slew=np.inf):
+    return K.Chain(b=np.array(FENG_B), a=np.array(FENG_A), dac_bits=16, dac_lo=-10.0, dac_hi=10.0,
+                   adc_bits=16, adc_lo=-10.0, adc_hi=10.0, amp_gain=1.0, amp_lo=-10.0, amp_hi=10.0,
+                   sensor_gain=1.0, sensor_offset=0.0, noise_rms=1e-3, cmd_lo=-10.0, cmd_hi=10.0,
+                   slew_step=slew, hyst=np.array([1.0, 0.9, 0.4, 0.3]) if hyst else np.zeros(4))
+
+
+def _inputs(n, amp, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    u = amp * np.sin(2 * np.pi * t / 97.0) + 0.3 * amp * rng.standard_normal(n)
+    r = 0.5 * amp * np.sin(2 * np.pi * t / 131.0)
+    return u, r, 1e-3 * rng.standard_normal(n)
+
+
+def _run(fn, chain, cb, ca, u, r, noise):
+    cb = np.asarray(cb, float)
+    ca = np.asarray(ca, float)
+    m = max(cb.size, ca.size)
+    cb, ca = np.pad(cb, (0, m - cb.size)), np.pad(ca, (0, m - ca.size))
+    y = np.empty_like(u)
+    uo = np.empty_like(u)
+    counts = fn(u, r, noise, chain.b, chain.a, cb, ca, K.kernel_params(chain), chain.hyst, y, uo)
+    return y, uo, tuple(int(c) for c in counts)
+
+
+@pytest.mark.parametrize("case", ["lee-p", "feng", "feng-hyst-slew", "lee-unstable-saturating"])
+def test_closed_loop_compiled_equals_python(case):
+    if case == "lee-p":
+        chain, cb, ca, amp = _lee_chain(), [-5.0], [1.0], 2.0
+    elif case == "feng":
+        chain, cb, ca, amp = _feng_chain(), FENG_CB, FENG_CA, 1.0
+    elif case == "feng-hyst-slew":
+        chain, cb, ca, amp = _feng_chain(hyst=True, slew=0.05), FENG_CB, FENG_CA, 3.0
+    else:  # a positive loop gain: the loop runs into every limit
+        chain, cb, ca, amp = _lee_chain(), [40.0], [1.0], 4.0
+    u, r, noise = _inputs(3000, amp)
+    y_py, u_py, c_py = _run(K.closed_loop_kernel, chain, cb, ca, u, r, noise)
+    y_nb, u_nb, c_nb = _run(K.closed_loop_jit, chain, cb, ca, u, r, noise)
+    assert K.closed_loop_jit.py_func is K.closed_loop_kernel
+    assert K.closed_loop_jit.impl is not K.closed_loop_kernel  # really compiled
+    assert np.array_equal(y_py, y_nb) and np.array_equal(u_py, u_nb)
+    assert c_py == c_nb
+    if case == "lee-unstable-saturating":
+        assert c_py[0] > 0 and c_py[1] > 0
+
+
+def test_bouc_wen_and_slew_compiled_equal_python():
+    u, _, _ = _inputs(5000, 3.0, seed=1)
+    h_py = np.empty_like(u)
+    K.bouc_wen_kernel(u, 0.9, 0.4, 0.3, h_py)
+    assert np.array_equal(K.bouc_wen(u, 0.9, 0.4, 0.3), h_py)
+    s_py = u.copy()
+    K.slew_limit_kernel(s_py, 0.1, 0.05)
+    s_nb = u.copy()
+    K.slew_limit_jit(s_nb, 0.1, 0.05)
+    assert np.array_equal(s_py, s_nb)
+    assert np.max(np.abs(np.diff(s_nb, prepend=0.1))) <= 0.05 + 1e-15
+
+
+def test_open_loop_with_hysteresis_and_slew_uses_the_kernels():
+    chain = _feng_chain(hyst=True, slew=0.05)
+    u, _, noise = _inputs(2000, 3.0, seed=2)
+    y, ua, clipped, _ = K.open_loop(chain, u, noise)
+    lim = np.clip(u, chain.cmd_lo, chain.cmd_hi)
+    K.slew_limit_kernel(lim, 0.0, 0.05)
+    assert clipped == np.count_nonzero(lim != u)
+    assert np.array_equal(ua, K.quantize(lim, 16, -10.0, 10.0))
+
+
+@pytest.mark.slow
+def test_uncacheable_location_still_runs(tmp_path):
+    """No writable cache folder: the kernel compiles without a cache and gives the same result."""
+    code = ("import numba.core.caching as c; c.CacheImpl._locator_classes = []\n"
+            "import numpy as np\n"
+            "from ilcrun.drivers import kernel as K\n"
+            "h = K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
+            "ref = np.empty(100); K.bouc_wen_kernel(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3, ref)\n"
+            "assert np.array_equal(h, ref)\n"
+            "assert type(K.bouc_wen_jit.impl._cache).__name__ == 'NullCache'\n"
+            "print('ok')\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "ok" in out.stdout
+
+
+@pytest.mark.slow
+def test_cache_reused_from_a_non_editable_install(tmp_path):
+    """Installed with pip (not editable), a second process loads the compiled kernel from the cache."""
+    target = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(ROOT)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"pip could not build the package here: {r.stderr.strip().splitlines()[-1:]}")
+    code = ("import numpy as np, ilcrun\n"
+            "assert 'site' in ilcrun.__file__\n"
+            "from ilcrun.drivers import kernel as K\n"
+            "K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
+            "print('hits', sum(K.bouc_wen_jit.impl.stats.cache_hits.values()))\n")
+    env = dict(os.environ, PYTHONPATH=str(target))
+    env.pop("NUMBA_CACHE_DIR", None)
+    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+            for _ in range(2)]
+    assert all(o.returncode == 0 for o in outs), [o.stderr for o in outs]
+    assert "hits 0" in outs[0].stdout and "hits 1" in outs[1].stdout
