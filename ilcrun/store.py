@@ -76,8 +76,13 @@ def _fsync_dir(d: Path):
         os.close(fd)
 
 
-def _atomic_h5(final: Path, fill):
-    """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place."""
+def _atomic_h5(final: Path, fill, *, sync_dir: bool = True):
+    """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place.
+
+    The file's data is always flushed to disk before the rename, so whichever version the
+    name points to after a crash is complete. ``sync_dir`` also flushes the folder, which
+    makes the rename itself durable at once (otherwise the journal commits it shortly after).
+    """
     import h5py
 
     tmp = final.with_name("." + final.name + ".tmp")
@@ -87,7 +92,8 @@ def _atomic_h5(final: Path, fill):
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, final)
-        _fsync_dir(final.parent)
+        if sync_dir:
+            _fsync_dir(final.parent)
     except OSError as exc:
         try:
             tmp.unlink()
@@ -226,7 +232,13 @@ class RunWriter:
                 name = _iter_name(r["iteration"])
                 g[name] = h5py.ExternalLink(f"{rel}/{name}.h5", "/")
 
-        _atomic_h5(self.path, fill)
+        # The iteration file's rename was made durable (folder flushed) before this rename, so
+        # the index never links a file that a power loss could take away. A "running" index
+        # after the first iteration skips the folder flush: after a power loss it may show
+        # the previous iteration's index - still consistent, and the newer iteration file is
+        # on disk for resume. The first index and the final one are flushed with the folder.
+        interim = status == "running" and not ended and bool(self.rows)
+        _atomic_h5(self.path, fill, sync_dir=not interim)
 
 
 def _remove_run(path: Path):
