@@ -93,7 +93,8 @@ class Chain:
 def quantize(v, bits: int, lo: float, hi: float):
     """Ideal converter: clip to [lo, hi], round to the nearest of 2**bits codes; return volts."""
     lsb = (hi - lo) / (2 ** bits - 1)
-    code = np.clip(np.floor((np.asarray(v, float) - lo) / lsb + 0.5), 0, 2 ** bits - 1)
+    inv = 1.0 / lsb  # the closed-loop kernel multiplies by the same reciprocal
+    code = np.clip(np.floor((np.asarray(v, float) - lo) * inv + 0.5), 0, 2 ** bits - 1)
     return lo + code * lsb
 
 
@@ -167,6 +168,8 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     sc = np.zeros(max(nc, 1))
     dac_lsb = (p[2] - p[1]) / (2.0 ** p[0] - 1.0)
     adc_lsb = (p[5] - p[4]) / (2.0 ** p[3] - 1.0)
+    dac_inv = 1.0 / dac_lsb  # a multiply instead of a divide on the loop's critical path
+    adc_inv = 1.0 / adc_lsb
     dac_max = 2.0 ** p[0] - 1.0
     adc_max = 2.0 ** p[3] - 1.0
     clipped = 0
@@ -180,7 +183,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
         vs = p[10] + p[9] * x + noise[n]
         if vs < p[4] or vs > p[5]:
             saturated += 1
-        code = np.floor((vs - p[4]) / adc_lsb + 0.5)
+        code = np.floor((vs - p[4]) * adc_inv + 0.5)
         code = min(max(code, 0.0), adc_max)
         yn = p[4] + code * adc_lsb
         y[n] = yn
@@ -199,7 +202,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
             clipped += 1
         u_prev = lim
         # DAC, amplifier
-        code = np.floor((lim - p[1]) / dac_lsb + 0.5)
+        code = np.floor((lim - p[1]) * dac_inv + 0.5)
         code = min(max(code, 0.0), dac_max)
         vd = p[1] + code * dac_lsb
         u[n] = vd
