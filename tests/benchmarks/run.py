@@ -1,0 +1,506 @@
+"""ilcrun benchmarks: print a markdown report; ``--update-readme`` writes it into README.md.
+
+    python tests/benchmarks/run.py                  # print the tables
+    python tests/benchmarks/run.py --update-readme  # and replace README's <!-- bench:start/end --> block
+    python tests/benchmarks/run.py --quick          # smaller records, fewer repeats (a smoke run)
+
+Trials and updates run pinned to one core (``--core``, default 0). Whole-process
+figures start fresh interpreters: "warm" with the numba cache in place, "cold" with
+an empty ``NUMBA_CACHE_DIR`` (so they include compiling the kernel). Benchmarks
+measure; the test suite asserts correctness and has no timed assertions.
+
+Entries that depend on parts of ilcrun that may not exist yet (the Feng 2017 rig
+profile, the piezo-stepper driver, the WVD/DWT analysis functions) use the real
+thing when it is there and are marked pending or replaced by an equivalent otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+FENG_PROFILE = ROOT / "drivers" / "feng2017-p561-pci6289.yaml"
+# Feng 2017 eq. 28 (plant, 2.5 kHz) and eq. 29 (feedback law), in z^-1.
+FENG_B = [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]
+FENG_A = [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]
+FENG_CB = [0.05239, -0.03764, -0.03892, 0.05112]
+FENG_CA = [1.0, -2.355, 2.226, -0.871]
+
+
+def best_time(fn, repeat=5, number=1):
+    """Lowest wall time of ``number`` calls, over ``repeat`` rounds (seconds per call)."""
+    out = math.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out = min(out, (time.perf_counter() - t) / number)
+    return out
+
+
+def fmt_rate(x):
+    return f"{x / 1e6:.3g} M" if x >= 1e6 else (f"{x / 1e3:.3g} k" if x >= 1e3 else f"{x:.3g} ")
+
+
+def fmt_s(x):
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x * 1e3:.3g} ms" if x < 1 else f"{x:.3g} s"
+
+
+def table(head, rows):
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+# -- rigs ----------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class RigCase:
+    name: str
+    chain: object
+    fs: float
+    cb: list
+    ca: list
+    note: str
+
+
+def rig_cases():
+    from ilcrun.drivers.kernel import Chain
+    from ilcrun.drivers.profile import builtin_profiles, load_profile
+
+    cases = []
+    profiles = dict(builtin_profiles())
+    for name, path in profiles.items():
+        prof, _ = load_profile(path)
+        if prof["driver"] != "sim":
+            continue
+        chain = Chain.from_profile(prof)
+        if name.startswith("feng2017"):
+            cb, ca, note = FENG_CB, FENG_CA, "profile; C_fb eq. 29"
+        elif name.startswith("lee2008"):
+            cb, ca, note = [-5.0], [1.0], "profile; P feedback K = -5"
+        else:
+            cb, ca, note = [0.0], [1.0], "profile; P feedback K = 0"
+        cases.append(RigCase(name, chain, float(prof["fs_hz"]), cb, ca, note))
+    if not any(c.name.startswith("feng2017") for c in cases):
+        chain = Chain(b=np.array(FENG_B), a=np.array(FENG_A), dac_bits=16, dac_lo=-10.0, dac_hi=10.0,
+                      adc_bits=16, adc_lo=-10.0, adc_hi=10.0, amp_gain=1.0, amp_lo=-10.0, amp_hi=10.0,
+                      sensor_gain=1.0, sensor_offset=0.0, noise_rms=1e-3, cmd_lo=-10.0, cmd_hi=10.0,
+                      slew_step=np.inf, hyst=np.zeros(4))
+        cases.append(RigCase("feng2017 chain", chain, 2500.0, FENG_CB, FENG_CA,
+                             "eq. 28 P(z), eq. 29 C_fb, 16-bit (profile pending)"))
+    lee = next((c for c in cases if c.name == "lee2008-12bit"), None)
+    if lee is not None:
+        hyst = dataclasses.replace(lee.chain, hyst=np.array([1.0, 0.3, 0.02, 0.005]))
+        cases.append(RigCase("lee2008-12bit + Bouc-Wen", hyst, lee.fs, lee.cb, lee.ca,
+                             "profile + Bouc-Wen (alpha 0.3, beta 0.02, gamma 0.005)"))
+    return cases
+
+
+def bench_trials(n, py_n, repeat):
+    from scipy import signal
+
+    from ilcrun.drivers import kernel as K
+
+    rows = []
+    for case in rig_cases():
+        c = case.chain
+        t = np.arange(n) / case.fs
+        span = 0.25 * (c.cmd_hi - c.cmd_lo)
+        u_ff = 0.5 * (c.cmd_hi + c.cmd_lo) + span * np.sin(2 * np.pi * 10.0 * t)
+        r = c.sensor_offset + 0.3 * (c.adc_hi - c.adc_lo) * np.sin(2 * np.pi * 10.0 * t) * 0.5
+        noise = c.noise_rms * np.random.default_rng(0).standard_normal(n)
+        K.closed_loop(c, u_ff[:16], r[:16], noise[:16], case.cb, case.ca)  # compile / load from cache
+        K.open_loop(c, u_ff[:16], noise[:16])
+        t_cl = best_time(lambda: K.closed_loop(c, u_ff, r, noise, case.cb, case.ca), repeat)
+        t_ol = best_time(lambda: K.open_loop(c, u_ff, noise), repeat)
+        v = c.amp_gain * u_ff
+        t_lf = best_time(lambda: signal.lfilter(c.b, c.a, v), repeat)
+        # the same kernel as plain Python, on a shorter record
+        cb = np.asarray(case.cb, float)
+        ca = np.asarray(case.ca, float)
+        m = max(cb.size, ca.size)
+        cb, ca = np.pad(cb, (0, m - cb.size)), np.pad(ca, (0, m - ca.size))
+        y, u = np.empty(py_n), np.empty(py_n)
+        p = K.kernel_params(c)
+        t_py = best_time(lambda: K.closed_loop_kernel(u_ff[:py_n], r[:py_n], noise[:py_n], c.b, c.a, cb, ca, p,
+                                                      c.hyst, y, u), 1) / py_n * n
+        order = f"{c.b.size - 1}/{m - 1}"
+        rows.append({"rig": case.name, "note": case.note, "fs": case.fs, "orders": order, "n": n,
+                     "cl": n / t_cl, "ol": n / t_ol, "lf": n / t_lf, "py": n / t_py,
+                     "t_cl": t_cl, "t_lf": t_lf, "t_py": t_py})
+    return rows
+
+
+# -- learning-law updates ------------------------------------------------------------------------
+def _fill(node, fs, overrides):
+    """A valid config for a schema node: defaults, overrides, and plain values for required keys."""
+    from ilcrun.config.schema import REQUIRED, Field, Section, Tagged
+
+    if isinstance(node, Tagged):
+        return None
+    if isinstance(node, Section):
+        out = {}
+        for k, sub in node.fields.items():
+            if k in overrides:
+                out[k] = overrides[k]
+            elif isinstance(sub, Tagged):
+                v = sub.default if sub.default is not REQUIRED else None
+                if v is None:
+                    tag, sec = next(iter(sub.variants.items()))
+                    v = {sub.tag: tag, **_fill(sec, fs, {})}
+                out[k] = v
+            elif isinstance(sub, Section):
+                out[k] = _fill(sub, fs, {})
+            elif isinstance(sub, Field) and sub.default is REQUIRED:
+                out[k] = _required_value(k, sub, fs)
+        return out
+    return None
+
+
+def _required_value(key, f, fs):
+    if f.choices:
+        return f.choices[0]
+    if f.type == "int":
+        return int(max(f.min or 1, 1))
+    if f.type in ("float", "float_or_str"):
+        if key.endswith("_hz"):
+            return 0.1 * fs
+        if "gain" in key:
+            return -5.0
+        lo = f.min if f.min is not None else 0.0
+        hi = f.max if f.max is not None else lo + 1.0
+        return 0.5 * (lo + hi) if f.max is not None else lo + 0.5
+    if f.type == "bool":
+        return False
+    if f.type == "floats":
+        return [0.5] * (f.length or 1)
+    return "x"
+
+
+def law_variants(fs):
+    """(label, controller config) for every registered law and, if it has one, every filter kind."""
+    from ilcrun.config.schema import Tagged
+    from ilcrun.controllers import LAWS, law_class
+
+    out = []
+    for name in LAWS:
+        try:
+            sec = law_class(name).CONFIG
+        except Exception as exc:  # a law that does not import is reported, not fatal
+            out.append((name, None, f"import failed: {exc}"))
+            continue
+        flt = sec.fields.get("filter")
+        if isinstance(flt, Tagged):
+            for kind, fsec in flt.variants.items():
+                fcfg = {flt.tag: kind, **_fill(fsec, fs, {})}
+                cfg = {"law": name, **_fill(sec, fs, {"filter": fcfg})}
+                out.append((f"{name} + {kind}", cfg, None))
+        else:
+            out.append((name, {"law": name, **_fill(sec, fs, {})}, None))
+    return out
+
+
+def _rig_for_laws():
+    from ilcrun.drivers import open_driver
+    from ilcrun.drivers.profile import builtin_profiles, load_profile
+
+    rigs = []
+    for name, path in builtin_profiles().items():
+        prof, _ = load_profile(path)
+        try:
+            rigs.append(open_driver(prof))
+        except Exception:
+            pass
+    return rigs
+
+
+def bench_updates(sizes, repeat):
+    from ilcrun.config.experiment import controller_schema
+    from ilcrun.config.schema import Context
+    from ilcrun.controllers import Record, Task, make_law
+
+    rigs = _rig_for_laws()
+    schema = controller_schema()
+    rows = []
+    for label, cfg, problem in law_variants(rigs[0].fs_hz if rigs else 1000.0):
+        row = {"law": label, "times": {}, "note": problem or ""}
+        if cfg is None:
+            rows.append(row)
+            continue
+        law = None
+        for rig in rigs:  # the first rig the law accepts (model-based laws may need a given plant)
+            try:
+                resolved = schema.validate(cfg, ("controller",), Context(source="<bench>"))
+                law = make_law(resolved, rig)
+                break
+            except Exception as exc:
+                row["note"] = f"not built: {type(exc).__name__}: {exc}"[:120]
+        if law is None:
+            rows.append(row)
+            continue
+        row["note"] = f"rig {rig.profile['name']}"
+        for n in sizes:
+            fs = rig.fs_hz
+            t = np.arange(n) / fs
+            r_um = 10.0 + 10.0 * np.sin(2 * np.pi * 10.0 * t)
+            r = rig.um_to_sensor(r_um)
+            task = Task(iteration=0, t_s=t, r=r, r_um=r_um, fs_hz=fs)
+            rng = np.random.default_rng(1)
+            try:
+                state = law.start(task)
+                u_ff = np.asarray(state["u_ff"], float)
+                y = r + 0.01 * np.sin(2 * np.pi * 30.0 * t) + 1e-3 * rng.standard_normal(n)
+                rec = Record(u=u_ff + 0.1, u_ff=u_ff, y=y, e=r - y)
+                law.update(state, task, rec, task)  # warm-up (compiles, caches)
+                row["times"][n] = best_time(lambda: law.update(state, task, rec, task), repeat if n < 10 ** 6 else 3)
+            except Exception as exc:
+                row["note"] = f"failed at N = {n}: {type(exc).__name__}: {exc}"[:120]
+                break
+        rows.append(row)
+    return rows
+
+
+# -- recording share -----------------------------------------------------------------------------
+def bench_recording(cases):
+    """Time in RunWriter.write_iteration + write_index against the whole experiment (in process)."""
+    from ilcrun import load_config, run_experiment, store
+
+    rows = []
+    for label, cfg_name, sets in cases:
+        acc = {"rec": 0.0}
+        saved = {}
+        for meth in ("write_iteration", "write_index"):
+            orig = getattr(store.RunWriter, meth)
+            saved[meth] = orig
+
+            def timed(self, *a, _orig=orig, **k):
+                t0 = time.perf_counter()
+                try:
+                    return _orig(self, *a, **k)
+                finally:
+                    acc["rec"] += time.perf_counter() - t0
+
+            setattr(store.RunWriter, meth, timed)
+        try:
+            with tempfile.TemporaryDirectory(dir=ROOT) as d:
+                cfg = load_config(ROOT / "configs" / f"{cfg_name}.yaml", sets)
+                run_experiment(cfg, Path(d) / "warm.h5")  # warm-up: imports, kernel cache
+                acc["rec"] = 0.0
+                t0 = time.perf_counter()
+                res = run_experiment(cfg, Path(d) / "r.h5")
+                wall = time.perf_counter() - t0
+                size = (Path(d) / "r.h5").stat().st_size + sum(
+                    p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
+        finally:
+            for meth, orig in saved.items():
+                setattr(store.RunWriter, meth, orig)
+        rows.append({"case": label, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
+                     "share": acc["rec"] / wall, "mb": size / 1e6})
+    return rows
+
+
+# -- whole processes -----------------------------------------------------------------------------
+def _proc_time(args, env=None, cwd=None):
+    t0 = time.perf_counter()
+    r = subprocess.run(args, capture_output=True, text=True, env=env, cwd=cwd)
+    dt = time.perf_counter() - t0
+    if r.returncode not in (0, 1):
+        raise RuntimeError(f"{' '.join(map(str, args))} failed: {r.stderr.strip()[-300:]}")
+    return dt
+
+
+def bench_processes(runs):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    exe = [sys.executable, "-m", "ilcrun"]
+    out = []
+    for label, args in (("ilcrun --help", ["--help"]), ("ilcrun --version", ["--version"])):
+        ts = [_proc_time(exe + args, env) for _ in range(max(runs, 5))]
+        out.append((label, statistics.median(ts), min(ts), len(ts), ""))
+    with tempfile.TemporaryDirectory(dir=ROOT) as d:
+        cmd = exe + ["experiment", str(ROOT / "configs" / "lee2008-scilc-bsn.yaml"), "--out", f"{d}/r.h5",
+                     "--force", "--quiet"]
+        _proc_time(cmd, env)  # fills the numba cache
+        ts = [_proc_time(cmd, env) for _ in range(runs)]
+        out.append(("ilcrun experiment configs/lee2008-scilc-bsn.yaml (warm cache)", statistics.median(ts),
+                    min(ts), len(ts), "51 iterations, recording included"))
+        cold = []
+        for k in range(max(1, runs // 2)):
+            cenv = dict(env, NUMBA_CACHE_DIR=f"{d}/numba-cold-{k}")
+            cold.append(_proc_time(cmd, cenv))
+        out.append(("ilcrun experiment configs/lee2008-scilc-bsn.yaml (cold cache)", statistics.median(cold),
+                    min(cold), len(cold), "includes compiling the kernel"))
+    return out
+
+
+# -- optional entries ----------------------------------------------------------------------------
+def bench_stepper():
+    """The piezo-stepper walking experiment (10 s per iteration at 10 kHz), recording included."""
+    if not (ROOT / "ilcrun" / "drivers" / "stepper.py").exists():
+        return None, "pending: ilcrun/drivers/stepper.py is not on this branch yet"
+    cfgs = sorted((ROOT / "configs").glob("*stepper*walk*.yaml")) or sorted((ROOT / "configs").glob("*stepper*.yaml"))
+    if not cfgs:
+        return None, "pending: no stepper config in configs/"
+    from ilcrun import load_config, run_experiment
+
+    cfg = load_config(cfgs[0])
+    with tempfile.TemporaryDirectory(dir=ROOT) as d:
+        short = load_config(cfgs[0], ["iterations=1"])
+        run_experiment(short, Path(d) / "warm.h5")
+        t0 = time.perf_counter()
+        res = run_experiment(cfg, Path(d) / "r.h5")
+        wall = time.perf_counter() - t0
+        with __import__("h5py").File(Path(d) / "r.h5") as f:
+            fs = float(f.attrs["fs_hz"])
+            n = sum(f[f"iterations/{k}/e"].shape[0] for k in f["iterations"])
+    return {"config": cfgs[0].stem, "iterations": res.iterations, "wall": wall, "sim_s": n / fs,
+            "ratio": n / fs / wall}, ""
+
+
+def bench_analysis(n):
+    try:
+        mod = importlib.import_module("ilcrun.analysis")
+    except Exception as exc:
+        return [], f"ilcrun.analysis does not import: {exc}"
+    x = np.sin(2 * np.pi * 0.01 * np.arange(n)) + 0.1 * np.random.default_rng(0).standard_normal(n)
+    rows = []
+    for name in ("wigner_ville", "dwt_details"):
+        fn = getattr(mod, name, None)
+        if fn is None:
+            rows.append((name, None, "pending: not in ilcrun.analysis yet"))
+            continue
+        for args in ((x, 1000.0), (x,)):
+            try:
+                fn(*args)
+                rows.append((name, best_time(lambda: fn(*args), 3), f"N = {n}"))
+                break
+            except TypeError:
+                continue
+            except Exception as exc:
+                rows.append((name, None, f"failed: {type(exc).__name__}: {exc}"[:100]))
+                break
+        else:
+            rows.append((name, None, "could not call with (x, fs) or (x)"))
+    return rows, ""
+
+
+# -- report --------------------------------------------------------------------------------------
+def report(args):
+    import numba
+    import scipy
+
+    parts = []
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    parts.append(f"Measured with `python tests/benchmarks/run.py{' --quick' if args.quick else ''}` on {cpu}, "
+                 f"one core (trials and updates), Python {platform.python_version()}, numpy {np.__version__}, "
+                 f"scipy {scipy.__version__}, numba {numba.__version__}. Best of several runs unless noted.")
+
+    n = args.n
+    trials = bench_trials(n, args.py_n, args.repeat)
+    parts.append(f"**Trials** ({n:.0e} samples per trial; samples per second; closed loop = the compiled kernel, "
+                 "per-sample feedback through both converters; open loop = the vectorized chain; yardstick = "
+                 "`scipy.signal.lfilter` on the same plant, open loop, no quantization; Python = the same kernel "
+                 "uncompiled)")
+    parts.append(table(
+        ["rig", "plant/ctrl states", "fs", "closed loop", "x real time", "open loop", "lfilter",
+         "closed / lfilter time", "Python loop", "compiled / Python", "setup"],
+        [[r["rig"], r["orders"], f"{r['fs']:g} Hz", fmt_rate(r["cl"]) + "S/s", f"{r['cl'] / r['fs']:,.0f}",
+          fmt_rate(r["ol"]) + "S/s", fmt_rate(r["lf"]) + "S/s", f"{r['t_cl'] / r['t_lf']:.2f}x",
+          fmt_rate(r["py"]) + "S/s", f"{r['t_py'] / r['t_cl']:,.0f}x", r["note"]] for r in trials]))
+
+    sizes = [10 ** 4, 10 ** 5] + ([10 ** 6] if not args.quick else [])
+    ups = bench_updates(sizes, args.repeat)
+    parts.append("**Learning-law update** between iterations (every law in `ilcrun.controllers.LAWS`, every "
+                 "filter kind; synthetic record; time of one `law.update`)")
+    parts.append(table(["law", *[f"N = {s:.0e}" for s in sizes], "note"],
+                       [[u["law"], *[fmt_s(u["times"].get(s)) for s in sizes], u["note"]] for u in ups]))
+
+    rec_cases = [("lee2008-scilc-bsn (500 samples/iteration)", "lee2008-scilc-bsn", []),
+                 ("lee2008-scilc-bsn, cycles = 1000 (1e5 samples/iteration)", "lee2008-scilc-bsn",
+                  ["trajectory.cycles=1000"])]
+    if args.quick:
+        rec_cases = rec_cases[:1]
+    recs = bench_recording(rec_cases)
+    parts.append("**Recording** (in process, warm: time in `RunWriter.write_iteration` + `write_index` against "
+                 "the whole `run_experiment`, 51 iterations)")
+    parts.append(table(["experiment", "wall", "recording", "share", "run size"],
+                       [[r["case"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
+                         f"{r['mb']:.1f} MB"] for r in recs]))
+
+    procs = bench_processes(args.runs)
+    parts.append("**Whole process** (fresh interpreter; median and best of the runs)")
+    parts.append(table(["command", "median", "best", "runs", "note"],
+                       [[c, fmt_s(m), fmt_s(b), k, note] for c, m, b, k, note in procs]))
+
+    extra = []
+    st, why = bench_stepper()
+    if st is None:
+        extra.append(["piezo-stepper walking experiment (10 s/iteration at 10 kHz), recording included", "-", why])
+    else:
+        extra.append([f"piezo-stepper walking experiment `{st['config']}`, recording included",
+                      f"{st['ratio']:,.0f}x real time",
+                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])}"])
+    an, why = bench_analysis(2 ** 12 if args.quick else 2 ** 14)
+    if why:
+        extra.append(["WVD / DWT", "-", why])
+    for name, t, note in an:
+        extra.append([f"`ilcrun.analysis.{name}`", fmt_s(t), note])
+    parts.append("**Other**")
+    parts.append(table(["entry", "result", "note"], extra))
+    return "\n\n".join(parts) + "\n"
+
+
+def update_readme(text, readme=ROOT / "README.md"):
+    s = readme.read_text(encoding="utf-8")
+    if START not in s or END not in s:
+        raise SystemExit(f"{readme} has no {START} ... {END} block")
+    head, rest = s.split(START, 1)
+    _, tail = rest.split(END, 1)
+    readme.write_text(head + START + "\n" + text + END + tail, encoding="utf-8")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--update-readme", action="store_true", help="write the report into README.md")
+    ap.add_argument("--quick", action="store_true", help="smaller records and fewer repeats")
+    ap.add_argument("--core", type=int, default=0, help="CPU core to pin to (-1: do not pin)")
+    args = ap.parse_args(argv)
+    args.n = 10 ** 5 if args.quick else 10 ** 6
+    args.py_n = 2000 if args.quick else 20000
+    args.repeat = 2 if args.quick else 5
+    args.runs = 2 if args.quick else 5
+    if args.core >= 0 and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {args.core})  # child processes inherit it
+    text = report(args)
+    print(text)
+    if args.update_readme:
+        update_readme(text)
+        print(f"README.md updated between {START} and {END}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
