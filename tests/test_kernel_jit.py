@@ -129,3 +129,20 @@ def test_cache_reused_from_a_non_editable_install(tmp_path):
             for _ in range(2)]
     assert all(o.returncode == 0 for o in outs), [o.stderr for o in outs]
     assert "hits 0" in outs[0].stdout and "hits 1" in outs[1].stdout
+
+
+def test_start_up_imports_no_compiler():
+    """`ilcrun --help`, `--version` and importing the kernel module leave numba and scipy.signal unimported."""
+    code = ("import sys\n"
+            "from ilcrun.cli import main\n"
+            "import ilcrun.drivers.kernel, ilcrun.drivers.sim, ilcrun.controllers.lee2008\n"
+            "for args in (['--help'], ['--version']):\n"
+            "    try:\n"
+            "        main(args)\n"
+            "    except SystemExit:\n"
+            "        pass\n"
+            "print('HEAVY', sorted(m for m in ('numba', 'scipy.signal', 'h5py') if m in sys.modules))\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "HEAVY []" in out.stdout, out.stdout[-300:]

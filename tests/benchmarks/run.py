@@ -328,6 +328,18 @@ def _proc_time(args, env=None, cwd=None):
 
 
 def bench_processes(runs):
+    """Whole-process wall times, not pinned: what a user sees from the shell."""
+    pinned = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if pinned is not None:
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    try:
+        return _bench_processes(runs)
+    finally:
+        if pinned is not None:
+            os.sched_setaffinity(0, pinned)
+
+
+def _bench_processes(runs):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     exe = [sys.executable, "-m", "ilcrun"]
     out = []
@@ -416,7 +428,8 @@ def report(args):
     except OSError:
         pass
     parts.append(f"Measured with `python tests/benchmarks/run.py{' --quick' if args.quick else ''}` on {cpu}, "
-                 f"one core (trials and updates), Python {platform.python_version()}, numpy {np.__version__}, "
+                 f"{os.cpu_count()} cores (trials and updates pinned to one), load average "
+                 f"{os.getloadavg()[0]:.1f} at start, Python {platform.python_version()}, numpy {np.__version__}, "
                  f"scipy {scipy.__version__}, numba {numba.__version__}. Best of several runs unless noted.")
 
     n = args.n
@@ -452,7 +465,8 @@ def report(args):
                          f"{r['mb']:.1f} MB"] for r in recs]))
 
     procs = bench_processes(args.runs)
-    parts.append("**Whole process** (fresh interpreter; median and best of the runs)")
+    parts.append("**Whole process** (fresh interpreter, not pinned; median and best of the runs; cold = empty "
+                 "`NUMBA_CACHE_DIR`)")
     parts.append(table(["command", "median", "best", "runs", "note"],
                        [[c, fmt_s(m), fmt_s(b), k, note] for c, m, b, k, note in procs]))
 
