@@ -285,8 +285,19 @@ def bench_recording(cases):
 
     rows = []
     for label, cfg_name, sets in cases:
-        acc = {"rec": 0.0}
+        acc = {"rec": 0.0, "fsync": 0.0, "n_fsync": 0}
         saved = {}
+        real_fsync = os.fsync
+
+        def fsync(fd):
+            t0 = time.perf_counter()
+            try:
+                return real_fsync(fd)
+            finally:
+                acc["fsync"] += time.perf_counter() - t0
+                acc["n_fsync"] += 1
+
+        store.os.fsync = fsync
         for meth in ("write_iteration", "write_index"):
             orig = getattr(store.RunWriter, meth)
             saved[meth] = orig
@@ -303,17 +314,18 @@ def bench_recording(cases):
             with tempfile.TemporaryDirectory(dir=ROOT) as d:
                 cfg = load_config(ROOT / "configs" / f"{cfg_name}.yaml", sets)
                 run_experiment(cfg, Path(d) / "warm.h5")  # warm-up: imports, kernel cache
-                acc["rec"] = 0.0
+                acc.update(rec=0.0, fsync=0.0, n_fsync=0)
                 t0 = time.perf_counter()
                 res = run_experiment(cfg, Path(d) / "r.h5")
                 wall = time.perf_counter() - t0
                 size = (Path(d) / "r.h5").stat().st_size + sum(
                     p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
         finally:
+            store.os.fsync = real_fsync
             for meth, orig in saved.items():
                 setattr(store.RunWriter, meth, orig)
         rows.append({"case": label, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
-                     "share": acc["rec"] / wall, "mb": size / 1e6})
+                     "share": acc["rec"] / wall, "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6})
     return rows
 
 
@@ -460,9 +472,9 @@ def report(args):
     recs = bench_recording(rec_cases)
     parts.append("**Recording** (in process, warm: time in `RunWriter.write_iteration` + `write_index` against "
                  "the whole `run_experiment`, 51 iterations)")
-    parts.append(table(["experiment", "wall", "recording", "share", "run size"],
+    parts.append(table(["experiment", "wall", "recording", "share", "of which fsync", "run size"],
                        [[r["case"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
-                         f"{r['mb']:.1f} MB"] for r in recs]))
+                         f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", f"{r['mb']:.1f} MB"] for r in recs]))
 
     procs = bench_processes(args.runs)
     parts.append("**Whole process** (fresh interpreter, not pinned; median and best of the runs; cold = empty "
