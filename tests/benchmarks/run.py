@@ -35,7 +35,6 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
-FENG_PROFILE = ROOT / "drivers" / "feng2017-p561-pci6289.yaml"
 # Feng 2017 eq. 28 (plant, 2.5 kHz) and eq. 29 (feedback law), in z^-1.
 FENG_B = [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]
 FENG_A = [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]
