@@ -7,7 +7,16 @@ never pay for it.
 
 Cache: numba writes the machine code next to the source (``__pycache__``) or, when
 that folder is not writable (a system-wide, non-editable install), in the user's
-cache folder (``NUMBA_CACHE_DIR`` overrides both). When no cache folder is
+cache folder (``NUMBA_CACHE_DIR`` overrides both).
+
+Small jobs skip numba: importing it and loading a cached kernel costs about half a
+second to a second per process, more than the pure-Python kernel needs for a few
+ten thousand samples. So the first ``python_budget`` samples a kernel sees in a
+process (counted on argument ``size_arg``) run the Python function; the first call
+that would exceed the budget compiles (or loads from the cache) and every later call
+uses the compiled code. Both give the same numbers bit for bit (tested), so which
+one ran never changes a result. ``ILCRUN_JIT=always`` compiles from the first call,
+``ILCRUN_JIT=never`` never compiles. When no cache folder is
 writable, or saving fails, the kernel is compiled without a cache - every process
 then pays the compile time, results are the same. Without numba at all (not a
 supported install, but possible) the pure-Python function runs, with a warning.
@@ -16,14 +25,31 @@ supported install, but possible) the pure-Python function runs, with a warning.
 from __future__ import annotations
 
 import functools
+import os
 import warnings
+
+PYTHON_BUDGET = 50_000  # samples per kernel and process run as plain Python before compiling
 
 
 class _Lazy:
-    def __init__(self, fn):
+    def __init__(self, fn, size_arg=0, python_budget=PYTHON_BUDGET):
         self.py_func = fn
         self._impl = None
+        self._size_arg = size_arg
+        self._budget = python_budget
         functools.update_wrapper(self, fn)
+
+    def _use_python(self, args) -> bool:
+        mode = os.environ.get("ILCRUN_JIT", "auto")
+        if mode == "never":
+            return True
+        if self._impl is not None or mode == "always":
+            return False
+        n = len(args[self._size_arg])
+        if n <= self._budget:
+            self._budget -= n
+            return True
+        return False
 
     def _build(self):
         try:
@@ -45,6 +71,8 @@ class _Lazy:
         return self._impl
 
     def __call__(self, *args):
+        if self._use_python(args):
+            return self.py_func(*args)
         impl = self.impl
         try:
             return impl(*args)
@@ -58,6 +86,6 @@ class _Lazy:
             return self._impl(*args)
 
 
-def compiled(fn):
-    """A lazily numba-compiled version of ``fn`` (``.py_func`` is ``fn``)."""
-    return _Lazy(fn)
+def compiled(fn, size_arg=0, python_budget=PYTHON_BUDGET):
+    """A lazily numba-compiled version of ``fn`` (``.py_func`` is ``fn``); see the module notes."""
+    return _Lazy(fn, size_arg, python_budget)

@@ -61,7 +61,7 @@ def test_closed_loop_compiled_equals_python(case):
         chain, cb, ca, amp = _lee_chain(), [40.0], [1.0], 4.0
     u, r, noise = _inputs(3000, amp)
     y_py, u_py, c_py = _run(K.closed_loop_kernel, chain, cb, ca, u, r, noise)
-    y_nb, u_nb, c_nb = _run(K.closed_loop_jit, chain, cb, ca, u, r, noise)
+    y_nb, u_nb, c_nb = _run(K.closed_loop_jit.impl, chain, cb, ca, u, r, noise)
     assert K.closed_loop_jit.py_func is K.closed_loop_kernel
     assert K.closed_loop_jit.impl is not K.closed_loop_kernel  # really compiled
     assert np.array_equal(y_py, y_nb) and np.array_equal(u_py, u_nb)
@@ -74,11 +74,13 @@ def test_bouc_wen_and_slew_compiled_equal_python():
     u, _, _ = _inputs(5000, 3.0, seed=1)
     h_py = np.empty_like(u)
     K.bouc_wen_kernel(u, 0.9, 0.4, 0.3, h_py)
-    assert np.array_equal(K.bouc_wen(u, 0.9, 0.4, 0.3), h_py)
+    h_nb = np.empty_like(u)
+    K.bouc_wen_jit.impl(u, 0.9, 0.4, 0.3, h_nb)
+    assert np.all(np.isfinite(h_py)) and np.array_equal(h_nb, h_py)
     s_py = u.copy()
     K.slew_limit_kernel(s_py, 0.1, 0.05)
     s_nb = u.copy()
-    K.slew_limit_jit(s_nb, 0.1, 0.05)
+    K.slew_limit_jit.impl(s_nb, 0.1, 0.05)
     assert np.array_equal(s_py, s_nb)
     assert np.max(np.abs(np.diff(s_nb, prepend=0.1))) <= 0.05 + 1e-15
 
@@ -104,7 +106,7 @@ def test_uncacheable_location_still_runs(tmp_path):
             "assert np.array_equal(h, ref)\n"
             "assert type(K.bouc_wen_jit.impl._cache).__name__ == 'NullCache'\n"
             "print('ok')\n")
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ILCRUN_JIT="always")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr
     assert "ok" in out.stdout
@@ -123,7 +125,7 @@ def test_cache_reused_from_a_non_editable_install(tmp_path):
             "from ilcrun.drivers import kernel as K\n"
             "K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
             "print('hits', sum(K.bouc_wen_jit.impl.stats.cache_hits.values()))\n")
-    env = dict(os.environ, PYTHONPATH=str(target))
+    env = dict(os.environ, PYTHONPATH=str(target), ILCRUN_JIT="always")
     env.pop("NUMBA_CACHE_DIR", None)
     outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
             for _ in range(2)]
@@ -146,3 +148,22 @@ def test_start_up_imports_no_compiler():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert "HEAVY []" in out.stdout, out.stdout[-300:]
+
+
+def _double(x, out):
+    for i in range(x.shape[0]):
+        out[i] = 2.0 * x[i]
+
+
+def test_small_jobs_run_python_then_the_compiled_kernel(monkeypatch):
+    from ilcrun._jit import compiled
+
+    monkeypatch.delenv("ILCRUN_JIT", raising=False)
+    k = compiled(_double, python_budget=10)
+    out = np.empty(8)
+    k(np.ones(6), out[:6])
+    k(np.ones(4), out[:4])
+    assert k._impl is None                                # within the budget: no numba
+    k(np.ones(8), out)                                    # over it: compiled from now on
+    assert k._impl is not None and k._impl is not _double
+    assert np.array_equal(out, np.full(8, 2.0))

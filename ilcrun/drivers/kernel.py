@@ -16,7 +16,8 @@ recursions that cannot be (the slew limit and the Bouc-Wen hysteresis);
 The loop kernels (:func:`closed_loop_kernel`, :func:`slew_limit_kernel`,
 :func:`bouc_wen_kernel`) are written in plain loops over float arrays: each is the
 pure-Python reference and, through :func:`ilcrun._jit.compiled`, the numba-compiled
-code that runs (cached on disk, compiled on first use). One kernel serves every rig.
+code that runs (cached on disk, compiled on first use; a process's first few ten
+thousand samples run as Python, see :mod:`ilcrun._jit`). One kernel serves every rig.
 """
 
 from __future__ import annotations

@@ -114,6 +114,18 @@ def rig_cases():
 
 
 def bench_trials(n, py_n, repeat):
+    old = os.environ.get("ILCRUN_JIT")
+    os.environ["ILCRUN_JIT"] = "always"  # rates of the compiled kernels (the Python loop is timed apart)
+    try:
+        return _bench_trials(n, py_n, repeat)
+    finally:
+        if old is None:
+            os.environ.pop("ILCRUN_JIT", None)
+        else:
+            os.environ["ILCRUN_JIT"] = old
+
+
+def _bench_trials(n, py_n, repeat):
     from scipy import signal
 
     from ilcrun.drivers import kernel as K
@@ -357,19 +369,25 @@ def _bench_processes(runs):
     for label, args in (("ilcrun --help", ["--help"]), ("ilcrun --version", ["--version"])):
         ts = [_proc_time(exe + args, env) for _ in range(max(runs, 5))]
         out.append((label, statistics.median(ts), min(ts), len(ts), ""))
+    env.pop("ILCRUN_JIT", None)
+    lee = str(ROOT / "configs" / "lee2008-scilc-bsn.yaml")
+    cases = [("ilcrun experiment configs/lee2008-scilc-bsn.yaml", [],
+              "51 iterations x 500 samples, recording included; small enough that the kernel runs as "
+              "Python (no numba)"),
+             ("... --set trajectory.cycles=1000 --set iterations=5", ["--set", "trajectory.cycles=1000",
+                                                                     "--set", "iterations=5"],
+              "6 iterations x 1e5 samples: compiled kernel")]
     with tempfile.TemporaryDirectory(dir=ROOT) as d:
-        cmd = exe + ["experiment", str(ROOT / "configs" / "lee2008-scilc-bsn.yaml"), "--out", f"{d}/r.h5",
-                     "--force", "--quiet"]
-        _proc_time(cmd, env)  # fills the numba cache
-        ts = [_proc_time(cmd, env) for _ in range(runs)]
-        out.append(("ilcrun experiment configs/lee2008-scilc-bsn.yaml (warm cache)", statistics.median(ts),
-                    min(ts), len(ts), "51 iterations, recording included"))
-        cold = []
-        for k in range(max(1, runs // 2)):
-            cenv = dict(env, NUMBA_CACHE_DIR=f"{d}/numba-cold-{k}")
-            cold.append(_proc_time(cmd, cenv))
-        out.append(("ilcrun experiment configs/lee2008-scilc-bsn.yaml (cold cache)", statistics.median(cold),
-                    min(cold), len(cold), "includes compiling the kernel"))
+        for label, extra, note in cases:
+            cmd = exe + ["experiment", lee, "--out", f"{d}/r.h5", "--force", "--quiet", *extra]
+            _proc_time(cmd, env)  # fills the numba cache
+            ts = [_proc_time(cmd, env) for _ in range(runs)]
+            out.append((f"{label} (warm cache)", statistics.median(ts), min(ts), len(ts), note))
+            cold = []
+            for k in range(max(1, runs // 2)):
+                cold.append(_proc_time(cmd, dict(env, NUMBA_CACHE_DIR=f"{d}/numba-cold-{len(out)}-{k}")))
+            out.append((f"{label} (cold cache)", statistics.median(cold), min(cold), len(cold),
+                        "empty numba cache: includes compiling the kernel" if extra else "empty numba cache"))
     return out
 
 
