@@ -26,7 +26,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+
+
+def _signal():
+    """scipy.signal, imported on first use (it is slow to import)."""
+    from scipy import signal
+
+    return signal
 
 
 @dataclass(frozen=True)
@@ -89,7 +95,7 @@ class Zpetc:
         last ``preview`` samples of ``y`` lack their future input.
         """
         x = np.asarray(x, dtype=float)
-        v = signal.lfilter(self.a, self.b_acc, x)
+        v = _signal().lfilter(self.a, self.b_acc, x)
         g = self._advance_taps()
         return np.correlate(np.concatenate([v, np.zeros(len(g) - 1)]), g, mode="valid")
 
@@ -101,8 +107,8 @@ class Zpetc:
         ``apply^T x = J T J (U^T x)`` with ``U^T`` the causal FIR of taps ``g``.
         """
         x = np.asarray(x, dtype=float)
-        w = signal.lfilter(self._advance_taps(), [1.0], x)
-        return signal.lfilter(self.a, self.b_acc, w[::-1])[::-1]
+        w = _signal().lfilter(self._advance_taps(), [1.0], x)
+        return _signal().lfilter(self.a, self.b_acc, w[::-1])[::-1]
 
     def to_dict(self) -> dict:
         return {
