@@ -14,6 +14,7 @@ LAWS = {
     "p": "ilcrun.controllers.lee2008:PType",
     "cite": "ilcrun.controllers.lee2008:CiteIlc",
     "scilc": "ilcrun.controllers.lee2008:Scilc",
+    "excitation": "ilcrun.controllers.excitation:Excitation",
 }
 
 

@@ -59,6 +59,8 @@ RIG_SCHEMA = Section({
                               nullable=True, min=0, exclusive_min=True),
     }),
     "feedback": Field("any", None, "a fixed real-time controller of this rig, {b, a} on e in V/V", nullable=True),
+    "model": Field("any", None, "identified small-signal model {b, a} in z^-1, DAC V -> sensor V (used by "
+                   "'ilcrun design'; default: the nominal model of the chain)", nullable=True),
 }, doc="a rig profile")
 
 
