@@ -25,6 +25,8 @@ COMMANDS = {
     "schema": ("ilcrun.cli.experiment:schema", "Print the JSON Schema of experiment configs."),
     "drivers": ("ilcrun.cli.experiment:drivers", "List drivers, rig profiles and ready experiments."),
     "inspect": ("ilcrun.cli.inspect:inspect_cmd", "Show what a run file holds."),
+    "design": ("ilcrun.cli.design:design", "Design learning filters: BSN half width, Q-filter conditions."),
+    "identify": ("ilcrun.cli.design:identify_cmd", "Identify a rig's model from one recorded excitation run."),
 }
 
 

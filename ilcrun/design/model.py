@@ -11,7 +11,8 @@ Model YAML (what ``ilcrun identify`` writes, what ``--model`` reads)::
     a: [1.0, -0.873]                     # denominator in z^-1, a[0] != 0 (required)
     input_units: V (DAC)
     output_units: V (sensor)
-    fit: {nrmse_pct: 98.7, method: arx, excitation: chirp}   # optional, informative
+    fit: {nrmse_pct: 1.4, method: arx, excitation: {...}}   # optional, informative
+    feedback: {b: [...], a: [...]}   # optional: a real-time controller C_fb (q-filter design)
 
 A rig profile gives a model in one of two ways (:func:`plant_model`):
 
@@ -44,6 +45,7 @@ class PlantModel:
     output_units: str = "V (sensor)"
     fit: dict = field(default_factory=dict)
     source: str = ""
+    feedback: tuple | None = None
 
     @property
     def tf(self):
@@ -55,6 +57,8 @@ class PlantModel:
                "input_units": self.input_units, "output_units": self.output_units}
         if self.fit:
             out["fit"] = self.fit
+        if self.feedback is not None:
+            out["feedback"] = {"b": [float(x) for x in self.feedback[0]], "a": [float(x) for x in self.feedback[1]]}
         return out
 
 
@@ -113,7 +117,9 @@ def model_from_profile(profile: dict) -> PlantModel:
     """:func:`plant_model` as a :class:`PlantModel` (with the profile's sample rate)."""
     b, a = plant_model(profile)
     has = bool(profile.get("model"))
-    return PlantModel(b=b, a=a, fs_hz=float(profile["fs_hz"]), name=profile.get("name", ""),
+    fb = profile.get("feedback")
+    fb = _tf_from_mapping(fb, f"rig '{profile.get('name', '?')}': feedback") if fb else None
+    return PlantModel(b=b, a=a, fs_hz=float(profile["fs_hz"]), name=profile.get("name", ""), feedback=fb,
                       source=f"rig {profile.get('name', '?')} ({'model section' if has else 'nominal chain'})")
 
 
@@ -141,7 +147,9 @@ def load_model(path) -> PlantModel:
     fit = raw.get("fit") or {}
     if not isinstance(fit, dict):
         raise ConfigError("'fit' must be a mapping", where=where)
-    return PlantModel(b=b, a=a, fs_hz=float(fs), name=str(raw.get("name") or p.stem),
+    fb = raw.get("feedback")
+    fb = _tf_from_mapping(fb, f"{where}: feedback") if fb is not None else None
+    return PlantModel(b=b, a=a, fs_hz=float(fs), name=str(raw.get("name") or p.stem), feedback=fb,
                       input_units=str(raw.get("input_units", "V (DAC)")),
                       output_units=str(raw.get("output_units", "V (sensor)")), fit=fit, source=str(p))
 

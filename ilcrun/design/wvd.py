@@ -1,0 +1,59 @@
+"""Signal and disturbance bands of a recorded tracking error, for the BSN choice (Lee 2008 section 7.1.3).
+
+Lee reads Fig. 8 (WVD analysis of one iteration's error): the error energy sits in a
+low band (below about 0.08 cycles/sample, reference-driven, learnable) and a high
+band (above about 0.15, disturbances). :func:`bands_from_run` does that reading on a
+run file: smoothed pseudo WVD of ``e`` of one iteration (:func:`ilcrun.analysis.wigner_ville`),
+its energy density spectrum (eq. 38), :func:`ilcrun.analysis.energy_bands`, and then
+
+* ``band_low``  = upper edge of the lowest band (the signal band),
+* ``band_high`` = lower edge of the next band (the disturbance band),
+
+both in cycles/sample, for :func:`ilcrun.design.select_half_width`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcrun.errors import ConfigError
+
+
+def error_bands(e, fs_hz: float, threshold: float = 0.02, n_freq: int | None = None):
+    """``(band_low_cps, band_high_cps, bands_hz, lines)`` from one error record (sensor V).
+
+    ``bands_hz`` is the list of ``(f_lo_hz, f_hi_hz, share)`` of
+    :func:`ilcrun.analysis.energy_bands`; ``band_high_cps`` is None when the error
+    shows a single band (no separate disturbance band).
+    """
+    from ilcrun.analysis import energy_bands, energy_density, wigner_ville
+
+    e = np.asarray(e, float)
+    e = e - e.mean()
+    if e.size < 16 or not np.any(e):
+        raise ConfigError("the error record is too short or zero; no band can be read from it")
+    tfr, _, f_hz = wigner_ville(e, fs_hz, kind="spwvd", n_freq=n_freq)
+    eds = energy_density(tfr, f_hz)
+    bands = energy_bands(f_hz, eds, threshold=threshold)
+    lines = [f"WVD energy band {k + 1}: {lo / fs_hz:.4f} ... {hi / fs_hz:.4f} cycles/sample "
+             f"({lo:.1f} ... {hi:.1f} Hz), {100 * share:.1f} % of the error energy"
+             for k, (lo, hi, share) in enumerate(bands)]
+    if not bands:
+        raise ConfigError("the error's energy density shows no band")
+    low = bands[0][1] / fs_hz
+    high = bands[1][0] / fs_hz if len(bands) > 1 else None
+    return low, high, bands, lines
+
+
+def bands_from_run(path, iteration: int, threshold: float = 0.02):
+    """:func:`error_bands` of iteration ``iteration`` of the run file ``path``."""
+    from ilcrun.reader import open_run
+
+    run = open_run(path)
+    n = len(run.iterations)
+    if not 0 <= int(iteration) < n:
+        raise ConfigError(f"--iteration {iteration} is not in the run (it holds iterations 0 ... {n - 1})",
+                          where=str(path))
+    it = run.iterations[int(iteration)]
+    fs = float(run.attrs["fs_hz"])
+    return error_bands(it.e, fs, threshold=threshold)
