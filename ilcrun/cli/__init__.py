@@ -70,6 +70,11 @@ def main(argv=None):
     except click.exceptions.Abort:
         click.echo("ilcrun: aborted", err=True)
         sys.exit(1)
+    except click.UsageError as exc:
+        # bad arguments: one line, like every other bad input
+        hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        click.echo(f"ilcrun: error: {exc.format_message()}{hint}", err=True)
+        sys.exit(exc.exit_code)
     except click.ClickException as exc:
         exc.show()
         sys.exit(exc.exit_code)

@@ -5,6 +5,9 @@
   :func:`bsn_cutoff`, :func:`bsn_design`, :func:`select_half_width` (section 7.1.4).
 * Q-filter convergence conditions (Feng et al. 2017):
   :func:`qfilter_condition` (eq. 5, LTI Q) and :func:`ltv_condition` (eq. 27, LTV Q).
+* Plant models and identification: :func:`plant_model` (a rig profile's model),
+  :func:`load_model` / :func:`save_model` (model YAML), :func:`identify` (one recorded
+  excitation run, ARX and output-error fit), :func:`fit_arx`.
 * Plots live in :mod:`ilcrun.design.plots` (matplotlib is imported only there, lazily).
 """
 
@@ -12,8 +15,19 @@ from ilcrun.design.bsn import (LEE2008_PLANT, BsnDesign, bsn_cutoff, bsn_design,
                                convergence_rate, select_half_width)
 from ilcrun.design.qfilter import (FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_PLANT, LtvCondition,
                                    QFilterCondition, ltv_condition, qfilter_condition, zero_phase_butter_response)
+from ilcrun.design.identify import IdentifyResult, fit_arx, identify, refine_oe
+from ilcrun.design.model import PlantModel, load_model, nominal_model, plant_model, save_model
 
 __all__ = [
+    "PlantModel",
+    "plant_model",
+    "nominal_model",
+    "load_model",
+    "save_model",
+    "IdentifyResult",
+    "identify",
+    "fit_arx",
+    "refine_oe",
     "LEE2008_PLANT",
     "BsnDesign",
     "bsn_cutoff",
