@@ -219,13 +219,14 @@ def test_qfilter_ltv_profile_eq20_and_file(tmp_path, cli, feng_model):
     assert np.exp(-2 * np.pi ** 2 * s ** 2 * 150.0 ** 2) == pytest.approx(2 ** -0.5)
     np.save(tmp_path / "p.npy", prof)
     code, out, err = cli("design", "q-filter", "--model", feng_model, "--profile-from", tmp_path / "p.npy",
-                         "--no-feedback", "--json", "--out", tmp_path, "--trim", "50")
+                         "--no-feedback", "--json", "--out", tmp_path, "--trim", "50", "--max-iter", "15")
     assert code == 0, err
     d = json.loads(out)
     assert d["feedback"] is None and d["lti"] == [] and d["ltv"]["profile"]["samples"] == 1000
+    assert d["ltv"]["iterations"] <= 15 and d["ltv"]["sigma_max"] > 0
     code2, out2, err2 = cli("design", "q-filter", "--model", feng_model, "--ltv", "120", "400", "20",
                             "--locations", "300,700", "--samples", "1000", "--no-feedback", "--json", "--out",
-                            tmp_path, "--trim", "50")
+                            tmp_path, "--trim", "50", "--max-iter", "15")
     assert code2 == 0, err2
     assert json.loads(out2)["ltv"]["sigma_max"] == pytest.approx(d["ltv"]["sigma_max"], rel=1e-9)
 

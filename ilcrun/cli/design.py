@@ -226,11 +226,13 @@ def bsn(rig, model_path, learning_gain, feedback_gain, half_width, law, threshol
               help="Bandwidth profile Omega(k) in Hz from a .npy or .csv file, instead of --ltv.")
 @click.option("--trim", type=click.IntRange(0), default=0, show_default=True,
               help="Samples at each record end left out of the eq. 27 check (0: Feng's whole record).")
+@click.option("--max-iter", type=click.IntRange(1, 100000), default=200, show_default=True,
+              help="Power-iteration cap of the eq. 27 check (each iterate is a lower bound).")
 @click.option("--out", "out_dir", default="design", show_default=True, type=click.Path(file_okay=False))
 @click.option("--no-plots", is_flag=True, help="Write only the JSON.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON instead of the summary.")
 def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, locations, samples, smooth_hz,
-             profile_from, trim, out_dir, no_plots, as_json):
+             profile_from, trim, max_iter, out_dir, no_plots, as_json):
     """Q-filter convergence conditions of frequency-domain / projection ILC (Feng 2017).
 
     LTI Q, for each --cutoff-hz: ||Q (1 - L S P)||_inf < 1 (eq. 5), with
@@ -297,7 +299,7 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
             pinfo = {"source": str(profile_from), "samples": int(prof.size)}
         pinfo.update(min_hz=float(prof.min()), max_hz=float(prof.max()))
         try:
-            res = ltv_condition(m.tf, fb, prof, fs, q_order=order, learning=learning, trim=trim)
+            res = ltv_condition(m.tf, fb, prof, fs, q_order=order, learning=learning, trim=trim, n_iter=max_iter)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         ltv_out = {"profile": pinfo, **res.to_dict()}
