@@ -301,6 +301,27 @@ def test_fit_arx_exact_on_noise_free_data():
     assert c == pytest.approx(0.7 * sum(a))
 
 
+def test_identify_resonant_plant_needs_refine(tmp_path):
+    # Feng eq. (28) in a plain simulated chain (stand-in until the Feng rig profile lands):
+    # ARX is biased by the output noise on this 5th-order resonant plant; output error is not.
+    from ilcrun.design import FENG2017_PLANT, identify
+    from ilcrun.design.identify import max_deviation_db
+
+    rig = tmp_path / "feng-eq28.yaml"
+    rig.write_text(yaml.safe_dump({
+        "name": "feng-eq28", "driver": "sim", "fs_hz": 2500.0,
+        "dac": {"bits": 16, "range_v": [-10.0, 10.0]}, "amplifier": {"gain": 1.0, "limits_v": [-10.0, 10.0]},
+        "plant": {"b": [float(x) for x in FENG2017_PLANT[0]], "a": [float(x) for x in FENG2017_PLANT[1]]},
+        "sensor": {"gain_v_per_um": 1.0, "noise_v_rms": 0.0005}, "adc": {"bits": 18, "range_v": [-10.0, 10.0]},
+        "stroke_um": [0.0, 10.0]}))
+    arx = identify(str(rig), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, offset_v=0.0)
+    oe = identify(str(rig), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, offset_v=0.0, refine=True)
+    assert any("--refine" in w for w in arx.warnings)
+    # measured: ARX 15.7 dB, ARX + OE 0.06 dB (1 ... 500 Hz)
+    assert max_deviation_db(oe.model.tf, FENG2017_PLANT, 2500.0, 500.0, f_min_hz=1.0) < 2.0
+    assert oe.nrmse_pct < arx.nrmse_pct
+
+
 FENG_RIG = ROOT / "drivers" / "feng2017-p561-pci6289.yaml"
 
 
@@ -309,7 +330,7 @@ def test_identify_feng_recovers_small_signal_response():
     from ilcrun.design import identify
     from ilcrun.design.identify import max_deviation_db
 
-    r = identify(str(FENG_RIG), "5,5", band_hz=(0.5, 500.0), refine=True)
+    r = identify(str(FENG_RIG), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, refine=True)  # Feng: 200 mV
     assert r.nominal is not None
     assert max_deviation_db(r.model.tf, r.nominal, r.fs_hz, 500.0, f_min_hz=1.0) < 2.0
 

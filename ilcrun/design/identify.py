@@ -321,6 +321,9 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     warnings = []
     if na and np.max(np.abs(np.roots(a))) >= 1.0:
         warnings.append("the fitted model is unstable (a pole on or outside the unit circle)")
+    if not refine and err > 5.0:
+        warnings.append(f"the ARX model simulates the record with {err:.1f} % NRMSE (equation-error bias under "
+                        f"output noise); --refine usually removes it")
     if clipped:
         warnings.append(f"{clipped} command samples were clipped: the excitation left the command limits")
     if saturated:
