@@ -317,7 +317,7 @@ def test_identify_resonant_plant_needs_refine(tmp_path):
     arx = identify(str(rig), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, offset_v=0.0)
     oe = identify(str(rig), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, offset_v=0.0, refine=True)
     assert any("--refine" in w for w in arx.warnings)
-    # measured: ARX 15.7 dB, ARX + OE 0.06 dB (1 ... 500 Hz)
+    # measured: ARX 15.7 dB, ARX + OE 0.03 dB (1 ... 500 Hz)
     assert max_deviation_db(oe.model.tf, FENG2017_PLANT, 2500.0, 500.0, f_min_hz=1.0) < 2.0
     assert oe.nrmse_pct < arx.nrmse_pct
 

@@ -108,10 +108,24 @@ def refine_oe(u, y, b, a, y0: float = 0.0, max_nfev: int = 200):
         r = (y - simulate(bb, aa, u, yy)) / scale
         return r if np.all(np.isfinite(r)) else np.full(y.size, 1e3)
 
+    def shifted(x, k):
+        return np.r_[np.zeros(k), x[: x.size - k]]
+
+    def jac(x):
+        # d y_sim / d b_k = u(n-k) / A,  d y_sim / d a_k = -y_sim_dev(n-k) / A,  d y_sim / d y0 = 1
+        bb, aa, _ = unpack(x)
+        if na and np.max(np.abs(np.roots(aa))) >= 1.0:
+            return np.zeros((y.size, x.size))
+        uf = signal.lfilter([1.0], aa, u)
+        yf = signal.lfilter([1.0], aa, signal.lfilter(bb, aa, u))
+        cols = [shifted(uf, k) for k in range(1, nb + 1)] + [-shifted(yf, k) for k in range(1, na + 1)]
+        cols.append(np.ones(y.size))
+        return -np.column_stack(cols) / scale
+
     r0 = resid(x0)
     if np.all(r0 == 1e3):  # unstable ARX start: nothing to refine from
         return np.asarray(b, float), np.asarray(a, float), float(y0)
-    sol = least_squares(resid, x0, method="trf", x_scale="jac", max_nfev=max_nfev)
+    sol = least_squares(resid, x0, jac=jac, method="trf", x_scale="jac", max_nfev=max_nfev)
     if np.sum(sol.fun ** 2) < np.sum(r0 ** 2):
         bb, aa, yy = unpack(sol.x)
         return bb, aa, float(yy)
