@@ -392,6 +392,8 @@ def identify_cmd(rig, order, excitation, band, amplitude_v, offset_v, duration_s
     name = profile["name"]
     out = out or str(Path("runs") / f"identify-{name}.h5")
     model_out = Path(model_out or Path("models") / f"{name}.yaml")
+    if Path(out).exists() and not force:
+        raise ConfigError(f"{out} already exists (use --force to overwrite it, or --out another run file)")
     if amplitude_v is not None and not amplitude_v > 0:
         raise ConfigError(f"--amplitude-v must be positive, got {amplitude_v:g}")
     res = identify(rig, order, excitation=excitation, band_hz=band, amplitude_v=amplitude_v, offset_v=offset_v,

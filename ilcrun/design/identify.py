@@ -218,7 +218,7 @@ def default_excitation(profile: dict, band_hz=None, amplitude_v=None, offset_v=N
     if band_hz is None:
         band_hz = (min(1.0, 0.001 * fs), 0.45 * fs)
     if offset_v is None:
-        offset_v = 0.5 * (lo + hi) if not lo <= 0.0 <= hi else 0.5 * (lo + hi)
+        offset_v = 0.5 * (lo + hi)
     if amplitude_v is None:
         amplitude_v = 0.1 * (hi - lo)
     return (float(band_hz[0]), float(band_hz[1])), float(amplitude_v), float(offset_v)
@@ -288,11 +288,15 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     band_hz, amplitude_v, offset_v = default_excitation(profile, band_hz, amplitude_v, offset_v)
     _check_excitation(profile, band_hz, amplitude_v, offset_v, float(duration_s), float(settle_s))
     fs = float(profile["fs_hz"])
+    travel = profile["stroke_um"]
     raw = {
         "name": f"identify-{profile['name']}",
         "description": f"{excitation} excitation for identification, order {nb},{na}",
         "seed": int(seed), "rig": str(rig),
-        "trajectory": {"kind": "sine", "frequency_hz": 1.0 / float(duration_s), "stroke_um": 1.0, "cycles": 1},
+        # The reference only scales the run's error metrics (not meaningful for an identification run):
+        # one slow cycle over the rig's travel, so % of stroke reads as % of travel.
+        "trajectory": {"kind": "sine", "frequency_hz": 1.0 / float(duration_s), "cycles": 1,
+                       "stroke_um": float(abs(travel[1] - travel[0])) or 1.0, "offset_um": float(min(travel))},
         "iterations": 0,
         "controller": {"law": "excitation", "signal": excitation, "band_hz": list(band_hz),
                        "amplitude_v": amplitude_v, "offset_v": offset_v, "settle_s": float(settle_s),
