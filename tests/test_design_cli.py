@@ -201,7 +201,8 @@ def test_qfilter_lti_and_ltv(tmp_path, cli, feng_model):
     assert d["feedback"] is not None
     # a constant 120 Hz profile (omega_l = omega_h) approaches the LTI norm away from the ends
     assert d["ltv"]["holds"] and 0.9 * ok["norm_inf"] < d["ltv"]["sigma_max"] <= ok["norm_inf"] + 1e-3
-    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["qfilter-120hz.png", "qfilter-300hz.png"]
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["qfilter-120hz.png", "qfilter-300hz.png",
+                                                           "qfilter-ltv.png"]
     from ilcrun.cli.design import QF_FIELDS
 
     documented = {k.strip() for key in QF_FIELDS for k in key.split(",")}

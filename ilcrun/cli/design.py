@@ -303,6 +303,7 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         ltv_out = {"profile": pinfo, **res.to_dict()}
+        ltv_res, ltv_prof = res, prof
     out = _out_dir(out_dir)
     plots = []
     if not no_plots:
@@ -310,6 +311,10 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
 
         for c in lti:
             plots.append(str(plot_qfilter_condition(c, out / f"qfilter-{c.q_cutoff_hz:g}hz.png")))
+        if ltv_out is not None:
+            from ilcrun.design.plots import plot_ltv_condition
+
+            plots.append(str(plot_ltv_condition(ltv_prof, ltv_res, fs, out / "qfilter-ltv.png")))
     fb_dict = None if fb is None else {"b": [float(x) for x in fb[0]], "a": [float(x) for x in fb[1]]}
     json_path = out / "qfilter.json"
     data = {"model": _model_dict(m), "feedback": fb_dict, "fs_hz": fs, "q_order": order, "learning": learning,

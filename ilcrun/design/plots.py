@@ -138,3 +138,28 @@ def plot_qfilter_condition(cond, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_ltv_condition(profile_hz, cond, fs_hz: float, path):
+    """Bandwidth profile ``Omega(k)`` (Feng eq. 20) and the power-iteration estimates of eq. (27)."""
+    plt = _plt()
+    prof = np.asarray(profile_hz, dtype=float)
+    fig, (ax_p, ax_h) = plt.subplots(2, 1, figsize=(8, 6.5))
+    ax_p.plot(np.arange(prof.size) / fs_hz, prof, lw=1.5)
+    if cond.trim:
+        for t in (cond.trim / fs_hz, (prof.size - cond.trim) / fs_hz):
+            ax_p.axvline(t, ls=":", color="k", lw=1)
+    ax_p.set_xlabel("time (s)")
+    ax_p.set_ylabel(r"Q cutoff $\Omega(k)$ (Hz)")
+    ax_p.set_title("LTV Q bandwidth profile (Feng 2017 eq. 20)")
+    ax_h.plot(np.arange(1, len(cond.history) + 1), cond.history, "o-", ms=3, lw=1)
+    ax_h.axhline(1.0, ls="--", color="k", lw=1, label="unity")
+    ax_h.set_xlabel("power iteration")
+    ax_h.set_ylabel(r"$\|M v\|$ (lower bound on $\sigma_{max}$)")
+    verdict = "holds" if cond.holds else "fails"
+    ax_h.set_title(f"sigma_max(Q_LTV (I - L S P)) = {cond.sigma_max:.4g}: {verdict} (eq. 27)")
+    ax_h.set_yscale("log")
+    ax_h.legend(fontsize=8)
+    for ax in (ax_p, ax_h):
+        ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
