@@ -113,6 +113,34 @@ def test_bsn_from_run_reads_two_bands(tmp_path, cli):
     assert lines[0].startswith("WVD energy band 1")
 
 
+def _two_band_error(n, fs, seed=1):
+    from scipy import signal
+
+    t = np.arange(n) / fs
+    hf = np.random.default_rng(seed).standard_normal(n)
+    hf = signal.filtfilt(*signal.butter(4, [170, 250], btype="band", fs=fs), hf)
+    return np.sin(2 * np.pi * 20 * t) + 0.5 * np.sin(2 * np.pi * 45 * t) + 0.6 * hf / hf.std()
+
+
+def test_bsn_from_run_chooses_b(tmp_path, cli):
+    import h5py
+
+    run = tmp_path / "r.h5"
+    code, _, err = cli("experiment", ROOT / "configs" / "lee2008-scilc-bsn.yaml", "--out", run,
+                       "--set", "iterations=0", "-q")
+    assert code == 0, err
+    with h5py.File(tmp_path / "r.h5.d" / "00000.h5", "r+") as f:  # a Lee Fig. 8-like error: two bands
+        f["e"][...] = _two_band_error(f["e"].shape[0], 1000.0)
+    code, out, err = cli("design", "bsn", *LEE, "--half-width", "3", "4", "5", "6", "--from-run", run,
+                         "--iteration", "0", "--out", tmp_path, "--no-plots", "--json")
+    assert code == 0, err
+    sel = json.loads(out)["selection"]
+    lo, hi = sel["band_cps"]
+    assert len(sel["wvd_bands"]) == 2 and 0.04 < lo < 0.08 and 0.14 < hi < 0.2
+    assert sel["reasons"][0].startswith("WVD energy band 1") and sel["half_width"] in (4, 5, 6)
+    assert sel["reasons"][-1].startswith(f"chosen B = {sel['half_width']}")
+
+
 def test_bsn_from_run_through_the_cli(tmp_path, cli):
     code, _, err = cli("experiment", ROOT / "configs" / "lee2008-scilc-bsn.yaml", "--out", tmp_path / "r.h5",
                        "--set", "iterations=2", "-q")

@@ -46,7 +46,14 @@ def error_bands(e, fs_hz: float, threshold: float = 0.02, n_freq: int | None = N
 
 
 def bands_from_run(path, iteration: int, threshold: float = 0.02):
-    """:func:`error_bands` of iteration ``iteration`` of the run file ``path``."""
+    """The bands of iteration ``iteration`` of the run file ``path``, from :func:`ilcrun.analysis.wvd_report`.
+
+    Same return value as :func:`error_bands`; the SPWVD of the mean-removed error
+    (``remove_mean=True``: a DC offset would otherwise show as a spurious band just
+    below fs/2, see ``wvd_report``). Each reasoning line also gives the band's share
+    of the record's periodogram energy, the report's cross-check.
+    """
+    from ilcrun.analysis import wvd_report
     from ilcrun.reader import open_run
 
     run = open_run(path)
@@ -54,6 +61,14 @@ def bands_from_run(path, iteration: int, threshold: float = 0.02):
     if not 0 <= int(iteration) < n:
         raise ConfigError(f"--iteration {iteration} is not in the run (it holds iterations 0 ... {n - 1})",
                           where=str(path))
-    it = run.iterations[int(iteration)]
-    fs = float(run.attrs["fs_hz"])
-    return error_bands(it.e, fs, threshold=threshold)
+    rep = wvd_report(run, int(iteration), kind="spwvd", threshold=threshold, remove_mean=True)
+    fs = float(rep["fs_hz"])
+    bands = [(b["f_lo_hz"], b["f_hi_hz"], b["share"]) for b in rep["bands"]]
+    if not bands:
+        raise ConfigError(f"iteration {iteration}: the error's energy density shows no band", where=str(path))
+    lines = [f"WVD energy band {k + 1}: {b['f_lo_fs']:.4f} ... {b['f_hi_fs']:.4f} cycles/sample "
+             f"({b['f_lo_hz']:.1f} ... {b['f_hi_hz']:.1f} Hz), {100 * b['share']:.1f} % of the error energy "
+             f"({100 * b['periodogram_share']:.1f} % of the periodogram)" for k, b in enumerate(rep["bands"])]
+    low = bands[0][1] / fs
+    high = bands[1][0] / fs if len(bands) > 1 else None
+    return low, high, bands, lines
