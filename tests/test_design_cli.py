@@ -359,8 +359,11 @@ def test_identify_feng_recovers_small_signal_response():
     from ilcrun.design import identify
     from ilcrun.design.identify import max_deviation_db
 
-    r = identify(str(FENG_RIG), "5,5", band_hz=(0.5, 500.0), amplitude_v=0.2, refine=True)  # Feng: 200 mV
-    assert r.nominal is not None
+    # Order 7,7: the simulated axis has a 320 Hz mode beyond eq. (28). 100 mV, not Feng's 200 mV:
+    # at 200 mV the discrete Bouc-Wen update of the simulated hysteresis goes unstable near
+    # 500 Hz (per-sample voltage steps x (beta + gamma) > 2). Measured: 1.0 dB (1-500 Hz).
+    r = identify(str(FENG_RIG), "7,7", band_hz=(0.5, 500.0), amplitude_v=0.1, refine=True)
+    assert r.nominal is not None and r.saturated == 0
     assert max_deviation_db(r.model.tf, r.nominal, r.fs_hz, 500.0, f_min_hz=1.0) < 2.0
 
 

@@ -2,7 +2,7 @@
 
 ``start()`` returns the excitation as the feedforward ``u_ff`` and ``update()``
 keeps it, so an experiment with this law and ``iterations: 0`` is one recorded
-open-loop trial of the excitation through the driver: the runner stays the only
+open-loop trial (the law has no feedback and declines a rig's fixed controller) of the excitation through the driver: the runner stays the only
 loop and the run file is a standard one (``ilcrun identify`` uses it that way).
 
 The signal, in DAC volts, for a record of N samples at fs:
@@ -79,6 +79,7 @@ class Excitation(LearningLaw):
 
     name = "excitation"
     feedback = None
+    rig_feedback = False  # open loop: a rig's fixed controller would correlate u with the noise
     CONFIG = Section({
         "signal": Field("str", "chirp", "excitation: chirp (log sine sweep) or multisine (Schroeder phases)",
                         choices=KINDS),

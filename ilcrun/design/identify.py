@@ -32,7 +32,13 @@ import numpy as np
 from scipy import signal
 
 from ilcrun.design._tf import tf_response
-from ilcrun.errors import ConfigError
+from ilcrun.errors import ConfigError, IlcrunError
+
+
+class IdentificationStopped(IlcrunError):
+    """The excitation run did not complete (diverged, non-finite values): exit code 1."""
+
+    exit_code = 1
 
 
 def parse_order(text) -> tuple[int, int]:
@@ -276,7 +282,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     import tempfile
 
     from ilcrun.config import resolve
-    from ilcrun.design.model import PlantModel, nominal_model
+    from ilcrun.design.model import PlantModel, nominal_model, profile_feedback
     from ilcrun.drivers.profile import load_profile
     from ilcrun.reader import open_run
     from ilcrun.runner import run_experiment
@@ -312,10 +318,14 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     else:
         run_path = Path(out)
     try:
-        run_experiment(cfg, run_path, force=force)
+        res = run_experiment(cfg, run_path, force=force)
         run = open_run(run_path)
         it = run.iterations[0]
         u_all, y_all = np.asarray(it.u, float), np.asarray(it.y, float)
+        if res.status not in ("completed", "converged") or not (np.all(np.isfinite(u_all))
+                                                                 and np.all(np.isfinite(y_all))):
+            raise IdentificationStopped(f"the excitation run stopped ({res.status}: {res.stop_reason or 'non-finite values'}); "
+                              f"lower --amplitude-v or the top of --band")
         clipped, saturated = int(it.metrics.get("clipped", 0)), int(it.metrics.get("saturated", 0))
     finally:
         if tmp is not None:
@@ -353,7 +363,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
                        fit={"nrmse_pct": round(err, 4), "fit_pct": round(100 - err, 4), "method": method,
                             "order": [nb, na], "excitation": exc, "rig": profile["name"],
                             "run": None if out is None else str(run_path)},
-                       source=str(run_path))
+                       source=str(run_path), feedback=profile_feedback(profile))
     nominal = nominal_model(profile) if profile["driver"] == "sim" else None
     return IdentifyResult(model=model, run_path=None if out is None else run_path, fs_hz=fs, order=(nb, na),
                           method=method, excitation=exc, nrmse_pct=err, nrmse_arx_pct=nrmse_arx, u=u, y=y,

@@ -16,7 +16,8 @@ Model YAML (what ``ilcrun identify`` writes, what ``--model`` reads)::
 
 A rig profile gives a model in one of two ways (:func:`plant_model`):
 
-* its ``model`` section ``{b, a}`` (the identified model, DAC V -> sensor V), when present;
+* its ``model`` section, ``{b, a}`` or ``{plant: {b, a}, feedback: {b, a}}`` (the identified
+  model, DAC V -> sensor V, and the controller designed on it), when present;
 * otherwise the nominal model of its simulated chain: amplifier gain x plant ``b/a``
   x plant gain (with its extra modes and delay) x sensor gain. Converter
   quantization, limits, noise and hysteresis are left out (small-signal model).
@@ -109,16 +110,30 @@ def plant_model(profile: dict):
     """
     raw = profile.get("model")
     if raw:
-        return _tf_from_mapping(raw, f"rig '{profile.get('name', '?')}': model")
+        where = f"rig '{profile.get('name', '?')}': model"
+        if isinstance(raw, dict) and "plant" in raw and "b" not in raw:
+            return _tf_from_mapping(raw["plant"], where + ".plant")
+        return _tf_from_mapping(raw, where)
     return nominal_model(profile)
+
+
+def profile_feedback(profile: dict):
+    """The rig's fixed controller ``C_fb`` as ``(b, a)``: the profile's ``feedback``, else ``model.feedback``; or None."""
+    where = f"rig '{profile.get('name', '?')}'"
+    fb = profile.get("feedback")
+    if fb:
+        return _tf_from_mapping(fb, where + ": feedback")
+    model = profile.get("model")
+    if isinstance(model, dict) and model.get("feedback"):
+        return _tf_from_mapping(model["feedback"], where + ": model.feedback")
+    return None
 
 
 def model_from_profile(profile: dict) -> PlantModel:
     """:func:`plant_model` as a :class:`PlantModel` (with the profile's sample rate)."""
     b, a = plant_model(profile)
     has = bool(profile.get("model"))
-    fb = profile.get("feedback")
-    fb = _tf_from_mapping(fb, f"rig '{profile.get('name', '?')}': feedback") if fb else None
+    fb = profile_feedback(profile)
     return PlantModel(b=b, a=a, fs_hz=float(profile["fs_hz"]), name=profile.get("name", ""), feedback=fb,
                       source=f"rig {profile.get('name', '?')} ({'model section' if has else 'nominal chain'})")
 
