@@ -52,8 +52,9 @@ class Chain:
         b = np.asarray(pl["b"], float) * pl["gain"]
         a = np.asarray(pl["a"], float)
         for mode in pl.get("extra_modes") or []:
-            b = np.polymul(b, np.asarray(mode["b"], float))
-            a = np.polymul(a, np.asarray(mode["a"], float))
+            # convolve, not polymul: polymul strips the leading zero of b (the plant's delay)
+            b = np.convolve(b, np.asarray(mode["b"], float))
+            a = np.convolve(a, np.asarray(mode["a"], float))
         if pl["delay_samples"]:
             b = np.concatenate([np.zeros(pl["delay_samples"]), b])
         b, a = b / a[0], a / a[0]
