@@ -101,6 +101,18 @@ class Watchdog:
         return None
 
 
+def reference_segment_start(ref_ids: list) -> int:
+    """Index of the first iteration tracking the current reference.
+
+    The watchdog judges each scheduled reference on its own: a reference change
+    (Feng 2017 Fig. 11) raises the error by design, which is not divergence.
+    """
+    k = len(ref_ids) - 1
+    while k > 0 and ref_ids[k - 1] == ref_ids[-1]:
+        k -= 1
+    return max(k, 0)
+
+
 def converged(cfg: dict, rms_v: list, rms_pct: list, noise_floor_v: float | None) -> bool:
     c = cfg["convergence"]
     k = c["patience"]
@@ -234,14 +246,23 @@ def _meta(cfg: dict, rig) -> dict:
     }
 
 
+def trial_feedback(law, rig):
+    """The feedback closed inside the trial: the law's own, else the rig's fixed one (unless the law declines it)."""
+    if law.feedback is not None:
+        return law.feedback
+    return rig.fixed_feedback if getattr(law, "rig_feedback", True) else None
+
+
 def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunResult:
     law = make_law(cfg["controller"], rig)
+    feedback = trial_feedback(law, rig)
     schedule = Schedule(cfg, rig)
     wd = Watchdog(**cfg["watchdog"])
     stroke = _stroke_um(cfg)
     n_total = cfg["iterations"] + 1
     rms_v = [r["rms_v"] for r in writer.rows]
     rms_pct = [r["rms_pct"] for r in writer.rows]
+    ref_ids = [int(r.get("reference_id", 0)) for r in writer.rows]
     status, reason = "completed", ""
     task = schedule.task(start)
     if state is None:
@@ -251,14 +272,16 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
             i = start
             while i < n_total:
                 u_ff = np.asarray(state["u_ff"], float)
-                trial = rig.trial(u_ff, reference=task.r, feedback=law.feedback, rng=rng_for(cfg["seed"], i))
+                trial = rig.trial(u_ff, reference=task.r, feedback=feedback, rng=rng_for(cfg["seed"], i))
                 e = task.r - trial.y
                 rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=e, channels=trial.channels)
                 m = iteration_metrics(e, rig, stroke)
                 m.update(clipped=trial.clipped, saturated=trial.saturated, reference_id=task.reference_id)
                 rms_v.append(m["rms_v"])
                 rms_pct.append(m["rms_pct"])
-                reason = wd.check(i, rms_v, rec, max(trial.clipped, trial.saturated)) or ""
+                ref_ids.append(task.reference_id)
+                seg = reference_segment_start(ref_ids)
+                reason = wd.check(i - seg, rms_v[seg:], rec, max(trial.clipped, trial.saturated)) or ""
                 last = i + 1 >= n_total
                 is_conv = converged(cfg, rms_v, rms_pct, rig.noise_floor_v)
                 stop_now = bool(reason) or intr.requested or (is_conv and cfg["convergence"]["stop"])

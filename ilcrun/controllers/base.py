@@ -10,7 +10,9 @@ runner calls::
 
 ``state`` is a flat dict of numpy arrays and floats, written with every
 iteration so that a run resumes from disk exactly. ``law.feedback`` is the
-real-time feedback law the driver closes inside the trial (or None).
+real-time feedback law the driver closes inside the trial (or None). A law
+without feedback of its own runs under the rig's fixed controller (profile
+``feedback``) unless it sets ``rig_feedback = False``.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class LearningLaw:
 
     name = "law"
     feedback: FeedbackLaw | None = None
+    rig_feedback: bool = True     # accept the rig's fixed controller when ``feedback`` is None
 
     def start(self, task: Task) -> dict:
         return {"u_ff": np.zeros(task.n)}

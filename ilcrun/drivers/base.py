@@ -76,6 +76,12 @@ class Driver:
         return (np.asarray(v, dtype=float) - s["offset_v"]) / s["gain_v_per_um"]
 
     @property
+    def fixed_feedback(self) -> FeedbackLaw | None:
+        """The rig's own real-time controller (profile ``feedback``), or None."""
+        fb = self.profile.get("feedback")
+        return None if not fb else FeedbackLaw(tuple(map(float, fb["b"])), tuple(map(float, fb["a"])))
+
+    @property
     def noise_floor_v(self) -> float | None:
         """RMS of the measurement noise in sensor volts (sensor noise and ADC quantization)."""
         return None

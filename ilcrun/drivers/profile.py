@@ -58,8 +58,25 @@ RIG_SCHEMA = Section({
         "slew_v_per_s": Field("float", None, "largest allowed command rate in DAC volts per second",
                               nullable=True, min=0, exclusive_min=True),
     }),
-    "feedback": Field("any", None, "a fixed real-time controller of this rig, {b, a} on e in V/V", nullable=True),
+    "feedback": Field("any", None, "a fixed real-time controller of this rig, {b, a} in z^-1 on e = r - y "
+                      "(DAC V per sensor V); closed in the trial when the law declares none of its own",
+                      nullable=True),
+    "model": Field("any", None, "what was identified, for model-based laws: {description, plant: {b, a}, "
+                   "feedback: {b, a} or null}, in z^-1, DAC V -> sensor V (never the simulated plant)",
+                   nullable=True),
 }, doc="a rig profile")
+
+
+def _check_tf(tf, path, ctx, what):
+    if not isinstance(tf, dict) or set(tf) - {"b", "a"} or "b" not in tf or "a" not in tf:
+        raise ctx.error(path, f"{what} must be a mapping {{b: [...], a: [...]}}")
+    for k in ("b", "a"):
+        v = tf[k]
+        if not isinstance(v, list) or not v or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                      for x in v):
+            raise ctx.error(path + (k,), "expected a non-empty list of numbers")
+    if tf["a"][0] == 0:
+        raise ctx.error(path + ("a",), "a[0] must be non-zero")
 
 
 def builtin_dir() -> Path:
@@ -93,6 +110,15 @@ def _validate(raw, lines, source) -> dict:
         raise ctx.error(("plant", "b"), "b[0] must be 0 (the plant must be strictly proper)")
     if prof["sensor"]["gain_v_per_um"] == 0:
         raise ctx.error(("sensor", "gain_v_per_um"), "must be non-zero")
+    if prof["feedback"] is not None:
+        _check_tf(prof["feedback"], ("feedback",), ctx, "feedback")
+    model = prof["model"]
+    if model is not None:
+        if not isinstance(model, dict) or set(model) - {"description", "plant", "feedback"} or "plant" not in model:
+            raise ctx.error(("model",), "model must be a mapping with 'plant' (and optional 'feedback', 'description')")
+        _check_tf(model["plant"], ("model", "plant"), ctx, "model.plant")
+        if model.get("feedback") is not None:
+            _check_tf(model["feedback"], ("model", "feedback"), ctx, "model.feedback")
     if prof["limits"]["command_v"] is None:
         g = prof["amplifier"]["gain"]
         la, ha = sorted((lo / g, hi / g))
