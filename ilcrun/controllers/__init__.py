@@ -14,6 +14,10 @@ LAWS = {
     "p": "ilcrun.controllers.lee2008:PType",
     "cite": "ilcrun.controllers.lee2008:CiteIlc",
     "scilc": "ilcrun.controllers.lee2008:Scilc",
+    "freq_ilc": "ilcrun.controllers.feng2017:FrequencyIlc",
+    "projection_ilc": "ilcrun.controllers.feng2017:ProjectionIlc",
+    "wavelet_projection_ilc": "ilcrun.controllers.feng2017:WaveletProjectionIlc",
+    "static": "ilcrun.controllers.feng2017:StaticFeedforward",
 }
 
 
