@@ -1,0 +1,98 @@
+"""The Feng 2017 rig profile: chain split, published C_fb stability, fixed feedback, Fig. 10."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from ilcrun import load_config, open_run, run_experiment
+from ilcrun.controllers import make_law
+from ilcrun.controllers.feng2017 import SPModel, characteristic_polynomial
+from ilcrun.drivers import open_driver
+from ilcrun.drivers.kernel import Chain
+from ilcrun.drivers.profile import load_profile, profile_from_text
+from ilcrun.errors import ConfigError
+from ilcrun.runner import trial_feedback
+
+from conftest import CONFIGS
+
+RIG = "feng2017-p561-pci6289"
+P28 = ([0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417], [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796])
+C29 = ([0.05239, -0.03764, -0.03892, 0.05112], [1.0, -2.355, 2.226, -0.871])
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return open_driver(load_profile(RIG)[0])
+
+
+def test_model_section_is_eq28_and_eq29(rig):
+    m = rig.profile["model"]
+    assert (m["plant"]["b"], m["plant"]["a"]) == P28
+    assert (m["feedback"]["b"], m["feedback"]["a"]) == C29
+    assert (rig.profile["feedback"]["b"], rig.profile["feedback"]["a"]) == C29
+
+
+def test_chain_split_gives_eq28_from_dac_to_sensor(rig):
+    """amplifier (10) x stage x sensor (0.1 V/um) = P(z) of eq. 28, DAC V -> sensor V."""
+    p = rig.profile
+    assert p["amplifier"]["gain"] * p["plant"]["gain"] * p["sensor"]["gain_v_per_um"] == pytest.approx(1.0)
+    no_extra = dict(p, plant=dict(p["plant"], extra_modes=[]))
+    ch = Chain.from_profile(no_extra)
+    np.testing.assert_allclose(np.trim_zeros(ch.b, "b"), P28[0])
+    np.testing.assert_allclose(ch.a[: len(P28[1])], P28[1])
+    # the unmodelled mode has unit DC gain: the simulated axis keeps P(1)
+    full = Chain.from_profile(p)
+    assert full.b[0] == 0.0
+    assert np.sum(full.b) / np.sum(full.a) == pytest.approx(np.sum(P28[0]) / np.sum(P28[1]), rel=1e-5)
+
+
+def test_published_feedback_gives_a_stable_but_lightly_damped_loop(rig):
+    """Closed-loop poles of 1 + C_fb P with the rounded coefficients of eq. 28-29 (profile comment)."""
+    poles = np.roots(characteristic_polynomial(*P28, *C29))
+    rho = np.abs(poles).max()
+    assert rho == pytest.approx(0.99627, abs=2e-5) and rho < 1
+    f_hz = abs(np.angle(poles[np.argmax(np.abs(poles))])) * 2500 / (2 * np.pi)
+    assert 27 < f_hz < 31
+    # on the simulated axis (with the unmodelled mode)
+    ch = rig.chain
+    rho_true = np.abs(np.roots(characteristic_polynomial(ch.b, ch.a, *C29))).max()
+    assert rho_true == pytest.approx(0.99652, abs=2e-5)
+    # peak of |S| about 10 (20 dB)
+    m = SPModel(*P28, C29)
+    w, h = signal.freqz(np.convolve(m.pa, m.ca), m.spa, worN=4096, fs=2500)
+    assert 9 < np.abs(h).max() < 11
+
+
+def test_rig_feedback_is_closed_unless_the_law_declines(rig):
+    on = make_law({"law": "freq_ilc", "rig_feedback": True, "q_cutoff_hz": 120.0, "q_order": 4,
+                   "zpetc_margin": 0.0}, rig)
+    fb = trial_feedback(on, rig)
+    assert fb is not None and fb.b == tuple(C29[0]) and fb.a == tuple(C29[1])
+    off = make_law({"law": "static", "rig_feedback": False, "gain": None}, rig)
+    assert trial_feedback(off, rig) is None
+    assert off.gain == pytest.approx(np.sum(P28[1]) / np.sum(P28[0]))
+
+
+def test_feedback_and_model_are_validated():
+    text = load_profile(RIG)[1]
+    bad = text.replace("feedback:\n  b: [0.05239", "feedback:\n  c: [0.05239", 1)
+    with pytest.raises(ConfigError, match="feedback"):
+        profile_from_text(bad)
+    bad = text.replace("  plant:                          # DAC V", "  plnt:                           # DAC V")
+    with pytest.raises(ConfigError, match="model"):
+        profile_from_text(bad)
+
+
+@pytest.fixture(scope="module")
+def fig10(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fig10")
+    return {k: open_run(run_experiment(load_config(CONFIGS / f"feng2017-fig10-{k}.yaml"), d / f"{k}.h5").path)
+            for k in ("open", "closed")}
+
+
+def test_fig10_reports_max_error_with_and_without_feedback(fig10):
+    """Fig. 10: hysteresis calibrated to ~5.9 % open loop; the closed-loop figure is an outcome."""
+    op, cl = fig10["open"].summary, fig10["closed"].summary
+    assert 5.6 < op["max_pct"][0] < 6.2                       # paper 5.86 %
+    assert cl["max_pct"][0] < op["max_pct"][0] / 3            # paper 0.95 %
+    assert op["clipped"][0] == 0 and cl["clipped"][0] == 0
