@@ -47,18 +47,21 @@ plant:
   # Rate-independent hysteresis on the amplifier voltage, calibrated so that a 2 um,
   # 0.25 Hz triangle driven open loop through the model's static gain (u = r / P(1)) has a
   # maximum error of 5.87 % of 2 um (Fig. 10, "without feedback": 0.1172 um, 5.86 %;
-  # configs/feng2017-fig10-open.yaml). Of that, 1.6 % is the axis dynamics alone (the
-  # same run without hysteresis). beta = gamma = 2 /V against a 0.62 V excursion.
+  # configs/feng2017-fig10-open.yaml, noise included). Without hysteresis the same run
+  # gives 1.08 % (axis dynamics and noise). beta = gamma = 2 /V against a 0.62 V excursion.
   hysteresis:
     kind: bouc_wen
-    alpha: 0.115
+    alpha: 0.131
     beta: 2.0
     gamma: 2.0
   # What the 5th-order fit misses: a lightly damped mode at 320 Hz (zeta = 0.03, unit DC
   # gain, Tustin with prewarping: no added delay), above the identified modes at
-  # 135 and 226 Hz. It is what makes the Q-filter trade-off real: eq. (5) evaluated
-  # on this axis gives max |Q (1 - L S P)| = 0.08 with a 120 Hz Q and 1.2 (at 311 Hz)
-  # with a 240 Hz Q, for L = ZPETC(P) + C_fb of the model.
+  # 135 and 226 Hz, chosen for the Q-filter trade-off: eq. (5) on this axis, for
+  # L = ZPETC(P) + C_fb of the model, gives max |Q (1 - L S P)| = 0.07 with a 120 Hz Q
+  # and 1.18 (at 324 Hz) with a 240 Hz Q (0.04 and 0.10 on the model itself).
+  # On the 500-sample records, though, the lifted iteration Q (I - L S P) has spectral
+  # radius 0.31 (120 Hz) and 0.61 (240 Hz): eq. (5) fails for 240 Hz but the finite-record
+  # iteration still converges (its 2-norm is 1.84: transient growth, no divergence).
   extra_modes:
     - b: [0.149933, 0.299867, 0.149933]
       a: [1.0, -1.35796, 0.957696]
@@ -84,7 +87,7 @@ limits:
 # Stability with the published rounded coefficients, checked on the characteristic
 # polynomial a_P a_C + b_P b_C (tests/test_feng2017_rig.py):
 #   with eq. (28):               largest closed-loop pole |z| = 0.99627 (29 Hz, zeta ~ 0.05)
-#   with the simulated true axis: |z| = 0.99654 (hysteresis aside)
+#   with the simulated true axis: |z| = 0.99652 (hysteresis aside)
 # so the loop is stable, but barely: the peak of |S| = |1/(1 + C_fb P)| is about 10
 # (20 dB) at 29 Hz, a 0.1 modulus margin.
 feedback:
