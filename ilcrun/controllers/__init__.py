@@ -15,6 +15,10 @@ LAWS = {
     "cite": "ilcrun.controllers.lee2008:CiteIlc",
     "scilc": "ilcrun.controllers.lee2008:Scilc",
     "excitation": "ilcrun.controllers.excitation:Excitation",
+    "freq_ilc": "ilcrun.controllers.feng2017:FrequencyIlc",
+    "projection_ilc": "ilcrun.controllers.feng2017:ProjectionIlc",
+    "wavelet_projection_ilc": "ilcrun.controllers.feng2017:WaveletProjectionIlc",
+    "static": "ilcrun.controllers.feng2017:StaticFeedforward",
 }
 
 
