@@ -25,6 +25,7 @@ COMMANDS = {
     "schema": ("ilcrun.cli.experiment:schema", "Print the JSON Schema of experiment configs."),
     "drivers": ("ilcrun.cli.experiment:drivers", "List drivers, rig profiles and ready experiments."),
     "inspect": ("ilcrun.cli.inspect:inspect_cmd", "Show what a run file holds."),
+    "sweep": ("ilcrun.cli.sweep:sweep", "Run a sweep spec: one run per point, a summary table."),
 }
 
 

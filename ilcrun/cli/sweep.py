@@ -1,0 +1,109 @@
+"""ilcrun sweep."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+
+
+def _bar(total_hint: int):
+    """A one-line progress bar over points on a terminal (stderr); nothing otherwise."""
+    if not sys.stderr.isatty():
+        return None, lambda: None
+    t0 = time.monotonic()
+    counts: dict = {}
+
+    def show(done, total, row):
+        if row is not None:
+            counts[row["status"]] = counts.get(row["status"], 0) + 1
+        width = 30
+        k = int(width * done / max(total, 1))
+        el = time.monotonic() - t0
+        tail = "  ".join(f"{s} {n}" for s, n in sorted(counts.items()))
+        click.echo(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total}  {el:5.0f} s  {tail}\x1b[K", err=True, nl=False)
+
+    return show, lambda: click.echo("", err=True)
+
+
+def _fmt(v, spec=".4f"):
+    if v is None or v == "":
+        return "-"
+    return format(v, spec) if isinstance(v, float) else str(v)
+
+
+def _table(rows, param_keys) -> list[str]:
+    short = [k.split(".")[-1] for k in param_keys]
+    head = ["#", *short, "status", "RMS um", "RMS %", "MAX um", "MAX %", "conv@", "iters", "wall s"]
+    body = []
+    for r in rows:
+        body.append([str(r["index"]), *(_fmt(r["params"].get(k), "g") for k in param_keys), r["status"],
+                     _fmt(r.get("final_rms_um")), _fmt(r.get("final_rms_pct"), ".3f"),
+                     _fmt(r.get("final_max_um")), _fmt(r.get("final_max_pct"), ".3f"),
+                     _fmt(r.get("converged_at")), _fmt(r.get("iterations")), _fmt(r.get("wall_s"), ".1f")])
+    widths = [max(len(x) for x in col) for col in zip(head, *body)]
+    return ["  ".join(x.rjust(w) for x, w in zip(line, widths)) for line in [head, *body]]
+
+
+@click.command()
+@click.argument("spec", metavar="SPEC")
+@click.option("--jobs", "-j", type=int, default=None, help="Points run at the same time on this machine "
+              "(default: the spec's 'jobs', else 1).")
+@click.option("--out", "-o", type=click.Path(file_okay=False), help="Sweep folder (default runs/sweeps/NAME).")
+@click.option("--check", is_flag=True, help="Evaluate the spec's 'check' assertions; exit 1 when a point fails one.")
+@click.option("--dask", "dask_address", metavar="ADDRESS", help="Run the points on the Dask scheduler at ADDRESS.")
+@click.option("--dry-run", is_flag=True, help="Validate the spec and every point, list the points, run nothing.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
+def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
+    """Run one experiment per point of the sweep SPEC and write a summary table.
+
+    SPEC is a sweep YAML file or the name of a ready sweep (configs/sweeps/). Each
+    point's run goes to OUT/runs/NAME-HASH.h5 (NAME from its parameters, HASH of its
+    resolved config); OUT/summary.csv and OUT/summary.json are replaced after every
+    finished point. Running the same sweep again skips points already complete and
+    re-runs failed, aborted or interrupted ones. One Ctrl-C starts no new point and
+    lets the running ones stop after their current iteration; a second stops at once.
+
+    \b
+    Examples:
+      ilcrun sweep scilc-gain-robustness --jobs 2 --check
+      ilcrun sweep my-sweep.yaml --out runs/sweeps/b --dask tcp://10.0.0.5:8786
+    """
+    from ilcrun.sweep import expand, load_sweep, run_sweep
+
+    sw = load_sweep(spec)
+    points = expand(sw)
+    if check and not sw.checks:
+        raise click.UsageError(f"--check: the spec {sw.source} has no 'check' assertions")
+    out_dir = Path(out or Path("runs") / "sweeps" / sw.name)
+    if dry_run:
+        for p in points:
+            click.echo(f"{p.index:4d}  {p.filename}")
+        click.echo(f"{len(points)} points, valid")
+        return 0
+    executor = "dask" if dask_address else sw.executor
+    show, end = (None, lambda: None) if quiet else _bar(len(points))
+    result = run_sweep(sw, out_dir, jobs=jobs, executor=executor, check=check, dask_address=dask_address,
+                       progress=show, points=points)
+    end()
+    if not quiet:
+        click.echo("\n".join(_table(result.rows, list(points[0].params) if points else [])))
+    click.echo(f"summary  {result.summary_csv}  {result.summary_json}")
+    counts: dict = {}
+    for r in result.rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    click.echo("points   " + ", ".join(f"{n} {s}" for s, n in counts.items())
+               + ("  (stopped by Ctrl-C)" if result.interrupted else ""))
+    for r in result.rows:
+        if r["status"] not in ("completed", "converged", "diverged") and r.get("error"):
+            click.echo(f"  {r['name']}: {r['status']}: {r['error']}", err=True)
+    if check:
+        if result.failures:
+            click.echo(f"check    FAILED on {len(result.failures)} of {len(result.rows)} points:")
+            for r, why in result.failures:
+                click.echo(f"  #{r['index']} {r['name']} ({r['status']}): " + "; ".join(why))
+        else:
+            click.echo(f"check    passed on all {len(result.rows)} points ({len(sw.checks)} assertions)")
+    return result.exit_code
