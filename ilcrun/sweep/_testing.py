@@ -7,12 +7,12 @@ import signal
 
 
 class KillWhen:
-    """Kill the process that runs a point whose parameter ``key`` equals ``value`` (SIGKILL, no cleanup)."""
+    """Kill the process that runs a point whose parameters include ``match`` (SIGKILL, no cleanup)."""
 
-    def __init__(self, key: str, value):
-        self.key = key
-        self.value = value
+    def __init__(self, **match):
+        self.match = match
 
     def __call__(self, params: dict):
-        if params.get(self.key) == self.value:
+        keyed = {k.replace(".", "__"): v for k, v in params.items()}
+        if all(keyed.get(k) == v for k, v in self.match.items()):
             os.kill(os.getpid(), signal.SIGKILL)

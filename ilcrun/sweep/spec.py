@@ -346,6 +346,7 @@ def expand(sweep: Sweep) -> list:
     groups = [list(zip(*[[(keys, v) for v in values] for keys, values in group])) for group in sweep.axes]
     points = []
     names: dict = {}
+    rigs: dict = {}
     for index, combo in enumerate(itertools.product(*groups)):
         raw = copy.deepcopy(sweep.base_raw)
         lines = dict(sweep.base_lines)
@@ -363,7 +364,9 @@ def expand(sweep: Sweep) -> list:
         shown = ", ".join(f"{k}={_fmt(v)}" for k, v in params.items()) or "the base config"
         try:
             cfg = resolve(raw, lines, sweep.base_source)
-            _, rig_text = load_profile(cfg["_rig_path"])
+            if cfg["_rig_path"] not in rigs:
+                rigs[cfg["_rig_path"]] = load_profile(cfg["_rig_path"])[1]
+            rig_text = rigs[cfg["_rig_path"]]
         except ConfigError as exc:
             raise ConfigError(f"sweep point {index} ({shown}): {exc.message}", where=exc.where) from None
         if name in names:
