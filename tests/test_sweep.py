@@ -278,3 +278,9 @@ def test_dask_killed_worker_loses_no_point(tmp_path, dask_client):
             assert r["status"] in ("converged", "completed"), r
     assert [r["name"] for r, _ in res.failures] == ["half_width=5_seed=1"]
     assert len(json.loads((tmp_path / "o" / "summary.json").read_text())["rows"]) == 4
+
+
+def test_dask_missing_is_a_clear_environment_error(tmp_path, monkeypatch, cli):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    code, _, err = cli("sweep", spec(tmp_path, SMALL), "--out", tmp_path / "o", "--dask", "tcp://127.0.0.1:1")
+    assert code == 3 and 'pip install "ilcrun[dask]"' in err and len(err.strip().splitlines()) == 1

@@ -495,10 +495,10 @@ def _run_dask(todo, out_dir, hook, finish, stop, executor, address, summary):
     scheduler's own ``distributed.scheduler.allowed-failures`` retries); it is resubmitted once more
     (retries run one at a time, so two retried points never share a dying worker), then recorded
     as failed. Errors inside a point are recorded by the point itself."""
+    client, own = _dask_client(executor, address)
     from dask.distributed import as_completed
     from distributed import KilledWorker
 
-    client, own = _dask_client(executor, address)
     futures: dict = {}
     retry = deque()
     retrying = set()

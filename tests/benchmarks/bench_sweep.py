@@ -1,0 +1,87 @@
+"""Benchmark: a 16-point sweep with --jobs 1 and --jobs 2, whole-process wall times side by side.
+
+Not collected by pytest (no test_ prefix). Run from the repository root:
+
+    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods forkserver,spawn,fork]
+
+Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
+so interpreter start-up, imports, worker start-up and the summary are all counted. The
+runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine hit both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+SPEC = """\
+name: bench16
+description: 16 points, SCILC + BSN on the simulated Lee 2008 rig
+base: {base}
+grid:
+  controller.filter.half_width: [3, 4, 5, 6]
+seeds: [0, 1, 2, 3]
+"""
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run(spec: Path, out: Path, jobs: int, method: str | None) -> tuple[float, float]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if method:
+        env["ILCRUN_SWEEP_START_METHOD"] = method
+    c0 = _children_cpu()
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "ilcrun", "sweep", str(spec), "--jobs", str(jobs), "--out", str(out),
+                        "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        sys.exit(f"sweep failed (exit {r.returncode}): {r.stderr.strip()}")
+    return dt, _children_cpu() - c0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
+    ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
+    args = ap.parse_args()
+    methods = [m for m in args.methods.split(",") if m]
+    with tempfile.TemporaryDirectory(prefix="ilcrun-bench-", dir=args.tmp) as tmp:
+        tmp = Path(tmp)
+        spec = tmp / "bench16.yaml"
+        spec.write_text(SPEC.format(base=ROOT / "configs" / "lee2008-scilc-bsn.yaml"))
+        times: dict = {"jobs 1": []} | {f"jobs 2 ({m})": [] for m in methods}
+        k = 0
+        for _ in range(args.repeat):
+            for label in times:
+                k += 1
+                jobs = 1 if label == "jobs 1" else 2
+                method = None if jobs == 1 else label.split("(")[1].rstrip(")")
+                load = os.getloadavg()[0]
+                dt, cpu = run(spec, tmp / f"out{k}", jobs, method)
+                times[label].append(dt)
+                print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f})",
+                      flush=True)
+        base = statistics.median(times["jobs 1"])
+        print(f"\n16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
+              f"median of {args.repeat}:")
+        for label, ts in times.items():
+            med = statistics.median(ts)
+            print(f"  {label:20s} {med:6.2f} s   speed-up {base / med:4.2f}x")
+
+
+if __name__ == "__main__":
+    main()
