@@ -7,6 +7,11 @@ Not collected by pytest (no test_ prefix). Run from the repository root:
 Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
 so interpreter start-up, imports, worker start-up and the summary are all counted. The
 runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine hit both.
+
+"cpu" is the CPU time of the processes the sweep reaps (RUSAGE_CHILDREN): with the
+forkserver start method the workers are children of the fork server, which is not
+reaped, so their CPU time is missing there. Other load on the machine (the load
+average is printed before each run) takes cores away from --jobs 2 and lowers the ratio.
 """
 
 from __future__ import annotations
