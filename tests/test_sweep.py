@@ -209,15 +209,15 @@ def test_killed_worker_process_pool_loses_no_point(tmp_path):
 
 
 def test_ctrl_c_keeps_finished_points_and_marks_the_rest(tmp_path):
-    p = spec(tmp_path, SMALL.replace("iterations: 6", "iterations: 40"))
+    p = spec(tmp_path, SMALL.replace("iterations: 6", "iterations: 60"))
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "ilcrun", "sweep", str(p), "--out", str(out), "--jobs", "1", "-q"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONPATH=str(ROOT)))
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list((out / "runs").glob("*seed=1*.h5")):
-        time.sleep(0.05)
-    time.sleep(0.3)
+    # The second point's first iteration file exists: its learning loop (and its Ctrl-C handler) runs.
+    while time.monotonic() < deadline and not list((out / "runs").glob("*seed=1*.h5.d/00000.h5")):
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 1, stderr
