@@ -28,6 +28,7 @@ COMMANDS = {
     "design": ("ilcrun.cli.design:design", "Design learning filters: BSN half width, Q-filter conditions."),
     "identify": ("ilcrun.cli.design:identify_cmd", "Identify a rig's model from one recorded excitation run."),
     "analyze": ("ilcrun.cli.analyze:analyze", "Convergence, WVD and DWT analysis of a run's errors."),
+    "sweep": ("ilcrun.cli.sweep:sweep", "Run a sweep spec: one run per point, a summary table."),
 }
 
 
