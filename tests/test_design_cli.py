@@ -174,7 +174,7 @@ def test_profile_model_section_wins(tmp_path):
 
     raw = yaml.safe_load((ROOT / "drivers" / "lee2008-12bit.yaml").read_text())
     raw["name"] = "lee-with-model"
-    raw["model"] = {"b": [0.0, 0.5], "a": [1.0, -0.5]}
+    raw["model"] = {"plant": {"b": [0.0, 0.5], "a": [1.0, -0.5]}}
     p = tmp_path / "rig.yaml"
     p.write_text(yaml.safe_dump(raw))
     b, a = plant_model(load_profile(str(p))[0])
@@ -361,8 +361,11 @@ def test_identify_feng_recovers_small_signal_response():
 
     # Order 7,7: the simulated axis has a 320 Hz mode beyond eq. (28). 100 mV, not Feng's 200 mV:
     # at 200 mV the discrete Bouc-Wen update of the simulated hysteresis goes unstable near
-    # 500 Hz (per-sample voltage steps x (beta + gamma) > 2). Measured: 1.0 dB (1-500 Hz).
-    r = identify(str(FENG_RIG), "7,7", band_hz=(0.5, 500.0), amplitude_v=0.1, refine=True)
+    # 500 Hz (per-sample voltage steps x (beta + gamma) > 2). A Schroeder multisine, not the log
+    # chirp: the chirp spends little time near 500 Hz, where |P| is -36 dB, and misses by 4.9 dB
+    # there; the multisine's flat spectrum gives 0.45 dB (1-500 Hz).
+    r = identify(str(FENG_RIG), "7,7", excitation="multisine", band_hz=(0.5, 500.0), amplitude_v=0.1,
+                 refine=True)
     assert r.nominal is not None and r.saturated == 0
     assert max_deviation_db(r.model.tf, r.nominal, r.fs_hz, 500.0, f_min_hz=1.0) < 2.0
 
