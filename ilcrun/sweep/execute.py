@@ -429,7 +429,18 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
             while queue and len(running) < jobs and not stop.count:
                 p = queue.popleft()
                 _mark_running(summary, p)
-                running[pool.submit(run_point, _task(p, out_dir, hook))] = p
+                try:
+                    running[pool.submit(run_point, _task(p, out_dir, hook))] = p
+                except BrokenProcessPool:
+                    # A worker died since the last wait: this point never started. Put it back;
+                    # the futures in flight report the breakage below.
+                    queue.appendleft(p)
+                    summary.rows[p.index]["attempts"] -= 1
+                    if not running:  # nothing in flight to report it: start a fresh pool
+                        pool.shutdown(wait=True)
+                        pool = _pool(jobs, method)
+                        continue
+                    break
             if not running:
                 break
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
