@@ -55,6 +55,8 @@ def experiment_schema() -> Section:
                                       "or saturated", nullable=True, min=0, max=1),
             "grace_iterations": Field("int", 2, "iterations after the initial one before the rise rules apply",
                                       min=0),
+            "abort_on_clip": Field("bool", False, "diverged as soon as any command sample is clipped to the "
+                                   "rig's limits (limits.command_v, limits.slew_v_per_s)"),
         }, doc="stops a diverging run with status 'diverged'; non-finite values always stop it"),
     }, doc="an ilcrun experiment")
 
@@ -77,11 +79,18 @@ def _set_path(raw: dict, lines: dict, dotted: str, value_text: str):
             node[k] = {}
         node = node[k]
     node[keys[-1]] = value
-    lines[tuple(keys)] = f"--set {dotted}={value_text}"
+    label = f"--set {dotted}={value_text}"
+    lines[tuple(keys)] = label if label.isprintable() else repr(label)
 
 
-def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=()) -> dict:
-    """Validate a raw config mapping (with overrides "key.path=value") and fill every default."""
+def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=(), *,
+            rig_text: str | None = None) -> dict:
+    """Validate a raw config mapping (with overrides "key.path=value") and fill every default.
+
+    Nothing runs: the rig profile is only read and validated. With ``rig_text``
+    (a run file's stored profile) that text is validated instead of looking the
+    rig up by name, and ``cfg["_rig_path"]`` is None.
+    """
     lines = dict(lines or {})
     if raw is None:
         raw = {}
@@ -107,15 +116,22 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
     if its != sorted(its) or len(set(its)) != len(its):
         raise ctx.error(("schedule",), "entries must have increasing, distinct 'iteration' values")
     # The rig must exist and be valid; resolved profile kept beside the config.
-    from ilcrun.drivers.profile import load_profile
+    from ilcrun.drivers.profile import load_profile, profile_from_text
 
+    if rig_text is not None:
+        profile_from_text(rig_text, f"{source}:rig")
+        cfg["_rig_path"] = None
+        return cfg
     rig_ref = cfg["rig"]
-    rp = Path(rig_ref)
-    if rp.suffix and not rp.is_absolute() and source and not source.startswith("<"):
-        cand = Path(source).parent / rp
-        if cand.exists():
-            rig_ref = str(cand)
-    load_profile(rig_ref, where=ctx.where(("rig",)))
+    try:
+        rp = Path(rig_ref)
+        if rp.suffix and not rp.is_absolute() and source and not source.startswith("<"):
+            cand = Path(source).parent / rp
+            if cand.exists():
+                rig_ref = str(cand)
+    except (OSError, ValueError):
+        pass
+    load_profile(rig_ref, where=ctx.where(("rig",)), key="rig")
     cfg["_rig_path"] = rig_ref
     return cfg
 

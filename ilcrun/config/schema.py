@@ -28,6 +28,8 @@ _TYPE_NAMES = {"float": "a number", "int": "an integer", "bool": "true or false"
 def _path_str(path: tuple) -> str:
     out = ""
     for p in path:
+        if not isinstance(p, int) and not str(p).isprintable():
+            p = repr(str(p))
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
     return out or "(top level)"
 
@@ -142,7 +144,7 @@ class Field:
 def _unknown(ctx, path, key, known):
     guess = difflib.get_close_matches(str(key), [str(k) for k in known], n=1, cutoff=0.6)
     hint = f" (did you mean '{guess[0]}'?)" if guess else f" (known keys: {', '.join(sorted(map(str, known)))})"
-    return ctx.error(path + (key,), f"unknown key '{key}'{hint}")
+    return ctx.error(path + (key,), f"unknown key {str(key)!r}{hint}")
 
 
 @dataclass
@@ -197,10 +199,10 @@ class Tagged:
         if self.tag not in v:
             raise ctx.error(path + (self.tag,), f"required key is missing (one of {', '.join(self.variants)})")
         t = v[self.tag]
-        if t not in self.variants:
+        if not isinstance(t, str) or t not in self.variants:
             guess = difflib.get_close_matches(str(t), list(self.variants), n=1, cutoff=0.5)
             hint = f" (did you mean '{guess[0]}'?)" if guess else ""
-            raise ctx.error(path + (self.tag,), f"unknown {self.tag} '{t}'{hint}; known: {', '.join(self.variants)}")
+            raise ctx.error(path + (self.tag,), f"unknown {self.tag} {_show(t)}{hint}; known: {', '.join(self.variants)}")
         rest = {k: x for k, x in v.items() if k != self.tag}
         out = self.variants[t].validate(rest, path, ctx)
         return {self.tag: t, **out}

@@ -101,8 +101,13 @@ def _validate(raw, lines, source) -> dict:
     return prof
 
 
-def load_profile(name_or_path: str, *, where: str | None = None) -> tuple[dict, str]:
-    """Load and validate a rig profile by built-in name or path; return (profile, YAML text)."""
+def load_profile(name_or_path: str, *, where: str | None = None, key: str | None = None) -> tuple[dict, str]:
+    """Load and validate a rig profile by built-in name or path; return (profile, YAML text).
+
+    ``key`` (e.g. "rig") prefixes errors about the reference itself (unknown name,
+    missing file) with the config key that holds it.
+    """
+    pre = f"{key}: " if key else ""
     builtins = builtin_profiles()
     if name_or_path in builtins:
         path = builtins[name_or_path]
@@ -110,11 +115,18 @@ def load_profile(name_or_path: str, *, where: str | None = None) -> tuple[dict, 
         path = Path(name_or_path)
         if not path.suffix:
             known = ", ".join(builtins) or "none"
-            raise ConfigError(f"unknown rig '{name_or_path}' (built-in rigs: {known}; or give a path to a YAML profile)",
-                              where=where)
-        if not path.exists():
-            raise ConfigError(f"rig profile not found: {path}", where=where)
-    text = Path(path).read_text(encoding="utf-8")
+            raise ConfigError(f"{pre}unknown rig {name_or_path!r} (built-in rigs: {known}; "
+                              f"or give a path to a YAML profile)", where=where)
+        try:
+            exists = path.is_file()
+        except (OSError, ValueError):
+            exists = False
+        if not exists:
+            raise ConfigError(f"{pre}rig profile not found: {str(path)!r}", where=where)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{pre}cannot read the rig profile {str(path)!r}: {exc}", where=where) from None
     raw, lines = parse_yaml(text, str(path))
     return _validate(raw, lines, str(path)), text
 
