@@ -44,3 +44,9 @@ class EnvironmentProblem(IlcrunError):
     """Something outside the input stops the work: unwritable path, full disk."""
 
     exit_code = EXIT_ENVIRONMENT
+
+
+class DriverFault(IlcrunError):
+    """A driver broke its contract (e.g. reported a command beyond the rig's limits)."""
+
+    exit_code = EXIT_STOPPED

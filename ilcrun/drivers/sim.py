@@ -23,13 +23,14 @@ class SimulatedRig(Driver):
         self.profile = profile
         self.fs_hz = float(profile["fs_hz"])
         self.chain = Chain.from_profile(profile)
+        self.command_quantum_v = self.chain.dac_lsb
 
     @property
     def noise_floor_v(self) -> float:
         """sqrt(sensor noise^2 + ADC quantization noise^2), in sensor volts."""
         return float(np.hypot(self.chain.noise_rms, self.chain.adc_lsb / np.sqrt(12.0)))
 
-    def trial(self, u_ff, *, reference=None, feedback: FeedbackLaw | None = None, rng=None) -> Trial:
+    def _trial(self, u_ff, *, reference=None, feedback: FeedbackLaw | None = None, rng=None) -> Trial:
         u_ff = np.asarray(u_ff, dtype=float)
         rng = rng if rng is not None else np.random.default_rng(0)
         noise = self.chain.noise_rms * rng.standard_normal(u_ff.size)
