@@ -97,17 +97,33 @@ class Run:
         from ilcrun.store import read_state
 
         p = iteration_dir(self.path) / f"{i:05d}.h5"
+        if not p.is_file():
+            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} is missing")
         try:
-            with h5py.File(p, "r") as f:
-                arr = {k: f[k][:] for k in ("t", "r", "r_um", "u", "u_ff", "y", "e") if k in f}
+            with h5py.File(p, "r", locking=False) as f:
+                arr = {k: f[k][:] for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")}
                 metrics = {k: _py(v) for k, v in f.attrs.items()}
                 state = read_state(f["state"]) if "state" in f else {}
                 channels = {k: f["channels"][k][:] for k in f["channels"]} if "channels" in f else {}
-        except (OSError, KeyError) as exc:
-            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {exc}") from None
+        except Exception as exc:  # truncated or damaged: h5py raises OSError, KeyError, ValueError, ...
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {msg}") from None
+        if metrics.get("iteration") != i:
+            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} holds iteration "
+                               f"{metrics.get('iteration')!r}")
         empty = np.zeros(0)
         return Iteration(i, *(arr.get(k, empty) for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")),
                          metrics=metrics, state=state, channels=channels)
+
+    def damaged(self) -> list[tuple[int, str]]:
+        """(index, reason) of every listed iteration whose file is missing or cannot be read."""
+        out = []
+        for i in range(len(self.iterations)):
+            try:
+                self._read_iteration(i)
+            except RunFileError as exc:
+                out.append((i, str(exc)))
+        return out
 
     def __repr__(self):
         return f"<Run {self.path} status={self.status} iterations={len(self.iterations)}>"
@@ -132,6 +148,9 @@ def open_run(path) -> Run:
 
     path = Path(path)
     if not path.exists():
+        if iteration_dir(path).is_dir() and not any(iteration_dir(path).glob("[0-9]*.h5")):
+            raise RunFileError(f"no run file at {path}: the run was stopped before it started "
+                               f"(run the experiment again)")
         raise RunFileError(f"no run file at {path}")
     if path.is_dir():
         raise RunFileError(f"{path} is a folder, not a run file")
@@ -146,10 +165,15 @@ def open_run(path) -> Run:
                                    f"{FORMAT_VERSION} (upgrade ilcrun or convert the file)")
             config_text = _py(f["config"][()])
             rig_text = _py(f["rig"][()])
-            summary = {k: f["summary"][k][:] for k in SUMMARY_KEYS if k in f["summary"]}
+            summary = {k: np.asarray(f["summary"][k][:]) for k in SUMMARY_KEYS}
     except RunFileError:
         raise
-    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+    except Exception as exc:  # h5py raises many kinds on damaged files; all mean the same here
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise RunFileError(f"{path} is not a readable run file ({msg})") from None
+    if not isinstance(config_text, str) or not isinstance(rig_text, str):
+        raise RunFileError(f"{path} is not a readable run file (config or rig is not text)")
+    lengths = {v.shape for v in summary.values()}
+    if len(lengths) != 1 or len(next(iter(lengths))) != 1:
+        raise RunFileError(f"{path} is not a readable run file (summary arrays disagree in length)")
     return Run(path, attrs, config_text, rig_text, summary)

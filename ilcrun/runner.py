@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import signal as _signal
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,8 +21,8 @@ from ilcrun import trajectories
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
-from ilcrun.errors import IlcrunError, RunFileError
-from ilcrun.store import RunWriter, complete_iterations, read_state
+from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+from ilcrun.store import DiskFull, RunWriter, complete_iterations, iteration_dir, read_state
 
 
 def rng_for(seed: int, iteration: int) -> np.random.Generator:
@@ -81,12 +82,16 @@ class Watchdog:
     rise_over_initial: float | None = 2.0
     saturation_share: float | None = 0.2
     grace_iterations: int = 2
+    abort_on_clip: bool = False
 
-    def check(self, i: int, rms_history: list, record: Record, n_limited: int) -> str | None:
+    def check(self, i: int, rms_history: list, record: Record, n_limited: int, n_clipped: int = 0) -> str | None:
         """A reason to stop after iteration i (rms_history includes it), or None."""
-        if not (np.all(np.isfinite(record.e)) and np.all(np.isfinite(record.u))):
+        if not (np.all(np.isfinite(record.e)) and np.all(np.isfinite(record.u))
+                and np.all(np.isfinite(record.u_ff))):
             return "non-finite values in the error or the command"
         n = max(record.e.size, 1)
+        if self.abort_on_clip and n_clipped > 0:
+            return f"the command was clipped to the rig's limits on {n_clipped} samples (watchdog.abort_on_clip)"
         if self.saturation_share is not None and n_limited / n > self.saturation_share:
             return (f"the command was clipped or saturated on {100 * n_limited / n:.1f} % of samples "
                     f"(limit {100 * self.saturation_share:.1f} %)")
@@ -136,6 +141,8 @@ class _Interrupts:
     def __init__(self):
         self.requested = False
         self._old = None
+        self._protected = 0
+        self._pending = False
 
     def __enter__(self):
         try:
@@ -146,8 +153,23 @@ class _Interrupts:
 
     def _handler(self, signum, frame):
         if self.requested:
+            if self._protected:      # a file is being committed: stop right after it
+                self._pending = True
+                return
             raise KeyboardInterrupt
         self.requested = True
+
+    @contextmanager
+    def protect(self):
+        """A section a second Ctrl-C must not cut (committing a file); it stops right after it."""
+        self._protected += 1
+        try:
+            yield
+        finally:
+            self._protected -= 1
+        if self._pending and not self._protected:
+            self._pending = False
+            raise KeyboardInterrupt
 
     def __exit__(self, *exc):
         if self._old is not None:
@@ -186,38 +208,69 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> Run
 
 
 def resume_experiment(path, *, progress=None) -> RunResult:
-    """Continue a run from its last complete iteration, from what is on disk only."""
+    """Continue a run from its last complete iteration, from what is on disk only.
+
+    The config and the rig profile come from the index, the learning law's state
+    and the run's outcome from the last complete iteration file (found from the
+    files, so an iteration committed just before a kill is kept even when the
+    index does not list it yet); the noise of iteration i comes from (seed, i).
+    The run then continues exactly as an uninterrupted run would have.
+    """
+    import h5py
+
     from ilcrun.config import resolve
     from ilcrun.reader import open_run
 
+    path = Path(path)
     run = open_run(path)
     if run.status not in ("interrupted", "aborted", "failed"):
         raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
-    raw = yaml.safe_load(run.config_text)
-    rig_file = Path(path).with_name(Path(path).name + ".d") / "rig.yaml"
-    rig_file.write_text(run.rig_text, encoding="utf-8")
-    raw["rig"] = str(rig_file)
-    cfg = resolve(raw, {}, f"{path}:config")
+    try:
+        raw = yaml.safe_load(run.config_text)
+    except yaml.YAMLError:
+        raise RunFileError(f"{path}: the config stored in the run cannot be parsed") from None
+    cfg = resolve(raw, {}, f"{path}:config", rig_text=run.rig_text)
     profile = profile_from_text(run.rig_text, f"{path}:rig")
     rig = open_driver(profile)
     done = complete_iterations(path)
-    if not done:
-        raise RunFileError(f"{path} holds no complete iteration to resume from")
-    last = done[-1]
-    import h5py
-
-    from ilcrun.store import iteration_dir
-
-    rows = []
-    for i in done:
-        with h5py.File(iteration_dir(path) / f"{i:05d}.h5", "r") as f:
-            rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
-            if i == last:
-                state = read_state(f["state"])
+    rows, state, outcome = [], None, ("running", "")
+    try:
+        for i in done:
+            with h5py.File(iteration_dir(path) / f"{i:05d}.h5", "r", locking=False) as f:
+                rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
+                if i == done[-1]:
+                    state = read_state(f["state"])
+                    outcome = (_text(f.attrs.get("outcome", "running")), _text(f.attrs.get("outcome_reason", "")))
+    except (OSError, KeyError, ValueError) as exc:
+        raise RunFileError(f"{path}: iteration {i} cannot be read for resume ({exc})") from None
     meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
             and k not in ("format", "format_version", "status", "iterations_completed")}
+    meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
     writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
-    return _loop(cfg, rig, writer, start=last + 1, state=state, progress=progress)
+    if outcome[0] != "running":
+        # the run had reached its end (killed before the final index was written)
+        try:
+            writer.write_index(outcome[0], stop_reason=outcome[1], ended=True)
+        finally:
+            writer.close()
+        g = abs(profile["sensor"]["gain_v_per_um"])
+        return RunResult(path, outcome[0], outcome[1], len(rows), rms_pct=[r["rms_pct"] for r in rows],
+                         rms_um=[r["rms_v"] / g for r in rows])
+    if not done:
+        state = None          # killed during iteration 0: start again
+    elif "u_ff" not in state:
+        writer.close()
+        raise RunFileError(f"{path}: iteration {done[-1]} holds no learning-law state to resume from")
+    try:
+        writer.write_index("running")     # list an iteration committed just before the kill at once
+    except BaseException:
+        writer.close()
+        raise
+    return _loop(cfg, rig, writer, start=len(done), state=state, progress=progress)
+
+
+def _text(v) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 def _meta(cfg: dict, rig) -> dict:
@@ -246,8 +299,9 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
     task = schedule.task(start)
     if state is None:
         state = law.start(task)
+    intr = _Interrupts()
     try:
-        with _Interrupts() as intr:
+        with intr:
             i = start
             while i < n_total:
                 u_ff = np.asarray(state["u_ff"], float)
@@ -258,44 +312,59 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
                 m.update(clipped=trial.clipped, saturated=trial.saturated, reference_id=task.reference_id)
                 rms_v.append(m["rms_v"])
                 rms_pct.append(m["rms_pct"])
-                reason = wd.check(i, rms_v, rec, max(trial.clipped, trial.saturated)) or ""
-                last = i + 1 >= n_total
+                reason = wd.check(i, rms_v, rec, max(trial.clipped, trial.saturated), trial.clipped) or ""
                 is_conv = converged(cfg, rms_v, rms_pct, rig.noise_floor_v)
-                stop_now = bool(reason) or intr.requested or (is_conv and cfg["convergence"]["stop"])
-                next_state = None
+                # the run's own outcome after iteration i (Ctrl-C aside), stored with the iteration
+                if reason:
+                    status = "diverged"
+                elif i + 1 >= n_total or (is_conv and cfg["convergence"]["stop"]):
+                    status = "converged" if is_conv else "completed"
+                else:
+                    status = "running"
+                next_state, next_task = None, None
                 if not reason:
                     next_task = schedule.task(i + 1)
                     next_state = law.update(state, task, rec, next_task)
-                writer.write_iteration(
-                    i, {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
-                        "y": trial.y, "e": e},
-                    m, next_state if next_state is not None else {}, trial.channels)
+                with intr.protect():
+                    writer.write_iteration(
+                        i, {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
+                            "y": trial.y, "e": e},
+                        m, next_state if next_state is not None else {}, trial.channels, outcome=(status, reason))
+                    if status == "running" and intr.requested:
+                        status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
+                    writer.write_index(status, stop_reason=reason, ended=status != "running")
                 if progress is not None:
                     progress(i, n_total, m)
-                if reason:
-                    status = "diverged"
-                elif intr.requested:
-                    status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
-                elif last or stop_now:
-                    status = "converged" if is_conv else "completed"
-                if stop_now or last:
-                    writer.write_index(status, stop_reason=reason, ended=True)
+                if status != "running":
                     break
-                writer.write_index("running")
                 state, task = next_state, next_task
                 i += 1
             else:
+                status = "completed"
                 writer.write_index(status, stop_reason=reason, ended=True)
     except KeyboardInterrupt:
         status, reason = "aborted", "stopped at once by a second Ctrl-C"
-        writer.write_index(status, stop_reason=reason, ended=True)
-    except IlcrunError:
-        writer.write_index("failed", stop_reason="error while running", ended=True)
+        _try_index(writer, status, reason)
+    except DiskFull as exc:
+        _try_index(writer, "failed", "disk full")
+        raise EnvironmentProblem(
+            f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
+            f"(free some space, then: ilcrun experiment --resume {writer.path})") from None
+    except IlcrunError as exc:
+        _try_index(writer, "failed", f"error while running: {exc}")
         raise
     except Exception as exc:
-        writer.write_index("failed", stop_reason=f"{type(exc).__name__}: {exc}", ended=True)
+        _try_index(writer, "failed", f"{type(exc).__name__}: {exc}")
         raise
     finally:
         writer.close()
     return RunResult(writer.path, status, reason, len(writer.rows), rms_pct=rms_pct,
                      rms_um=[v / abs(rig.profile["sensor"]["gain_v_per_um"]) for v in rms_v])
+
+
+def _try_index(writer: RunWriter, status: str, reason: str):
+    """Record a final status if the disk lets us; the last good index stays otherwise."""
+    try:
+        writer.write_index(status, stop_reason=reason, ended=True)
+    except (IlcrunError, OSError):
+        pass

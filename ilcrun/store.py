@@ -16,17 +16,31 @@ a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
     NAME.h5.d/00007.h5              one iteration, written complete then renamed into place
       t (s), r (V), r_um (um), u (V), u_ff (V), y (V), e (V)   each with a "units" attribute
       attrs: iteration, reference_id, rms_v, max_v, rms_um, max_um, rms_pct, max_pct,
-             clipped, saturated
+             clipped, saturated, outcome, outcome_reason
       state/                        the learning law's state for the next iteration
       channels/                     extra per-channel records of multi-channel drivers
 
-Crash safety: every file is written under a temporary name, flushed to disk and
-renamed into place (an atomic replace on POSIX), so a run killed at any moment
-leaves an index that opens and iteration files that are complete. At most the
-iteration in flight is lost. While a run is written its folder holds a ``lock``
-file locked by the writer; a reader that finds status ``running`` and no live
-lock reports the run as ``interrupted``. Plain h5py reads it naturally:
-``h5py.File("NAME.h5")["iterations/00007/e"][:]``.
+Crash safety (a run killed at any moment - SIGKILL, power cut - stays readable):
+
+* every file is written under a temporary name (``.NAME.tmp``), flushed,
+  ``fsync``-ed and renamed into place (an atomic replace on POSIX), then the
+  folder is ``fsync``-ed; a reader sees the old file or the new one, never a
+  partial one. Left-over ``.tmp`` files are ignored (and removed on resume);
+* iteration i is committed in two steps: first ``NAME.h5.d/0000i.h5``, then the
+  index that lists it. A kill between the two leaves an iteration file the
+  index does not list yet; readers see the run without it and ``--resume``
+  finds it from the files (:func:`complete_iterations`);
+* each iteration file holds everything resume needs: the learning law's state
+  for the next iteration (``state/``) and the run's outcome after it (attrs
+  ``outcome`` and ``outcome_reason``); noise of iteration i comes from
+  ``(seed, i)``, the schedule from i. So at most the iteration in flight is lost
+  and a resumed run equals an uninterrupted one;
+* while a run is written its folder holds a ``lock`` file flock-ed by the writer;
+  a reader that finds status ``running`` and no live lock reports the run as
+  ``interrupted``. The index is never opened for writing in place, so readers
+  can open it at any time (they see the iterations completed so far).
+
+Plain h5py reads it naturally: ``h5py.File("NAME.h5")["iterations/00007/e"][:]``.
 """
 
 from __future__ import annotations
@@ -93,9 +107,18 @@ def _atomic_h5(final: Path, fill):
             tmp.unlink()
         except OSError:
             pass
-        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise EnvironmentProblem(f"disk full while writing {final}") from None
+        if _disk_full(exc):
+            raise DiskFull(f"disk full while writing {final}") from None
         raise EnvironmentProblem(f"cannot write {final}: {exc.strerror or exc}") from None
+
+
+def _disk_full(exc: OSError) -> bool:
+    # h5py reports a failed write of the HDF5 library as OSError without errno
+    return exc.errno in (errno.ENOSPC, errno.EDQUOT) or "no space left" in str(exc).lower()
+
+
+class DiskFull(EnvironmentProblem):
+    """The disk (or quota) filled up while a run was written."""
 
 
 def _versions() -> dict:
@@ -134,6 +157,8 @@ class RunWriter:
     def create(cls, path, meta, config_text, rig_text, *, force=False) -> "RunWriter":
         path = Path(path)
         d = iteration_dir(path)
+        if not path.exists() and d.is_dir() and _never_started(d):
+            _remove_run(path)           # left by a start killed before its first index was written
         if path.exists() or d.exists():
             if not force:
                 raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)")
@@ -148,17 +173,30 @@ class RunWriter:
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
         w._lock()
-        w.write_index("running")
+        try:
+            w.write_index("running")
+        except BaseException:
+            w.close()
+            _remove_run(path)
+            raise
         return w
 
     @classmethod
     def reopen(cls, path, meta, config_text, rig_text, rows) -> "RunWriter":
         w = cls(path, meta, config_text, rig_text, resume_rows=rows)
         w._lock()
+        for tmp in w.dir.glob(".*.tmp"):
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
         return w
 
     def _lock(self):
-        self._lock_fh = open(self.dir / "lock", "a+")
+        try:
+            self._lock_fh = open(self.dir / "lock", "a+")
+        except OSError as exc:
+            raise EnvironmentProblem(f"cannot write the lock file of {self.path}: {exc.strerror or exc}") from None
         try:
             fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -177,7 +215,10 @@ class RunWriter:
             self._lock_fh = None
 
     # -- writing ----------------------------------------------------------------------------------
-    def write_iteration(self, i: int, arrays: dict, metrics: dict, state: dict | None, channels: dict | None = None):
+    def write_iteration(self, i: int, arrays: dict, metrics: dict, state: dict | None, channels: dict | None = None,
+                        outcome: tuple = ("running", "")):
+        """Commit iteration i. ``outcome`` is (status, reason) of the run after it, without Ctrl-C:
+        ``running`` when the run goes on, else the final status the run reached by itself."""
         def fill(f):
             for k, v in arrays.items():
                 ds = f.create_dataset(k, data=np.asarray(v, dtype=float), track_times=False)
@@ -185,6 +226,7 @@ class RunWriter:
             f.attrs["iteration"] = i
             for k, v in metrics.items():
                 f.attrs[k] = v
+            f.attrs["outcome"], f.attrs["outcome_reason"] = outcome
             if state is not None:
                 _write_state(f.create_group("state"), state)
             if channels:
@@ -242,6 +284,15 @@ def _remove_run(path: Path):
         raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
 
 
+def _never_started(d: Path) -> bool:
+    """A run folder holding nothing but its lock (and temporary files), whose writer is gone."""
+    try:
+        names = [n for n in os.listdir(d) if n != "lock" and not n.endswith(".tmp")]
+    except OSError:
+        return False
+    return not names and not writer_alive(d.with_name(d.name[:-2]))
+
+
 def writer_alive(path) -> bool:
     """True when a process holds the run's lock (the run is being written now)."""
     lock = iteration_dir(path) / "lock"
@@ -271,7 +322,7 @@ def complete_iterations(path) -> list[int]:
         if not p.exists():
             break
         try:
-            with h5py.File(p, "r") as f:
+            with h5py.File(p, "r", locking=False) as f:
                 if "e" not in f or "state" not in f:
                     break
         except OSError:

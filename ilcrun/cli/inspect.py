@@ -15,18 +15,28 @@ def inspect_cmd(run, as_json, show_config):
     """Show what the run file RUN holds: status, metadata, per-iteration RMS and MAX.
 
     Works on a run that is still being written (it shows the iterations completed so far).
+    Iteration files that are missing or damaged are reported in one line and the exit
+    code is 2.
     """
+    from ilcrun.errors import RunFileError
     from ilcrun.reader import open_run
 
     r = open_run(run)
     s = r.summary
+    damaged = r.damaged()
     if as_json:
         out = {"path": str(r.path), "status": r.status,
                "attrs": {k: v for k, v in r.attrs.items()},
-               "summary": {k: v.tolist() for k, v in s.items()}}
+               "summary": {k: v.tolist() for k, v in s.items()},
+               "damaged": [{"iteration": i, "reason": why} for i, why in damaged]}
         if show_config:
-            out["config"] = r.config
+            try:
+                out["config"] = r.config
+            except Exception:
+                raise RunFileError(f"{r.path}: the stored config cannot be parsed") from None
         click.echo(json.dumps(out, indent=2, default=str))
+        if damaged:
+            raise RunFileError(_damaged_line(damaged))
         return 0
     a = r.attrs
     click.echo(f"run        {r.path}")
@@ -45,4 +55,13 @@ def inspect_cmd(run, as_json, show_config):
     if show_config:
         click.echo("config:")
         click.echo(r.config_text)
+    if damaged:
+        raise RunFileError(_damaged_line(damaged))
     return 0
+
+
+def _damaged_line(damaged) -> str:
+    first = damaged[0][1]
+    more = f" (and {len(damaged) - 1} more: {', '.join(str(i) for i, _ in damaged[1:6])}" \
+           f"{', ...' if len(damaged) > 6 else ''})" if len(damaged) > 1 else ""
+    return first + more
