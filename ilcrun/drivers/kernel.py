@@ -10,9 +10,14 @@ With a feedback law C(z) the command is ``u(n) = u_ff(n) + C(z)[r(n) - y(n)]``,
 closed inside the trial; the plant is strictly proper, so y(n) depends only on
 commands before n and the loop has no algebraic loop.
 
-:func:`open_loop` is vectorized (``scipy.signal.lfilter``); :func:`closed_loop`
-steps sample by sample through :func:`closed_loop_kernel`, written in plain
-loops over float arrays so a compiler can take it as it is.
+:func:`open_loop` is vectorized (``scipy.signal.lfilter``) except for the two
+recursions that cannot be (the slew limit and the Bouc-Wen hysteresis);
+:func:`closed_loop` steps sample by sample through :func:`closed_loop_kernel`.
+The loop kernels (:func:`closed_loop_kernel`, :func:`slew_limit_kernel`,
+:func:`bouc_wen_kernel`) are written in plain loops over float arrays: each is the
+pure-Python reference and, through :func:`ilcrun._jit.compiled`, the numba-compiled
+code that runs (cached on disk, compiled on first use; a process's first few ten
+thousand samples run as Python, see :mod:`ilcrun._jit`). One kernel serves every rig.
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+
+from ilcrun._jit import compiled
 
 
 @dataclass(frozen=True)
@@ -88,7 +94,8 @@ class Chain:
 def quantize(v, bits: int, lo: float, hi: float):
     """Ideal converter: clip to [lo, hi], round to the nearest of 2**bits codes; return volts."""
     lsb = (hi - lo) / (2 ** bits - 1)
-    code = np.clip(np.floor((np.asarray(v, float) - lo) / lsb + 0.5), 0, 2 ** bits - 1)
+    inv = 1.0 / lsb  # the closed-loop kernel multiplies by the same reciprocal
+    code = np.clip(np.floor((np.asarray(v, float) - lo) * inv + 0.5), 0, 2 ** bits - 1)
     return lo + code * lsb
 
 
@@ -97,23 +104,35 @@ def limit_command(u, lo: float, hi: float, slew_step: float, u0: float = 0.0):
     u = np.asarray(u, float)
     out = np.clip(u, lo, hi)
     if np.isfinite(slew_step) and out.size and np.any(np.abs(np.diff(out, prepend=u0)) > slew_step):
-        prev = u0
-        for n in range(out.size):
-            v = min(max(out[n], prev - slew_step), prev + slew_step)
-            out[n] = v
-            prev = v
+        slew_limit_jit(out, float(u0), float(slew_step))
     return out, int(np.count_nonzero(out != u))
 
 
-def bouc_wen(v, alpha: float, beta: float, gamma: float):
-    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n)."""
-    h = np.empty_like(v)
-    hp, vp = 0.0, 0.0
-    for n in range(v.size):
+def slew_limit_kernel(out, u0, step):
+    """In place: limit each sample's change from the previous (limited) one to +-step."""
+    prev = u0
+    for n in range(out.shape[0]):
+        v = min(max(out[n], prev - step), prev + step)
+        out[n] = v
+        prev = v
+
+
+def bouc_wen_kernel(v, alpha, beta, gamma, h):
+    """Fill ``h`` with the Bouc-Wen hysteresis state of the record ``v`` (see :func:`bouc_wen`)."""
+    hp = 0.0
+    vp = 0.0
+    for n in range(v.shape[0]):
         dv = v[n] - vp
         hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
         h[n] = hp
         vp = v[n]
+
+
+def bouc_wen(v, alpha: float, beta: float, gamma: float):
+    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n)."""
+    v = np.ascontiguousarray(v, float)
+    h = np.empty_like(v)
+    bouc_wen_jit(v, float(alpha), float(beta), float(gamma), h)
     return h
 
 
@@ -126,6 +145,8 @@ def open_loop(chain: Chain, u_ff, noise):
     v_amp = np.clip(v_raw, c.amp_lo, c.amp_hi)
     if c.hyst[0]:
         v_amp = v_amp - bouc_wen(v_amp, c.hyst[1], c.hyst[2], c.hyst[3])
+    from scipy import signal  # imported here: closed-loop-only runs never pay for scipy.signal
+
     x_um = signal.lfilter(c.b, c.a, v_amp)
     v_s = c.sensor_offset + c.sensor_gain * x_um + noise
     y = quantize(v_s, c.adc_bits, c.adc_lo, c.adc_hi)
@@ -148,6 +169,8 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     sc = np.zeros(max(nc, 1))
     dac_lsb = (p[2] - p[1]) / (2.0 ** p[0] - 1.0)
     adc_lsb = (p[5] - p[4]) / (2.0 ** p[3] - 1.0)
+    dac_inv = 1.0 / dac_lsb  # a multiply instead of a divide on the loop's critical path
+    adc_inv = 1.0 / adc_lsb
     dac_max = 2.0 ** p[0] - 1.0
     adc_max = 2.0 ** p[3] - 1.0
     clipped = 0
@@ -161,7 +184,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
         vs = p[10] + p[9] * x + noise[n]
         if vs < p[4] or vs > p[5]:
             saturated += 1
-        code = np.floor((vs - p[4]) / adc_lsb + 0.5)
+        code = np.floor((vs - p[4]) * adc_inv + 0.5)
         code = min(max(code, 0.0), adc_max)
         yn = p[4] + code * adc_lsb
         y[n] = yn
@@ -180,7 +203,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
             clipped += 1
         u_prev = lim
         # DAC, amplifier
-        code = np.floor((lim - p[1]) / dac_lsb + 0.5)
+        code = np.floor((lim - p[1]) * dac_inv + 0.5)
         code = min(max(code, 0.0), dac_max)
         vd = p[1] + code * dac_lsb
         u[n] = vd
@@ -201,6 +224,17 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     return clipped, saturated
 
 
+closed_loop_jit = compiled(closed_loop_kernel)
+slew_limit_jit = compiled(slew_limit_kernel)
+bouc_wen_jit = compiled(bouc_wen_kernel)
+
+
+def kernel_params(c: Chain) -> np.ndarray:
+    """The ``p`` vector of :func:`closed_loop_kernel` for a chain."""
+    return np.array([c.dac_bits, c.dac_lo, c.dac_hi, c.adc_bits, c.adc_lo, c.adc_hi, c.amp_gain, c.amp_lo,
+                     c.amp_hi, c.sensor_gain, c.sensor_offset, c.cmd_lo, c.cmd_hi, c.slew_step], float)
+
+
 def closed_loop(chain: Chain, u_ff, r, noise, cb, ca):
     """Closed-loop trial under C(z) = cb/ca; returns (y_v, u_applied_v, n_clipped, n_saturated)."""
     c = chain
@@ -208,11 +242,10 @@ def closed_loop(chain: Chain, u_ff, r, noise, cb, ca):
     ca = np.asarray(ca, float) / ca[0]
     m = max(cb.size, ca.size)
     cb, ca = np.pad(cb, (0, m - cb.size)), np.pad(ca, (0, m - ca.size))
-    p = np.array([c.dac_bits, c.dac_lo, c.dac_hi, c.adc_bits, c.adc_lo, c.adc_hi, c.amp_gain, c.amp_lo,
-                  c.amp_hi, c.sensor_gain, c.sensor_offset, c.cmd_lo, c.cmd_hi, c.slew_step], float)
+    p = kernel_params(c)
     u_ff = np.ascontiguousarray(u_ff, float)
     y = np.empty_like(u_ff)
     u = np.empty_like(u_ff)
-    clipped, sat = closed_loop_kernel(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
+    clipped, sat = closed_loop_jit(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
                                       c.b, c.a, cb, ca, p, c.hyst, y, u)
     return y, u, int(clipped), int(sat)
