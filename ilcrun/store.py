@@ -24,8 +24,9 @@ Crash safety (a run killed at any moment - SIGKILL, power cut - stays readable):
 
 * every file is written under a temporary name (``.NAME.tmp``), flushed,
   ``fsync``-ed and renamed into place (an atomic replace on POSIX), then the
-  folder is ``fsync``-ed; a reader sees the old file or the new one, never a
-  partial one. Left-over ``.tmp`` files are ignored (and removed on resume);
+  folder is ``fsync``-ed (not after interim "running" index renames: after a
+  power loss the index may list one iteration fewer than the folder holds); a
+  reader sees the old file or the new one, never a partial one. Left-over ``.tmp`` files are ignored (and removed on resume);
 * iteration i is committed in two steps: first ``NAME.h5.d/0000i.h5``, then the
   index that lists it. A kill between the two leaves an iteration file the
   index does not list yet; readers see the run without it and ``--resume``
