@@ -287,6 +287,13 @@ def test_inspect_and_open_run_on_a_live_run(tmp_path, cli):
         assert data["status"] == "running" and len(data["summary"]["rms_pct"]) >= n
         code, stdout, err = cli("inspect", out)
         assert code == 0 and "status running" in stdout
+        try:
+            import ilcrun.cli.analyze  # noqa: F401
+        except ImportError:
+            pass
+        else:
+            code, stdout, err = cli("analyze", out, "--no-figure", "--json")
+            assert code == 0, err
     finally:
         proc.kill()
         proc.wait()
@@ -434,3 +441,28 @@ def test_unwritable_output_folder(tmp_path, cli):
         assert code == 3 and len(err.strip().splitlines()) == 1
     finally:
         ro.chmod(0o755)
+
+
+# -- analyze on damaged and live runs ----------------------------------------------------------------
+
+def test_analyze_on_truncated_index_and_iteration_files(tmp_path, small, cli):
+    pytest.importorskip("ilcrun.cli.analyze")
+    rnd = random.Random(6)
+    size = small.stat().st_size
+    for j, cut in enumerate(rnd.sample(range(size), 12)):
+        p = _copy_run(small, tmp_path / f"a{j}.h5")
+        with open(p, "r+b") as fh:
+            fh.truncate(cut)
+        code, out, err = cli("analyze", p, "--no-figure")
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, (cut, err)
+        shutil.rmtree(iteration_dir(p))
+    isize = (iteration_dir(small) / "00004.h5").stat().st_size
+    for j, cut in enumerate(rnd.sample(range(isize), 8)):
+        p = _copy_run(small, tmp_path / f"b{j}.h5")
+        with open(iteration_dir(p) / "00004.h5", "r+b") as fh:
+            fh.truncate(cut)
+        for args in ((), ("wvd", "-i", "4"), ("dwt",)):
+            code, out, err = cli("analyze", p, *args, "--no-figure")
+            assert code in (0, 2) and "Traceback" not in err, (cut, args, err)
+            assert len(err.strip().splitlines()) <= 1, err
+        shutil.rmtree(iteration_dir(p))
