@@ -34,11 +34,12 @@ def _env():
     return env
 
 
-def _start(out, *sets):
+def _start(out, *sets, env=None):
     args = [sys.executable, "-m", "ilcrun", "experiment", str(CONFIG), "--out", str(out), "-q"]
     for s in sets:
         args += ["--set", s]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=ROOT)
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**_env(), **(env or {})}, cwd=ROOT)
 
 
 def _files(out) -> int:
@@ -248,7 +249,9 @@ def test_one_ctrl_c_finishes_the_iteration(tmp_path):
 
 def test_second_ctrl_c_stops_at_once(tmp_path, cli):
     out = tmp_path / "c2.h5"
-    proc = _start(out, "iterations=2", "trajectory.cycles=1000")     # about 1 s per iteration
+    # a trial of 100000 samples in the plain-Python kernel (about 1 s): both Ctrl-C land in it
+    # (a compiled kernel would defer the signal handler to the end of the trial)
+    proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"ILCRUN_JIT": "never"})
     assert _wait_files(proc, out, 1)
     time.sleep(0.1)                      # into iteration 1 (not while iteration 0 is committed)
     proc.send_signal(signal.SIGINT)
