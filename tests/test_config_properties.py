@@ -5,13 +5,14 @@ takes a valid document and yields (document, key path, mutation) with one key
 changed to a value of a random type, removed, or joined by an unknown key; a
 test then asserts the validator either accepts the document or raises
 :class:`ConfigError` whose one-line message holds that key path. Sweep specs get
-the same test by passing a valid spec and the sweep validator.
+the same test by passing a valid spec and the sweep validator (below).
 """
 
 from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -122,6 +123,10 @@ def check_rejection(validate, doc, path, kind):
             names.add(path_str(path[:-1]))          # a sibling of a changed tag; a whole removed section
         if kind == "remove" and isinstance(path[-1], int):
             names.add(path_str(path[:-1]))
+        if path[0] in ("grid", "set", "zip") and len(path) > 1:   # a value of a swept config key
+            names.add(str(path[1]))
+        if path[0] == "base" and len(path) > 1:       # a sweep's base config: its own key path, file:line
+            names |= {path_str(path[1:]), path_str(path[1:-1]) if len(path) > 2 else ""}
         assert any(n and n in msg for n in names), (msg, path_str(path))
         return True
 
@@ -172,3 +177,42 @@ def test_non_finite_numbers_are_rejected_by_name(value):
     doc["trajectory"]["stroke_um"] = value
     with pytest.raises(ConfigError, match=r"trajectory\.stroke_um"):
         validate_config(doc)
+
+
+# -- sweep specs: the same generator, pointed at the sweep validator ------------------------------------
+
+SWEEP = {
+    "name": "prop-sweep",
+    "base": {k: v for k, v in VALID.items() if k not in ("schedule",)},
+    "grid": {"controller.filter.half_width": [3, 4]},
+    "set": {"iterations": 2},
+    "check": ["final_rms_pct < 0.5"],
+}
+
+
+def validate_sweep(doc, _dir=[]):
+    """load_sweep + expand (every point's config resolved); nothing runs."""
+    import tempfile
+
+    import yaml
+
+    from ilcrun.sweep.spec import expand, load_sweep
+
+    if not _dir:
+        _dir.append(tempfile.mkdtemp(prefix="ilcrun-sweep-prop-"))
+    p = Path(_dir[0]) / "s.yaml"
+    p.write_text(yaml.safe_dump(doc, allow_unicode=True), encoding="utf-8")
+    return expand(load_sweep(p))
+
+
+def test_the_valid_sweep_is_valid():
+    pytest.importorskip("ilcrun.sweep.spec")
+    assert len(validate_sweep(copy.deepcopy(SWEEP))) == 2
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(bad_documents(SWEEP))
+def test_bad_sweep_specs_only_raise_config_errors_naming_the_key(case):
+    pytest.importorskip("ilcrun.sweep.spec")
+    doc, path, kind = case
+    assume(check_rejection(validate_sweep, doc, path, kind))

@@ -319,11 +319,17 @@ def point_name(params: dict) -> str:
 
 def _set(raw: dict, keys: tuple, value):
     node = raw
-    for k in keys[:-1]:
+    for depth, k in enumerate(keys):
+        if isinstance(node, list) and not (k.isdigit() and int(k) < len(node)):
+            # the base config holds a list where the key path needs a mapping (or a shorter list)
+            raise ConfigError(f"{'.'.join(keys[:depth])}: expected a mapping or a longer list to set "
+                              f"'{'.'.join(keys)}', got {len(node)} list entries")
+        if depth == len(keys) - 1:
+            break
         nxt = node[int(k)] if isinstance(node, list) else node.get(k)
         if not isinstance(nxt, (dict, list)):
             nxt = {}
-            node[k] = nxt
+            node[int(k) if isinstance(node, list) else k] = nxt
         node = nxt
     if isinstance(node, list):
         node[int(keys[-1])] = value
@@ -350,12 +356,18 @@ def expand(sweep: Sweep) -> list:
     for index, combo in enumerate(itertools.product(*groups)):
         raw = copy.deepcopy(sweep.base_raw)
         lines = dict(sweep.base_lines)
-        for keys, value in sweep.fixed.items():
-            _set(raw, keys, copy.deepcopy(value))
+        try:
+            for keys, value in sweep.fixed.items():
+                _set(raw, keys, copy.deepcopy(value))
+        except ConfigError as exc:
+            raise ConfigError(f"base: {exc.message}", where=sweep.base_source) from None
         params = {}
         for entry in combo:
             for keys, value in entry:
-                _set(raw, keys, copy.deepcopy(value))
+                try:
+                    _set(raw, keys, copy.deepcopy(value))
+                except ConfigError as exc:
+                    raise ConfigError(f"base: {exc.message}", where=sweep.base_source) from None
                 params[".".join(keys)] = value
         for keys, where in sweep.lines.items():
             lines = {p: w for p, w in lines.items() if p[:len(keys)] != keys}
