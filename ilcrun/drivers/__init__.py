@@ -16,7 +16,7 @@ from __future__ import annotations
 from ilcrun.drivers.base import Driver, FeedbackLaw, Trial
 from ilcrun.errors import ConfigError
 
-_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig"}
+_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig"}
 
 
 def available_drivers() -> dict:
@@ -39,17 +39,20 @@ def _load(target: str):
     return getattr(importlib.import_module(mod), attr)
 
 
-def open_driver(profile: dict, *, where: str | None = None) -> Driver:
-    """Construct the driver a validated rig profile names."""
+def driver_class(name: str, *, where: str | None = None):
+    """The class registered as driver ``name``."""
     drivers = available_drivers()
-    name = profile["driver"]
     if name not in drivers:
         raise ConfigError(f"unknown driver '{name}' (available: {', '.join(sorted(drivers))})", where=where)
     try:
-        cls = _load(drivers[name])
+        return _load(drivers[name])
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"driver '{name}' could not be loaded: {exc}", where=where) from None
-    return cls(profile)
 
 
-__all__ = ["Driver", "FeedbackLaw", "Trial", "available_drivers", "open_driver"]
+def open_driver(profile: dict, *, where: str | None = None) -> Driver:
+    """Construct the driver a validated rig profile names."""
+    return driver_class(profile["driver"], where=where)(profile)
+
+
+__all__ = ["Driver", "FeedbackLaw", "Trial", "available_drivers", "driver_class", "open_driver"]

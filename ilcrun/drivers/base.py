@@ -61,6 +61,31 @@ class Driver:
 
     fs_hz: float
     profile: dict
+    #: The rig-profile schema of this driver (an ``ilcrun.config.schema.Section``);
+    #: None means the simulated-chain schema of :mod:`ilcrun.drivers.profile`.
+    PROFILE_SCHEMA = None
+    #: Units of the measurement ``y`` (and of ``r`` and ``e``) in the run file.
+    sensor_units = "V"
+
+    @classmethod
+    def check_profile(cls, prof: dict, ctx) -> dict:
+        """Cross-field checks of a validated profile; raise ``ctx.error(path, message)``."""
+        return prof
+
+    def run_task(self, task, u_ff: np.ndarray, *, feedback: FeedbackLaw | None = None,
+                 rng: np.random.Generator | None = None, channels_ff: dict | None = None) -> Trial:
+        """The trial of one runner task. Drivers that need more of the task than its
+        reference (``task.extras``) or per-channel feedforward override this."""
+        return self.trial(u_ff, reference=task.r, feedback=feedback, rng=rng)
+
+    def extra_metrics(self, task, trial: Trial, e: np.ndarray) -> dict:
+        """Driver-specific per-iteration metrics (floats), recorded beside RMS and MAX."""
+        return {}
+
+    @property
+    def sensor_gain_per_um(self) -> float:
+        """Sensor units per um."""
+        return float(self.profile["sensor"]["gain_v_per_um"])
 
     def trial(self, u_ff: np.ndarray, *, reference: np.ndarray | None = None,
               feedback: FeedbackLaw | None = None, rng: np.random.Generator | None = None) -> Trial:

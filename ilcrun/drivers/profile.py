@@ -76,9 +76,29 @@ def builtin_profiles() -> dict:
     return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
 
 
+def profile_schema(driver: str, where: str | None = None):
+    """The profile schema and check of a driver: its ``PROFILE_SCHEMA``, or the simulated chain's."""
+    from ilcrun.drivers import driver_class
+
+    cls = driver_class(driver, where=where)
+    schema = getattr(cls, "PROFILE_SCHEMA", None)
+    if schema is None:
+        return RIG_SCHEMA, _check_chain
+    return schema, cls.check_profile
+
+
 def _validate(raw, lines, source) -> dict:
     ctx = Context(lines, source)
-    prof = RIG_SCHEMA.validate(raw, (), ctx)
+    driver = raw.get("driver", "sim") if isinstance(raw, dict) else "sim"
+    if not isinstance(driver, str):
+        raise ctx.error(("driver",), f"expected a driver name, got {driver!r}")
+    schema, check = profile_schema(driver, where=ctx.where(("driver",)))
+    prof = schema.validate(raw, (), ctx)
+    return check(prof, ctx)
+
+
+def _check_chain(prof: dict, ctx) -> dict:
+    """Cross-field checks of the simulated-chain profile (and the default command limits)."""
     for conv in ("dac", "adc"):
         lo, hi = prof[conv]["range_v"]
         if not hi > lo:

@@ -1,0 +1,173 @@
+"""The ``stepper`` driver: a four-channel, open-loop piezo-stepper rig (Aarnoudse 2019).
+
+Profile (``drivers/piezo-stepper.yaml``): the actuator parameters of
+:class:`ilcrun.drivers.stepper.StepperParams` with units in the key names, the
+voltage limits of the four amplifier channels and the encoder (resolution,
+noise; sampled at ``fs_hz``, 10 kHz in the thesis).
+
+One trial (:meth:`StepperRig.run_task`) takes the learned compensating input
+``u_ff`` [V] and the task's commutation angle ``alpha`` and drive frequency
+(``task.extras``, from the config's ``drive`` section) and builds the channel
+voltages itself: the standard waveforms of Fig. 1.3 (shears at 0 V for clamping,
+Definition 1.2) plus the compensation on the shear channels - the per-channel
+waveforms of the learning law (``channels_ff``, waveform enhancement eq. 5.1)
+when it gives them, else ``u_ff`` on both shears. Every channel is clipped to its
+``limits_v`` at this boundary; ``clipped`` counts the samples on which any
+channel was clipped. Nothing beyond the limits reaches the (simulated) amplifiers.
+
+Returned: ``y`` = encoder position in counts (one count = ``resolution_nm``),
+``u`` = the compensation ``u_ff``, and in ``channels`` the applied voltages
+``clamp1, shear1, clamp2, shear2`` [V], ``alpha`` [rad] and ``drive_hz`` [Hz].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcrun.config.schema import Field, Section
+from ilcrun.controllers.waveform_enhancement import trend_line_deviation, windows_rms
+from ilcrun.drivers.base import Driver, Trial
+from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, experiment_voltages
+
+_PAIR = lambda doc: Field("floats", doc=doc, length=2)  # noqa: E731
+
+PROFILE_SCHEMA = Section({
+    "name": Field("str", doc="profile name"),
+    "description": Field("str", "", "what real setup this models, with its source"),
+    "driver": Field("str", "stepper", "driver that runs this profile"),
+    "fs_hz": Field("float", 10_000.0, "encoder sample rate in Hz", min=0, exclusive_min=True),
+    "actuator": Section({
+        "step_um": Field("float", 2.10, "step with standard waveforms, low drive frequency, no hysteresis [um]",
+                         min=0, exclusive_min=True),
+        "shear_waveform_v": _PAIR("standard shear waveform range [low, high] in V"),
+        "clamp_waveform_v": _PAIR("standard clamp waveform range [low, high] in V"),
+        "sitoff_v": _PAIR("sitoff voltage of clamp groups 1, 2 in V (Table 4.1)"),
+        "liftoff_v": _PAIR("liftoff voltage of clamp groups 1, 2 in V (Table 4.1)"),
+        "rate_kappa": Field("float", 0.10, "relative step loss at high drive frequency (section 4.5)", min=0, max=1),
+        "rate_fc_hz": Field("float", 8.0, "corner frequency of the rate dependence in Hz", min=0,
+                            exclusive_min=True),
+        "hysteresis_w0": Field("float", 0.70, "linear weight of the Prandtl-Ishlinskii shear hysteresis"),
+        "hysteresis_radii_v": Field("floats", [8.0, 25.0, 60.0], "play-operator radii in V"),
+        "hysteresis_weights": Field("floats", [0.14, 0.10, 0.06], "play-operator weights"),
+        "tilt_sitoff_um": _PAIR("tilted-clamp displacement after sitoff of groups 1, 2 in um"),
+        "tilt_liftoff_um": _PAIR("tilted-clamp displacement after liftoff of groups 1, 2 in um"),
+        "tilt_width_rad": Field("float", 0.10, "width of the tilt displacement edges in rad", min=0,
+                                exclusive_min=True),
+        "tilt_lag_rad": Field("float", 0.20, "lag of the tilt displacement after its event in rad", min=0),
+        "slip_positive": Field("floats", [1.0, 1.0], "take-over slip (relative gain change), groups 1, 2, f > 0",
+                               length=2),
+        "slip_negative": Field("floats", [-0.9, -0.6], "take-over slip, groups 1, 2, f < 0", length=2),
+        "slip_width_rad": Field("float", 0.12, "width of the take-over slip in rad", min=0, exclusive_min=True),
+    }, doc="the simulated actuator (see ilcrun.drivers.stepper)"),
+    "limits_v": Section({
+        "clamp": _PAIR("allowed clamp voltages [low, high] in V; beyond: clipped and counted"),
+        "shear": _PAIR("allowed shear voltages [low, high] in V; beyond: clipped and counted"),
+    }, doc="amplifier voltage limits per channel"),
+    "encoder": Section({
+        "resolution_nm": Field("float", 1.0, "one count in nm", min=0, exclusive_min=True),
+        "noise_nm": Field("float", 1.0, "white position noise before quantisation, std in nm", min=0),
+    }, doc="the position encoder (sampled at fs_hz)"),
+}, doc="a piezo-stepper rig profile")
+
+
+def params_from_profile(prof: dict) -> StepperParams:
+    """The :class:`StepperParams` a validated ``stepper`` profile describes."""
+    a, lim, enc = prof["actuator"], prof["limits_v"], prof["encoder"]
+    return StepperParams(
+        fs_hz=prof["fs_hz"], step_um=a["step_um"], shear_v=tuple(a["shear_waveform_v"]),
+        clamp_v=tuple(a["clamp_waveform_v"]), shear_limit_v=tuple(lim["shear"]), clamp_limit_v=tuple(lim["clamp"]),
+        sitoff_v=tuple(a["sitoff_v"]), liftoff_v=tuple(a["liftoff_v"]), rate_kappa=a["rate_kappa"],
+        rate_fc_hz=a["rate_fc_hz"], hyst_w0=a["hysteresis_w0"], hyst_radii_v=tuple(a["hysteresis_radii_v"]),
+        hyst_weights=tuple(a["hysteresis_weights"]),
+        tilt_sitoff_m=tuple(v / 1e6 for v in a["tilt_sitoff_um"]),
+        tilt_liftoff_m=tuple(v / 1e6 for v in a["tilt_liftoff_um"]),
+        tilt_width_rad=a["tilt_width_rad"], tilt_lag_rad=a["tilt_lag_rad"], slip_pos=tuple(a["slip_positive"]),
+        slip_neg=tuple(a["slip_negative"]), slip_width_rad=a["slip_width_rad"],
+        encoder_resolution_nm=enc["resolution_nm"], noise_nm=enc["noise_nm"])
+
+
+class StepperRig(Driver):
+    """Simulated piezo-stepper rig behind the driver interface (see the module doc)."""
+
+    name = "stepper"
+    PROFILE_SCHEMA = PROFILE_SCHEMA
+    sensor_units = "counts"
+
+    @classmethod
+    def check_profile(cls, prof: dict, ctx) -> dict:
+        for key in ("clamp", "shear"):
+            lo, hi = prof["limits_v"][key]
+            if not hi > lo:
+                raise ctx.error(("limits_v", key), f"high must exceed low, got [{lo:g}, {hi:g}]")
+        a = prof["actuator"]
+        if abs(sum(a["tilt_sitoff_um"]) + sum(a["tilt_liftoff_um"])) > 1e-9:
+            raise ctx.error(("actuator", "tilt_liftoff_um"), "the four tilt displacements must sum to 0 "
+                            "(the disturbance repeats every step)")
+        if len(a["hysteresis_radii_v"]) != len(a["hysteresis_weights"]):
+            raise ctx.error(("actuator", "hysteresis_weights"), "needs one weight per radius")
+        return prof
+
+    def __init__(self, profile: dict):
+        self.profile = profile
+        self.fs_hz = float(profile["fs_hz"])
+        self.params = params_from_profile(profile)
+        self.stepper = PiezoStepper(self.params)
+        self.resolution_m = 1e-9 * profile["encoder"]["resolution_nm"]
+
+    # Sensor: encoder counts -----------------------------------------------------------------
+    @property
+    def sensor_gain_per_um(self) -> float:
+        return 1e-6 / self.resolution_m
+
+    def um_to_sensor(self, x_um):
+        return np.asarray(x_um, dtype=float) * self.sensor_gain_per_um
+
+    def sensor_to_um(self, v):
+        return np.asarray(v, dtype=float) / self.sensor_gain_per_um
+
+    @property
+    def noise_floor_v(self) -> float:
+        """sqrt(noise^2 + resolution^2 / 12), in counts."""
+        enc = self.profile["encoder"]
+        return float(np.hypot(enc["noise_nm"], enc["resolution_nm"] / np.sqrt(12.0)) / enc["resolution_nm"])
+
+    # Trials --------------------------------------------------------------------------------
+    def voltages(self, u_ff, alpha, experiment: str, channels_ff: dict | None = None):
+        """Channel voltages before the limits: standard waveforms plus the compensation."""
+        u_ff = np.asarray(u_ff, dtype=float)
+        if channels_ff:
+            comp = (channels_ff["shear1"], channels_ff["shear2"])
+        else:
+            comp = (u_ff, u_ff)
+        return experiment_voltages(alpha, experiment, comp, self.params)
+
+    def run_task(self, task, u_ff, *, feedback=None, rng=None, channels_ff=None) -> Trial:
+        if feedback is not None:
+            raise ValueError("the stepper driver runs open loop (no real-time feedback law)")
+        ex = task.extras
+        if "alpha" not in ex:
+            raise ValueError("the stepper driver needs a 'drive' section (commutation angle per sample)")
+        alpha, drive_hz = ex["alpha"], ex["drive_hz"]
+        v = self.voltages(u_ff, alpha, ex["experiment"], channels_ff)
+        limited = np.zeros(alpha.size, dtype=bool)
+        for c in CHANNELS:
+            lo, hi = self.profile["limits_v"]["clamp" if c.startswith("clamp") else "shear"]
+            limited |= (v[c] < lo) | (v[c] > hi)
+            v[c] = np.clip(v[c], lo, hi)
+        rng = rng if rng is not None else np.random.default_rng(0)
+        y_m = self.stepper.simulate(v, alpha, drive_hz, rng)
+        y = np.round(y_m / self.resolution_m)
+        channels = {c: v[c] for c in CHANNELS}
+        channels.update(alpha=np.asarray(alpha, float), drive_hz=np.asarray(drive_hz, float))
+        return Trial(u=np.asarray(u_ff, float).copy(), y=y, clipped=int(limited.sum()), saturated=0,
+                     channels=channels)
+
+    def trial(self, u_ff, *, reference=None, feedback=None, rng=None) -> Trial:
+        raise ValueError("the stepper driver needs the task's commutation angle: use run_task "
+                         "(the runner does, with a 'drive' section in the config)")
+
+    def extra_metrics(self, task, trial: Trial, e) -> dict:
+        """RMS deviation of the position from a per-step least-squares trend line (section 5.1.1)."""
+        y_um = self.sensor_to_um(trial.y)
+        dev = windows_rms(trend_line_deviation(y_um, task.extras["alpha"]))
+        return {"trend_rms_um": dev, "trend_rms_counts": dev * self.sensor_gain_per_um}
