@@ -147,6 +147,7 @@ def open_run(path) -> Run:
             config_text = _py(f["config"][()])
             rig_text = _py(f["rig"][()])
             summary = {k: f["summary"][k][:] for k in SUMMARY_KEYS if k in f["summary"]}
+            summary.update({k: f["summary"][k][:] for k in f["summary"] if k not in summary})
     except RunFileError:
         raise
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:

@@ -45,6 +45,19 @@ class Schedule:
                 rid = k + 1
         return rid
 
+    @property
+    def stroke_um(self) -> float:
+        return float(self.cfg["trajectory"]["stroke_um"])
+
+    def error(self, task: Task, y: np.ndarray) -> np.ndarray:
+        """The tracking error e = r - y, in sensor units."""
+        return task.r - y
+
+    def distinct_tasks(self, n_total: int) -> list:
+        """One task per distinct reference used in iterations 0 .. n_total-1 (for checks before a run)."""
+        firsts = [0] + [item["iteration"] for item in self.cfg["schedule"] if item["iteration"] < n_total]
+        return [self.task(i) for i in firsts]
+
     def task(self, i: int) -> Task:
         rid = self.reference_id(i)
         if rid not in self._cache:
@@ -63,12 +76,21 @@ class Schedule:
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
 
 
+def make_schedule(cfg: dict, rig):
+    """The schedule of a resolved config: its ``trajectory`` (with ``schedule``) or its ``drive`` section."""
+    if cfg.get("drive") is not None:
+        from ilcrun.drive import DriveSchedule
+
+        return DriveSchedule(cfg, rig)
+    return Schedule(cfg, rig)
+
+
 def iteration_metrics(e_v: np.ndarray, rig, stroke_um: float) -> dict:
-    """RMS and MAX of an error record in sensor volts, um and % of stroke."""
+    """RMS and MAX of an error record in sensor units (``_v``), um and % of stroke."""
     e_v = np.asarray(e_v, float)
     rms_v = float(np.sqrt(np.mean(e_v ** 2))) if e_v.size else 0.0
     max_v = float(np.max(np.abs(e_v))) if e_v.size else 0.0
-    g = abs(rig.profile["sensor"]["gain_v_per_um"])
+    g = abs(rig.sensor_gain_per_um)
     return {"rms_v": rms_v, "max_v": max_v, "rms_um": rms_v / g, "max_um": max_v / g,
             "rms_pct": 100 * rms_v / g / stroke_um, "max_pct": 100 * max_v / g / stroke_um}
 
@@ -155,10 +177,6 @@ class _Interrupts:
         return False
 
 
-def _stroke_um(cfg: dict) -> float:
-    return float(cfg["trajectory"]["stroke_um"])
-
-
 def _config_text(cfg: dict) -> str:
     public = {k: v for k, v in cfg.items() if not k.startswith("_")}
     return yaml.safe_dump(public, sort_keys=False)
@@ -180,9 +198,18 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> Run
     """
     profile, rig_text = load_profile(cfg["_rig_path"])
     rig = open_driver(profile)
-    meta = _meta(cfg, rig)
+    law, schedule = _prepare(cfg, rig)
+    meta = _meta(cfg, rig, schedule)
     writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force)
-    return _loop(cfg, rig, writer, start=0, state=None, progress=progress)
+    return _loop(cfg, rig, writer, law, schedule, start=0, state=None, progress=progress)
+
+
+def _prepare(cfg: dict, rig):
+    """The law and the schedule of a run, checked against each other before any trial."""
+    law = make_law(cfg["controller"], rig)
+    schedule = make_schedule(cfg, rig)
+    law.preflight(schedule.distinct_tasks(cfg["iterations"] + 1))
+    return law, schedule
 
 
 def resume_experiment(path, *, progress=None) -> RunResult:
@@ -200,6 +227,7 @@ def resume_experiment(path, *, progress=None) -> RunResult:
     cfg = resolve(raw, {}, f"{path}:config")
     profile = profile_from_text(run.rig_text, f"{path}:rig")
     rig = open_driver(profile)
+    law, schedule = _prepare(cfg, rig)
     done = complete_iterations(path)
     if not done:
         raise RunFileError(f"{path} holds no complete iteration to resume from")
@@ -217,16 +245,17 @@ def resume_experiment(path, *, progress=None) -> RunResult:
     meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
             and k not in ("format", "format_version", "status", "iterations_completed")}
     writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
-    return _loop(cfg, rig, writer, start=last + 1, state=state, progress=progress)
+    return _loop(cfg, rig, writer, law, schedule, start=last + 1, state=state, progress=progress)
 
 
-def _meta(cfg: dict, rig) -> dict:
-    stroke = _stroke_um(cfg)
+def _meta(cfg: dict, rig, schedule) -> dict:
+    stroke = schedule.stroke_um
     nf_v = rig.noise_floor_v
-    g = abs(rig.profile["sensor"]["gain_v_per_um"])
+    g = abs(rig.sensor_gain_per_um)
     return {
         "name": cfg["name"], "seed": cfg["seed"], "iterations_planned": cfg["iterations"] + 1,
-        "fs_hz": rig.fs_hz, "stroke_um": stroke, "sensor_gain_v_per_um": rig.profile["sensor"]["gain_v_per_um"],
+        "fs_hz": rig.fs_hz, "stroke_um": stroke, "sensor_gain_v_per_um": rig.sensor_gain_per_um,
+        "sensor_units": rig.sensor_units,
         "law": cfg["controller"]["law"], "rig_name": rig.profile["name"],
         "noise_floor_v": nf_v if nf_v is not None else math.nan,
         "noise_floor_um": nf_v / g if nf_v is not None else math.nan,
@@ -234,11 +263,9 @@ def _meta(cfg: dict, rig) -> dict:
     }
 
 
-def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunResult:
-    law = make_law(cfg["controller"], rig)
-    schedule = Schedule(cfg, rig)
+def _loop(cfg, rig, writer: RunWriter, law, schedule, *, start: int, state, progress) -> RunResult:
     wd = Watchdog(**cfg["watchdog"])
-    stroke = _stroke_um(cfg)
+    stroke = schedule.stroke_um
     n_total = cfg["iterations"] + 1
     rms_v = [r["rms_v"] for r in writer.rows]
     rms_pct = [r["rms_pct"] for r in writer.rows]
@@ -251,11 +278,13 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
             i = start
             while i < n_total:
                 u_ff = np.asarray(state["u_ff"], float)
-                trial = rig.trial(u_ff, reference=task.r, feedback=law.feedback, rng=rng_for(cfg["seed"], i))
-                e = task.r - trial.y
+                trial = rig.run_task(task, u_ff, feedback=law.feedback, rng=rng_for(cfg["seed"], i),
+                                     channels_ff=law.channel_feedforward(state))
+                e = schedule.error(task, trial.y)
                 rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=e, channels=trial.channels)
                 m = iteration_metrics(e, rig, stroke)
                 m.update(clipped=trial.clipped, saturated=trial.saturated, reference_id=task.reference_id)
+                m.update(rig.extra_metrics(task, trial, e))
                 rms_v.append(m["rms_v"])
                 rms_pct.append(m["rms_pct"])
                 reason = wd.check(i, rms_v, rec, max(trial.clipped, trial.saturated)) or ""
@@ -266,6 +295,7 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
                 if not reason:
                     next_task = schedule.task(i + 1)
                     next_state = law.update(state, task, rec, next_task)
+                    m.update(law.extra_metrics(next_state))
                 writer.write_iteration(
                     i, {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
                         "y": trial.y, "e": e},
@@ -298,4 +328,4 @@ def _loop(cfg, rig, writer: RunWriter, *, start: int, state, progress) -> RunRes
     finally:
         writer.close()
     return RunResult(writer.path, status, reason, len(writer.rows), rms_pct=rms_pct,
-                     rms_um=[v / abs(rig.profile["sensor"]["gain_v_per_um"]) for v in rms_v])
+                     rms_um=[v / abs(rig.sensor_gain_per_um) for v in rms_v])

@@ -11,7 +11,8 @@ a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
       config                        the resolved config, YAML text
       rig                           the rig profile, YAML text
       summary/                      per-iteration arrays: iteration, rms_v, max_v, rms_um,
-                                    max_um, rms_pct, max_pct, clipped, saturated, reference_id
+                                    max_um, rms_pct, max_pct, clipped, saturated, reference_id,
+                                    then the extra metrics of the law and the driver
       iterations/00000 ...          external links to NAME.h5.d/00000.h5 (group "/")
     NAME.h5.d/00007.h5              one iteration, written complete then renamed into place
       t (s), r (V), r_um (um), u (V), u_ff (V), y (V), e (V)   each with a "units" attribute
@@ -179,9 +180,12 @@ class RunWriter:
     # -- writing ----------------------------------------------------------------------------------
     def write_iteration(self, i: int, arrays: dict, metrics: dict, state: dict | None, channels: dict | None = None):
         def fill(f):
+            units = dict(UNITS)
+            if self.meta.get("sensor_units"):
+                units.update({k: self.meta["sensor_units"] for k in ("r", "y", "e")})
             for k, v in arrays.items():
                 ds = f.create_dataset(k, data=np.asarray(v, dtype=float), track_times=False)
-                ds.attrs["units"] = UNITS.get(k, "")
+                ds.attrs["units"] = units.get(k, "")
             f.attrs["iteration"] = i
             for k, v in metrics.items():
                 f.attrs[k] = v
@@ -217,16 +221,30 @@ class RunWriter:
             f.attrs["iterations_completed"] = len(self.rows)
             f.create_dataset("config", data=self.config_text)
             f.create_dataset("rig", data=self.rig_text)
-            s = f.create_group("summary")
+            s = f.create_group("summary", track_order=True)
             for k in SUMMARY_KEYS:
                 dt = int if k in ("iteration", "clipped", "saturated", "reference_id") else float
                 s.create_dataset(k, data=np.array([r.get(k, 0) for r in self.rows], dtype=dt), track_times=False)
+            for k in extra_metric_keys(self.rows):
+                s.create_dataset(k, data=np.array([r.get(k, np.nan) for r in self.rows], dtype=float),
+                                 track_times=False)
             g = f.create_group("iterations", track_order=True)
             for r in self.rows:
                 name = _iter_name(r["iteration"])
                 g[name] = h5py.ExternalLink(f"{rel}/{name}.h5", "/")
 
         _atomic_h5(self.path, fill)
+
+
+def extra_metric_keys(rows) -> list:
+    """Per-iteration numbers beyond SUMMARY_KEYS that laws or drivers recorded, in first-seen order."""
+    keys = {}
+    for r in rows:
+        for k, v in r.items():
+            if k not in SUMMARY_KEYS and isinstance(v, (int, float, np.integer, np.floating)) \
+                    and not isinstance(v, bool):
+                keys.setdefault(k, None)
+    return list(keys)
 
 
 def _remove_run(path: Path):

@@ -19,7 +19,22 @@ def controller_schema() -> Tagged:
     return Tagged("law", {name: law_class(name).CONFIG for name in LAWS}, doc="the learning law and its parameters")
 
 
+class Optional:
+    """A section that may be left out (resolves to None)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.default = None
+
+    def validate(self, v, path, ctx):
+        return None if v is None else self.node.validate(v, path, ctx)
+
+    def json_schema(self):
+        return {"anyOf": [self.node.json_schema(), {"type": "null"}], "default": None}
+
+
 def experiment_schema() -> Section:
+    from ilcrun.drive import DRIVE_SCHEMA
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 
     schedule_item = Section({
@@ -34,7 +49,8 @@ def experiment_schema() -> Section:
         "description": Field("str", "", "free text"),
         "seed": Field("int", 0, "seed of every random stream (noise of iteration i from (seed, i))", min=0),
         "rig": Field("str", doc="rig profile: a built-in name (see 'ilcrun drivers') or a path to a YAML profile"),
-        "trajectory": TRAJECTORY_SCHEMA,
+        "trajectory": Optional(TRAJECTORY_SCHEMA),
+        "drive": Optional(DRIVE_SCHEMA),
         "schedule": ListOf(schedule_item, doc="reference changes between iterations"),
         "iterations": Field("int", 50, "learning iterations after the initial one", min=0, max=100000),
         "controller": controller_schema(),
@@ -97,6 +113,17 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
     cfg = experiment_schema().validate(raw, (), ctx)
     if cfg["name"] is None:
         cfg["name"] = Path(source).stem if source and not source.startswith("<") else "experiment"
+    # What the iterations track: a position trajectory or a drive-frequency schedule.
+    if (cfg["trajectory"] is None) == (cfg["drive"] is None):
+        raise ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "
+                        "(a drive-frequency schedule of a commutated actuator)")
+    if cfg["drive"] is not None:
+        from ilcrun.drive import drive_profiles
+
+        drive_profiles(cfg["drive"], ctx)
+        if cfg["schedule"]:
+            raise ctx.error(("schedule",), "reference changes apply to a 'trajectory'; a 'drive' section "
+                            "schedules its own frequencies")
     # Schedule entries: validate their trajectories, keep them ordered.
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 

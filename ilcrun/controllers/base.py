@@ -62,6 +62,20 @@ class LearningLaw:
     def update(self, state: dict, task: Task, record: Record, next_task: Task) -> dict:
         raise NotImplementedError
 
+    def preflight(self, tasks) -> None:
+        """Refuse, before the first trial, tasks this law cannot learn from (raise an IlcrunError).
+
+        ``tasks``: one task per distinct reference the run will use.
+        """
+
+    def channel_feedforward(self, state: dict) -> dict:
+        """Per-channel feedforward for multi-channel drivers (channel name -> samples); {} for none."""
+        return {}
+
+    def extra_metrics(self, state: dict) -> dict:
+        """Law-specific numbers (floats) of the iteration just learned from, recorded with its metrics."""
+        return {}
+
 
 def advance(x: np.ndarray, k: int = 1) -> np.ndarray:
     """x(n + k): the record shifted k samples earlier, its last value held."""
