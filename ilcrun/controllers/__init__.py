@@ -14,6 +14,8 @@ LAWS = {
     "p": "ilcrun.controllers.lee2008:PType",
     "cite": "ilcrun.controllers.lee2008:CiteIlc",
     "scilc": "ilcrun.controllers.lee2008:Scilc",
+    "alpha_grid": "ilcrun.controllers.alpha_grid:AlphaGridILC",
+    "alpha_basis": "ilcrun.controllers.alpha_basis:AlphaBasisILC",
 }
 
 

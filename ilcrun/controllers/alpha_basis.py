@@ -23,21 +23,30 @@ with ``rho``, the spectral radius. Theorem 3.4 claims ``gamma < 1`` whenever
 that holds for scalar weights, while for weight functions only ``rho < 1`` is
 guaranteed (see :func:`convergence_spectral_radius`).
 
-Contract: ``start(task) -> state`` and ``update(state, trial, next_task) ->
-state``; ``task`` has ``alpha`` (and ``t_s``, ``drive_hz``, ``reference``),
-``trial`` has ``e`` (or ``y`` plus ``task["reference"]``). ``state`` holds
-numpy arrays and floats only; ``state["u_ff"]`` is the combined compensating
-input [V] per sample of the next task, ``state["s_comp1"]``/``["s_comp2"]``
-the shear waveforms to add to the standard ones.
+Contract: the runner's (:mod:`ilcrun.controllers.base`), ``start(task) ->
+state`` and ``update(state, task, record, next_task) -> state``; ``task.extras``
+has ``alpha`` [rad] per sample and ``c_r_m_per_rad`` (a ``drive`` config
+section), and the law forms ``e = c_r alpha - y`` from the measured position
+``record.y`` (converted to m). ``state`` holds numpy arrays and floats only;
+``state["u_ff"]`` is the combined compensating input [V] per sample of the next
+task, ``state["s_comp1"]``/``["s_comp2"]`` the shear waveforms (per-channel
+feedforward ``shear1``, ``shear2`` with ``enhancement``).
+
+Before the first trial (:meth:`AlphaBasisILC.preflight`) every step of every
+planned task is checked to have at least as many samples as basis functions,
+and the step with the fewest samples to give a full-rank basis matrix; the rank
+check then runs on every step of every iteration.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ilcrun.bases import RBFBasis, gram_matrix
-from ilcrun.controllers.waveform_enhancement import relative_alpha, split_compensation, window_error
-from ilcrun.errors import IlcrunError
+from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
+from ilcrun.config.schema import Field, Section
+from ilcrun.controllers.base import LearningLaw, Record, Task
+from ilcrun.controllers.waveform_enhancement import relative_alpha, split_compensation, step_windows, window_error
+from ilcrun.errors import ConfigError, IlcrunError
 
 #: Nominal shear gain h0 = G = 1 / 1.67e8 m/V (section 5.1).
 H0_M_PER_V = 1.0 / 1.67e8
@@ -118,7 +127,7 @@ def convergence_spectral_radius(Q, L, h0: float) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(np.asarray(Q) - np.asarray(L) * h0))))
 
 
-class AlphaBasisILC:
+class AlphaBasisILC(LearningLaw):
     """Basis-function alpha-domain ILC (ch. 3), Algorithm 5.2.
 
     Parameters: ``basis`` (default 30 inverse quadratic RBFs, eta = 1, eq. 3.48),
@@ -135,44 +144,89 @@ class AlphaBasisILC:
     stalls. Removing the mean keeps the learned part to what the input can change.
     """
 
+    name = "alpha_basis"
+    CONFIG = Section({
+        "basis": Field("str", "inverse_quadratic", "basis kind (Table 3.1, section 3.5.2)",
+                       choices=RBF_KINDS + ("fourier", "polynomial")),
+        "n_functions": Field("int", 30, "number of basis functions (fourier: odd, 2 order + 1)", min=1),
+        "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True),
+        "W_e": Field("float", 1.0, "error weight of eq. 3.10", min=0),
+        "W_u": Field("float", 0.0, "input weight of eq. 3.10", min=0),
+        "W_du": Field("float", 4.68e-17, "input-change weight of eq. 3.10 (thesis: 3.6e-17 clamping, "
+                      "4.68e-17 walking)", min=0),
+        "h0_m_per_v": Field("float", H0_M_PER_V, "model gain h0 = G in m/V (section 5.1: 1 / 1.67e8)",
+                            min=0, exclusive_min=True),
+        "enhancement": Field("bool", True, "split the compensation into two shear waveforms (eq. 5.1, section "
+                             "5.1.1); off: add it to both shears unchanged"),
+        "remove_step_offset": Field("bool", True, "subtract each step's mean error before the fit"),
+    }, doc="basis-function alpha-domain ILC (Aarnoudse 2019 ch. 3, Algorithm 5.2)")
+
     def __init__(self, basis=None, h0: float = H0_M_PER_V, W_e=1.0, W_u=0.0, W_du=4.68e-17, n_quad: int = 4001,
-                 remove_step_offset: bool = True):
+                 remove_step_offset: bool = True, enhancement: bool = True, to_m=None):
         self.remove_step_offset = bool(remove_step_offset)
+        self.enhancement = bool(enhancement)
         self.basis = basis if basis is not None else RBFBasis("inverse_quadratic", 30, 1.0)
         self.h0 = float(h0)
         self.Q, self.L = norm_optimal_filters(self.basis, self.h0, W_e, W_u, W_du, n_quad)
         self.gamma = monotonic_convergence_factor(self.Q, self.L, self.h0)
         self.rho = convergence_spectral_radius(self.Q, self.L, self.h0)
+        self.to_m = to_m or (lambda y: np.asarray(y, dtype=float))
+
+    @classmethod
+    def from_config(cls, cfg: dict, rig) -> "AlphaBasisILC":
+        try:
+            basis = make_basis(cfg["basis"], cfg["n_functions"], cfg["eta"])
+        except ValueError as exc:
+            raise ConfigError(f"controller.n_functions: {exc}") from None
+        return cls(basis, cfg["h0_m_per_v"], cfg["W_e"], cfg["W_u"], cfg["W_du"],
+                   remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
+                   to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
         return lambda a: self.basis(np.asarray(a, float)) @ theta
 
-    def _command(self, theta, task):
-        a = np.asarray(task["alpha"], dtype=float)
+    def _command(self, theta, task: Task):
+        a = np.asarray(task.extras["alpha"], dtype=float)
         u = self.u_of_alpha(theta)
         s1, s2 = split_compensation(u, relative_alpha(a))
         return u(relative_alpha(a)), s1, s2
 
-    def start(self, task):
+    def preflight(self, tasks):
+        """Refuse tasks whose steps have fewer samples than basis functions, or a rank-deficient fit."""
+        m = self.basis.n_basis
+        fewest = None
+        for task in tasks:
+            for k, (sl, rel, _) in enumerate(step_windows(task.extras["alpha"])):
+                n = sl.stop - sl.start
+                if n < m:
+                    f = float(np.max(np.abs(task.extras["drive_hz"][sl])))
+                    raise RankDeficientBasisError(
+                        f"controller.n_functions = {m} basis functions but step {k} of iteration {task.iteration} "
+                        f"(drive frequency up to {f:g} Hz) has only {n} samples: the fit of Theorem 3.5 is not "
+                        f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions")
+                if fewest is None or n < fewest[0]:
+                    fewest = (n, rel, task.iteration, k)
+        if fewest is not None:
+            n, rel, i, k = fewest
+            fit_error(self.basis, rel, np.zeros_like(rel), where=f"iteration {i}, step {k}")
+
+    def start(self, task: Task):
         theta = np.zeros(self.basis.n_basis)
         u_ff, s1, s2 = self._command(theta, task)
         return {"theta_u": theta, "theta_e": np.zeros_like(theta), "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
-                "alpha": np.asarray(task["alpha"], float).copy(), "iteration": 0.0, "gamma": self.gamma, "rho": self.rho,
+                "iteration": 0.0, "gamma": self.gamma, "rho": self.rho,
                 "rank_min": float("nan"), "fit_residual_rms": float("nan"), "n_windows": 0.0}
 
-    def update(self, state, trial, next_task):
-        alpha = np.asarray(trial.get("alpha", state["alpha"]), dtype=float)
-        if "e" in trial:
-            e = np.asarray(trial["e"], dtype=float)
-        else:
-            e = np.asarray(trial["reference"], float) - np.asarray(trial["y"], float)
+    def update(self, state, task: Task, record: Record, next_task: Task):
+        alpha = np.asarray(task.extras["alpha"], dtype=float)
+        e = task.extras.get("c_r_m_per_rad", 0.0) * alpha - self.to_m(record.y)
         windows = window_error(e, alpha)
         if not windows:
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")
         thetas, ranks, resid = [], [], []
-        it = int(state["iteration"])
+        it = int(task.iteration)
         for k, (a_rel, e_win) in enumerate(windows):
             if self.remove_step_offset:
                 e_win = e_win - e_win.mean()
@@ -184,6 +238,14 @@ class AlphaBasisILC:
         theta_u = self.Q @ state["theta_u"] + self.L @ theta_e          # eq. 3.11
         u_ff, s1, s2 = self._command(theta_u, next_task)
         return {"theta_u": theta_u, "theta_e": theta_e, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
-                "alpha": np.asarray(next_task["alpha"], float).copy(), "iteration": float(it + 1),
-                "gamma": self.gamma, "rho": self.rho, "rank_min": float(min(ranks)),
+                "iteration": float(it + 1), "gamma": self.gamma, "rho": self.rho, "rank_min": float(min(ranks)),
                 "fit_residual_rms": float(np.sqrt(np.mean(np.square(resid)))), "n_windows": float(len(windows))}
+
+    def channel_feedforward(self, state):
+        return {"shear1": state["s_comp1"], "shear2": state["s_comp2"]} if self.enhancement else {}
+
+    def extra_metrics(self, state):
+        """Rank check of this iteration's fits: smallest rank, basis size, residual; eq. 3.33 factor."""
+        return {"rank_min": float(state["rank_min"]), "n_functions": float(self.basis.n_basis),
+                "rank_ok": float(state["rank_min"] == self.basis.n_basis),
+                "fit_residual_rms_m": float(state["fit_residual_rms"]), "gamma": float(self.gamma)}

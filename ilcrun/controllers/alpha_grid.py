@@ -24,13 +24,24 @@ the steps of the iteration (Algorithm 5.1) and the input updated with eq. 2.13,
 ``u_bar <- Q u_bar + beta L e_bar`` (thesis: ``Q = I``, ``L = G^-1 = 1.67e8
 V/m``, ``beta = 0.3``). ``Q`` and ``L`` may be scalars, (N, N) arrays or
 callables on a vector.
+
+Runner contract (:mod:`ilcrun.controllers.base`): the task's ``extras`` carry
+``alpha`` [rad] per sample and ``c_r_m_per_rad`` (a ``drive`` config section);
+the law learns from the measured position ``record.y`` (sensor units, converted
+to m with the rig's sensor gain). ``state["u_ff"]`` is the combined compensating
+input [V] on the next task's samples; with ``enhancement`` the two shear waveforms
+of eq. 5.1 go to the driver as per-channel feedforward (``shear1``, ``shear2``),
+without it the driver adds ``u_ff`` to both shears.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ilcrun.config.schema import Field, Section
+from ilcrun.controllers.base import LearningLaw, Record, Task
 from ilcrun.controllers.waveform_enhancement import relative_alpha, split_compensation, step_windows
+from ilcrun.errors import ConfigError
 
 TWO_PI = 2.0 * np.pi
 EXACT, ZOH, INTERP = 0, 1, 2
@@ -84,22 +95,47 @@ def approximate_at_nominal(alpha_meas, y_meas, alpha_nom, end: float = TWO_PI):
     return y_nom, rule
 
 
-class AlphaGridILC:
+class AlphaGridILC(LearningLaw):
     """Nominal-grid alpha-domain ILC (ch. 2) with per-step averaging (Algorithm 5.1).
 
-    ``c_r`` [m/rad] is the walking reference slope (0 for clamping); the law
-    reconstructs the per-step position from ``trial["y"]`` (or from ``e`` and
-    ``c_r``), approximates it at the nominal points and forms ``e = y_d - y`` there.
+    ``c_r`` [m/rad] is the walking reference slope used when the task does not give
+    ``c_r_m_per_rad``; the law re-zeroes the per-step position of ``record.y``,
+    approximates it at the nominal points and forms ``e = y_d - y`` there.
     ``remove_step_offset``: subtract each step's mean nominal error, for the reason
-    given in :class:`ilcrun.controllers.alpha_basis.AlphaBasisILC`.
+    given in :class:`ilcrun.controllers.alpha_basis.AlphaBasisILC`. ``to_m``
+    converts ``record.y`` to metres (default: it is in metres).
     """
 
+    name = "alpha_grid"
+    CONFIG = Section({
+        "f_nominal_hz": Field("float", 1.0, "nominal drive frequency f_n in Hz: N = fs / f_n nominal points per "
+                              "step (eq. 2.5; fs / f_n must be an integer)", min=0, exclusive_min=True),
+        "beta": Field("float", 0.3, "learning-gain factor beta of eq. 2.13", min=0, exclusive_min=True),
+        "Q": Field("float", 1.0, "robustness filter Q of eq. 2.13 (a scalar; thesis: 1)"),
+        "L_v_per_m": Field("float", 1.67e8, "learning filter L = G^-1 in V/m (section 5.1)"),
+        "enhancement": Field("bool", True, "split the compensation into two shear waveforms (eq. 5.1, section "
+                             "5.1.1); off: add it to both shears unchanged"),
+        "remove_step_offset": Field("bool", True, "subtract each step's mean error before learning"),
+    }, doc="nominal-grid alpha-domain ILC (Aarnoudse 2019 ch. 2, Algorithm 5.1)")
+
     def __init__(self, f_nominal_hz: float = 1.0, fs_hz: float = 10_000.0, beta: float = 0.3,
-                 Q=1.0, L=1.67e8, c_r: float = 0.0, remove_step_offset: bool = True):
+                 Q=1.0, L=1.67e8, c_r: float = 0.0, remove_step_offset: bool = True, enhancement: bool = True,
+                 to_m=None):
         self.remove_step_offset = bool(remove_step_offset)
+        self.enhancement = bool(enhancement)
         self.alpha_n = nominal_grid(f_nominal_hz, fs_hz)
         self.f_nominal_hz = float(f_nominal_hz)
         self.beta, self.Q, self.L, self.c_r = float(beta), Q, L, float(c_r)
+        self.to_m = to_m or (lambda y: np.asarray(y, dtype=float))
+
+    @classmethod
+    def from_config(cls, cfg: dict, rig) -> "AlphaGridILC":
+        try:
+            return cls(cfg["f_nominal_hz"], rig.fs_hz, cfg["beta"], cfg["Q"], cfg["L_v_per_m"],
+                       remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
+                       to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
+        except ValueError as exc:
+            raise ConfigError(f"controller.f_nominal_hz: {exc}") from None
 
     @staticmethod
     def _apply(M, x):
@@ -117,21 +153,22 @@ class AlphaGridILC:
             return u_bar[np.clip(k, 0, n - 1)]
         return u
 
-    def _command(self, u_bar, task):
-        a_rel = relative_alpha(np.asarray(task["alpha"], float))
+    def _command(self, u_bar, task: Task):
+        a_rel = relative_alpha(np.asarray(task.extras["alpha"], float))
         u = self.u_of_alpha(u_bar)
         s1, s2 = split_compensation(u, a_rel)
         return u(a_rel), s1, s2
 
-    def start(self, task):
+    def start(self, task: Task):
         u_bar = np.zeros(self.alpha_n.size)
         u_ff, s1, s2 = self._command(u_bar, task)
         return {"u_bar": u_bar, "e_bar": np.zeros_like(u_bar), "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
-                "alpha": np.asarray(task["alpha"], float).copy(), "iteration": 0.0,
-                "frac_exact": float("nan"), "frac_zoh": float("nan"), "frac_interp": float("nan")}
+                "iteration": 0.0, "frac_exact": float("nan"), "frac_zoh": float("nan"),
+                "frac_interp": float("nan")}
 
-    def nominal_error(self, y, alpha):
+    def nominal_error(self, y, alpha, c_r: float | None = None):
         """Per-step errors at the nominal points, averaged over steps, and rule counts."""
+        c_r = self.c_r if c_r is None else float(c_r)
         y = np.asarray(y, dtype=float)
         a = np.asarray(alpha, dtype=float)
         errs, counts = [], np.zeros(3)
@@ -145,7 +182,7 @@ class AlphaGridILC:
                 y0 = (1 - w) * y[s - 1] + w * y[s]
             y_win = y[sl] - y0                                      # Assumption 2.1
             y_nom, rule = approximate_at_nominal(rel, y_win, self.alpha_n)
-            y_d = self.c_r * (self.alpha_n - start_rel)             # y_d = c_r (alpha - alpha_start)
+            y_d = c_r * (self.alpha_n - start_rel)                  # y_d = c_r (alpha - alpha_start)
             e_nom = y_d - y_nom
             errs.append(e_nom - e_nom.mean() if self.remove_step_offset else e_nom)
             counts += np.bincount(rule, minlength=3)
@@ -153,15 +190,18 @@ class AlphaGridILC:
             raise ValueError("the trial contains no complete step (Assumption 2.2)")
         return np.mean(errs, axis=0), counts / counts.sum()
 
-    def update(self, state, trial, next_task):
-        alpha = np.asarray(trial.get("alpha", state["alpha"]), dtype=float)
-        if "y" in trial:
-            y = np.asarray(trial["y"], dtype=float)
-        else:
-            y = self.c_r * alpha - np.asarray(trial["e"], dtype=float)
-        e_bar, frac = self.nominal_error(y, alpha)
+    def update(self, state, task: Task, record: Record, next_task: Task):
+        alpha = np.asarray(task.extras["alpha"], dtype=float)
+        y = self.to_m(record.y)
+        e_bar, frac = self.nominal_error(y, alpha, task.extras.get("c_r_m_per_rad", self.c_r))
         u_bar = self._apply(self.Q, state["u_bar"]) + self.beta * self._apply(self.L, e_bar)   # eq. 2.13
         u_ff, s1, s2 = self._command(u_bar, next_task)
         return {"u_bar": u_bar, "e_bar": e_bar, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
-                "alpha": np.asarray(next_task["alpha"], float).copy(), "iteration": float(state["iteration"] + 1),
+                "iteration": float(state["iteration"] + 1),
                 "frac_exact": float(frac[0]), "frac_zoh": float(frac[1]), "frac_interp": float(frac[2])}
+
+    def channel_feedforward(self, state):
+        return {"shear1": state["s_comp1"], "shear2": state["s_comp2"]} if self.enhancement else {}
+
+    def extra_metrics(self, state):
+        return {k: float(state[k]) for k in ("frac_exact", "frac_zoh", "frac_interp")}
