@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import click
+import numpy as np
 
 DEFAULT_EXPERIMENT = "lee2008-scilc-bsn"
 
@@ -39,6 +40,11 @@ def _summary_lines(run) -> list[str]:
         if nf == nf and nf is not None:
             lines.append(f"noise floor {run.attrs.get('noise_floor_um'):.4f} um ({nf:.3f} % of stroke); "
                          f"final/floor = {s['rms_pct'][-1] / nf:.2f}")
+        from ilcrun.store import extra_metric_keys
+
+        for k in extra_metric_keys([dict.fromkeys(s, 0.0)]):
+            lines.append(f"{k:<8s} initial {s[k][0]:.6g}  final {s[k][-1]:.6g}  "
+                         f"min {np.nanmin(s[k]) if np.isfinite(s[k]).any() else float('nan'):.6g}")
     return lines
 
 
@@ -83,12 +89,16 @@ def experiment(config, out, overrides, force, resume, quiet, as_json):
         result = run_experiment(cfg, out, force=force, progress=show)
     run = open_run(result.path)
     if as_json:
+        from ilcrun.store import extra_metric_keys
+
         s = run.summary
         click.echo(json.dumps({"path": str(run.path), "status": run.status, "stop_reason": result.stop_reason,
                                "iterations": len(s["iteration"]),
                                "rms_pct": [float(v) for v in s["rms_pct"]],
                                "max_pct": [float(v) for v in s["max_pct"]],
-                               "noise_floor_pct": run.attrs.get("noise_floor_pct")}, indent=2))
+                               "noise_floor_pct": run.attrs.get("noise_floor_pct"),
+                               "extra_metrics": {k: [float(v) for v in s[k]] for k in extra_metric_keys([dict.fromkeys(s, 0.0)])}},
+                              indent=2))
     else:
         click.echo("\n".join(_summary_lines(run)))
     return result.exit_code

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import click
+import numpy as np
 
 
 @click.command("inspect")
@@ -24,6 +25,10 @@ def inspect_cmd(run, as_json, show_config):
         out = {"path": str(r.path), "status": r.status,
                "attrs": {k: v for k, v in r.attrs.items()},
                "summary": {k: v.tolist() for k, v in s.items()}}
+        if len(s["iteration"]):
+            last = r.iterations[len(s["iteration"]) - 1]
+            out["channels"] = {k: {"samples": int(np.size(v)), "min": float(np.min(v)), "max": float(np.max(v))}
+                               for k, v in last.channels.items()}
         if show_config:
             out["config"] = r.config
         click.echo(json.dumps(out, indent=2, default=str))
@@ -42,6 +47,21 @@ def inspect_cmd(run, as_json, show_config):
         for k in range(len(s["iteration"])):
             click.echo(f"  {s['iteration'][k]:4d}  {s['rms_um'][k]:10.4f}  {s['rms_pct'][k]:6.3f}  "
                        f"{s['max_um'][k]:10.4f}  {s['max_pct'][k]:6.3f}  {s['clipped'][k]:7d}  {s['reference_id'][k]:3d}")
+    from ilcrun.store import extra_metric_keys
+
+    extra = extra_metric_keys([dict.fromkeys(s, 0.0)])
+    if extra and len(s["iteration"]):
+        click.echo("  extra metrics (law and driver):")
+        click.echo("  iter  " + "  ".join(f"{k:>14s}" for k in extra))
+        for k in range(len(s["iteration"])):
+            click.echo(f"  {s['iteration'][k]:4d}  " + "  ".join(f"{s[x][k]:14.6g}" for x in extra))
+    if len(s["iteration"]):
+        last = r.iterations[len(s["iteration"]) - 1]
+        if last.channels:
+            click.echo(f"channels   (iteration {last.index}, units: V for voltages, rad, Hz)")
+            for name, v in last.channels.items():
+                v = np.asarray(v, dtype=float)
+                click.echo(f"  {name:10s} {v.size:8d} samples  min {np.min(v):12.6g}  max {np.max(v):12.6g}")
     if show_config:
         click.echo("config:")
         click.echo(r.config_text)

@@ -73,6 +73,11 @@ def fit_error(basis, alpha, e, where: str | None = None):
             f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
             f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
             where=where)
+    fast = _cholesky_qr_fit(P, e)
+    if fast is not None:
+        theta = fast
+        resid = e - P @ theta
+        return theta, m, float(np.sqrt(np.mean(resid**2)))
     u_, s, vt = np.linalg.svd(P, full_matrices=False)
     tol = s[0] * max(n, m) * np.finfo(float).eps if s.size else 0.0
     rank = int(np.sum(s > tol))
@@ -85,6 +90,30 @@ def fit_error(basis, alpha, e, where: str | None = None):
     theta = vt.T @ ((u_.T @ e) / s)
     resid = e - P @ theta
     return theta, rank, float(np.sqrt(np.mean(resid**2)))
+
+
+def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
+    """Least-squares fit through CholeskyQR2 (``P = Q R``), or None when ``P`` is not clearly of full rank.
+
+    The singular values of ``P`` are those of the small ``R``; with ``cond(P) <=
+    max_condition`` two Cholesky-QR passes give an orthonormal ``Q`` to rounding
+    error, so the fit equals the SVD solution. It only needs matrix products on the
+    tall matrix, which stay fast where a LAPACK SVD of a tall matrix does not (some
+    threaded BLAS builds). Otherwise the caller falls back to the SVD and its exact
+    rank test.
+    """
+    try:
+        R1 = np.linalg.cholesky(P.T @ P).T
+        Q1 = P @ np.linalg.inv(R1)
+        R2 = np.linalg.cholesky(Q1.T @ Q1).T
+    except np.linalg.LinAlgError:
+        return None
+    R = R2 @ R1
+    sv = np.linalg.svd(R, compute_uv=False)
+    if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
+        return None
+    Q = Q1 @ np.linalg.inv(R2)
+    return np.linalg.solve(R, Q.T @ e)
 
 
 def _weight_value(w, a):
@@ -178,9 +207,13 @@ class AlphaBasisILC(LearningLaw):
             basis = make_basis(cfg["basis"], cfg["n_functions"], cfg["eta"])
         except ValueError as exc:
             raise ConfigError(f"controller.n_functions: {exc}") from None
-        return cls(basis, cfg["h0_m_per_v"], cfg["W_e"], cfg["W_u"], cfg["W_du"],
-                   remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
-                   to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
+        try:
+            return cls(basis, cfg["h0_m_per_v"], cfg["W_e"], cfg["W_u"], cfg["W_du"],
+                       remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
+                       to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
+        except RankDeficientBasisError as exc:
+            raise RankDeficientBasisError(f"controller ({cfg['n_functions']} {cfg['basis']} functions, "
+                                          f"eta {cfg['eta']:g}): {exc}") from None
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
@@ -245,7 +278,6 @@ class AlphaBasisILC(LearningLaw):
         return {"shear1": state["s_comp1"], "shear2": state["s_comp2"]} if self.enhancement else {}
 
     def extra_metrics(self, state):
-        """Rank check of this iteration's fits: smallest rank, basis size, residual; eq. 3.33 factor."""
-        return {"rank_min": float(state["rank_min"]), "n_functions": float(self.basis.n_basis),
-                "rank_ok": float(state["rank_min"] == self.basis.n_basis),
-                "fit_residual_rms_m": float(state["fit_residual_rms"]), "gamma": float(self.gamma)}
+        """Rank check of this iteration's fits (smallest rank, 1 when all are full) and the fit residual."""
+        return {"rank_min": float(state["rank_min"]), "rank_ok": float(state["rank_min"] == self.basis.n_basis),
+                "fit_residual_rms_m": float(state["fit_residual_rms"])}
