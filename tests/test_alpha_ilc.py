@@ -1,4 +1,7 @@
-"""Alpha-domain ILC: schedules, nominal-grid sampling rules, basis-function law, enhancement, demos."""
+"""Alpha-domain ILC: schedules, nominal-grid sampling rules, basis-function law, enhancement.
+
+The closed-loop outcomes through the runner are in tests/test_stepper_runner.py.
+"""
 
 import numpy as np
 import pytest
@@ -10,13 +13,26 @@ from ilcrun.controllers.alpha_grid import (EXACT, INTERP, ZOH, AlphaGridILC, app
                                            nominal_grid, sampling_situation)
 from ilcrun.controllers.waveform_enhancement import (relative_alpha, split_compensation, step_windows,
                                                      tracking_error, window_error)
-from ilcrun.drivers.schedules import (FIG_5_9_HZ, FIG_5_10_HZ, TABLE_5_1, alpha_trajectory, between_iterations,
+from ilcrun.drivers.schedules import (FIG_5_10_HZ, TABLE_5_1, alpha_trajectory, between_iterations,
                                       negated, within_iteration)
+from ilcrun.controllers.base import Record, Task
 from ilcrun.drivers.stepper import C_R_M_PER_RAD, PiezoStepper, experiment_voltages
-from ilcrun.drivers.stepper_demo import make_task, run_alpha_ilc_demo
 from ilcrun.errors import IlcrunError
 
 TWO_PI = 2 * np.pi
+
+
+def make_task(profile, mode: str, fs_hz: float = 10_000.0, n_steps: int = 2, iteration: int = 0):
+    """A runner Task of a drive-frequency schedule (alpha in extras; positions in m)."""
+    t, a, f = alpha_trajectory(profile, fs_hz, n_steps)
+    c_r = C_R_M_PER_RAD if mode == "walking" else 0.0
+    return Task(iteration=iteration, t_s=t, r=c_r * a, r_um=1e6 * c_r * a, fs_hz=fs_hz,
+                extras={"alpha": a, "drive_hz": f, "experiment": mode, "c_r_m_per_rad": c_r, "steps": n_steps})
+
+
+def record(y):
+    y = np.asarray(y, float)
+    return Record(u=np.zeros_like(y), u_ff=np.zeros_like(y), y=y, e=-y)
 
 
 # --- schedules (eq. 1.1-1.2, Assumptions 2.1-2.3) ---------------------------------------------
@@ -119,8 +135,8 @@ def test_zero_order_hold_eq_2_6():
 def test_grid_update_eq_2_13_on_a_pure_gain_plant():
     """y = G (u_s + u) + d on the nominal grid itself: e_{j+1} = (1 - beta L G) e_j."""
     law = AlphaGridILC(f_nominal_hz=FN, fs_hz=FS, beta=0.3, L=1.67e8, c_r=0.0, remove_step_offset=False)
-    _, a, f = alpha_trajectory(FN, FS, 2)
-    task = {"alpha": a, "drive_hz": f}
+    task = make_task(FN, "clamping", FS, 2)
+    a = task.extras["alpha"]
     d = 1e-7 * np.sin(relative_alpha(a))
     state = law.start(task)
     errs = []
@@ -128,7 +144,7 @@ def test_grid_update_eq_2_13_on_a_pure_gain_plant():
         y = H0_M_PER_V * state["u_ff"] + d
         y = y - y[0]
         errs.append(np.sqrt(np.mean(law.nominal_error(y, a)[0] ** 2)))
-        state = law.update(state, {"y": y, "alpha": a}, task)
+        state = law.update(state, task, record(y), task)
     ratios = np.array(errs[1:]) / np.array(errs[:-1])
     assert np.allclose(ratios, 1 - 0.3 * 1.67e8 * H0_M_PER_V, atol=1e-3)
     assert state["frac_exact"] == 1.0
@@ -160,9 +176,11 @@ def test_rank_check_raises_clear_value_error():
 def test_law_refuses_too_few_samples_per_step():
     law = AlphaBasisILC()
     task = make_task(500.0, "walking", n_steps=3)   # 20 samples per step < 30 functions
+    with pytest.raises(RankDeficientBasisError, match="30 basis functions but step 0 of iteration 0 .* 20 samples"):
+        law.preflight([make_task(5.0, "walking"), task])
     state = law.start(task)
     with pytest.raises(RankDeficientBasisError, match="samples"):
-        law.update(state, {"e": np.zeros_like(task["alpha"]), "alpha": task["alpha"]}, task)
+        law.update(state, task, record(C_R_M_PER_RAD * task.extras["alpha"]), task)
 
 
 def test_norm_optimal_scalar_weights_reduce_to_eq_3_12():
@@ -192,11 +210,14 @@ def test_state_contract_is_arrays_and_floats():
     task = make_task(5.0, "clamping", n_steps=2)
     state = law.start(task)
     nxt = make_task(7.0, "clamping", n_steps=2)
-    state = law.update(state, {"e": 1e-8 * np.sin(task["alpha"]), "alpha": task["alpha"]}, nxt)
+    state = law.update(state, task, record(-1e-8 * np.sin(task.extras["alpha"])), nxt)
     for k, v in state.items():
         assert isinstance(v, (float, np.ndarray)), k
-    assert state["u_ff"].shape == nxt["alpha"].shape == state["s_comp1"].shape
+    assert state["u_ff"].shape == nxt.extras["alpha"].shape == state["s_comp1"].shape
     assert state["rank_min"] == 30.0
+    assert law.extra_metrics(state)["rank_ok"] == 1.0
+    assert set(law.channel_feedforward(state)) == {"shear1", "shear2"}
+    assert AlphaBasisILC(enhancement=False).channel_feedforward(state) == {}
 
 
 # --- waveform enhancement (section 5.1.1) --------------------------------------------------------
@@ -223,57 +244,14 @@ def test_window_error_is_zero_at_each_step_start():
         assert np.allclose(ew, 1e-7 * rel + 1e-8 * np.sin(3 * rel) - 0.0, atol=1e-10)
 
 
-# --- closed demonstrations on the simulated actuator (ch. 5 outcomes) -----------------------------
 
-@pytest.fixture(scope="module")
-def walking_runs():
-    freqs = between_iterations(FIG_5_10_HZ, 16, 2)
-    basis = run_alpha_ilc_demo(AlphaBasisILC(W_du=4.68e-17), "walking", freqs, seed=2, duration_s=1.0)
-    grid = run_alpha_ilc_demo(AlphaGridILC(beta=0.3, L=1.67e8, c_r=C_R_M_PER_RAD), "walking", freqs,
-                              seed=2, duration_s=1.0)
-    return basis, grid
-
-
-def test_clamping_basis_ilc_reduces_rms_20x_in_15_iterations():
-    freqs = between_iterations(FIG_5_9_HZ, 16, 2)
-    h = run_alpha_ilc_demo(AlphaBasisILC(W_du=3.6e-17), "clamping", freqs, seed=1, duration_s=1.0)
-    assert 1.6e-7 < h["rms_e"][0] < 2.4e-7
-    assert h["rms_e"][0] / h["rms_e"][15] >= 20.0, h["rms_e"]
-
-
-def test_walking_basis_ilc_1_to_9_hz(walking_runs):
-    h, _ = walking_runs
-    assert h["rms_e"][0] / h["rms_e"][15] >= 4.0, h["rms_e"]
-    assert h["rms_trend"][0] / h["rms_trend"][15] >= 6.0, h["rms_trend"]
-    assert all(s["rank_min"] == 30.0 for s in h["states"][1:])
-
-
-def test_nominal_grid_within_2x_of_basis_functions(walking_runs):
-    hb, hg = walking_runs
-    assert hg["rms_e"][15] <= 2.0 * hb["rms_e"][15]
-    assert hg["rms_trend"][15] <= 2.0 * hb["rms_trend"][15]
-    assert hg["rms_trend"][0] / hg["rms_trend"][15] >= 6.0
-
-
-def test_drive_frequency_changing_within_iteration_converges():
-    h = run_alpha_ilc_demo(AlphaBasisILC(), "walking", within_iteration(10), seed=3, duration_s=8.0)
-    assert all(s["rank_min"] == 30.0 for s in h["states"][1:])
-    assert h["rms_e"][0] / h["rms_e"][-1] >= 8.0, h["rms_e"]
-    assert h["rms_trend"][0] / h["rms_trend"][-1] >= 8.0
-
-
-def test_walking_at_20_to_50_hz_converges():
-    freqs = [30, 45, 25, 50, 22, 40, 20, 35, 28, 48, 32, 27, 42, 24, 38, 33]
-    h = run_alpha_ilc_demo(AlphaBasisILC(), "walking", freqs, seed=4, duration_s=0.5)
-    assert h["rms_e"][0] / h["rms_e"][-1] >= 10.0, h["rms_e"]
-
+# --- section 3.5.1: the fit does not depend on the number of samples ------------------------------
 
 def test_fit_from_1000_and_50_samples_agree_section_3_5_1():
     st = PiezoStepper()
-    task = make_task(1.0, "clamping", n_steps=1)
-    y = st.simulate(experiment_voltages(task["alpha"], "clamping"), task["alpha"], task["drive_hz"],
-                    np.random.default_rng(5))
-    (a, e), = tracking_error(y, task["alpha"], 0.0)
+    _, alpha, drive_hz = alpha_trajectory(1.0, 10_000.0, 1)
+    y = st.simulate(experiment_voltages(alpha, "clamping"), alpha, drive_hz, np.random.default_rng(5))
+    (a, e), = tracking_error(y, alpha, 0.0)
     b = RBFBasis("inverse_quadratic", 30, 1.0)
     i1000 = np.linspace(0, a.size - 1, 1000).astype(int)
     i50 = np.linspace(0, a.size - 1, 50).astype(int)
