@@ -169,3 +169,22 @@ def test_negative_constant_drive_and_schedule_errors(tmp_path):
     with pytest.raises(ConfigError, match="one sign"):
         load_config(CONFIGS / "aarnoudse2019-walking-within.yaml",
                     ["drive.sequence=null", "drive.profiles=[{t_change_s: [0, 1], frequencies_hz: [2, -2]}]"])
+
+
+def test_stepper_run_resumes_exactly(tmp_path):
+    import os
+
+    import h5py
+
+    from ilcrun.runner import resume_experiment
+
+    cfg = load_config(CONFIGS / "aarnoudse2019-walking-basis.yaml", ["iterations=3", "drive.duration_s=0.5"])
+    full = open_run(run_experiment(cfg, tmp_path / "full.h5").path).summary
+    part = run_experiment(cfg, tmp_path / "part.h5").path
+    os.remove(tmp_path / "part.h5.d" / "00003.h5")
+    os.remove(tmp_path / "part.h5.d" / "00002.h5")
+    with h5py.File(part, "a") as f:
+        f.attrs["status"] = "aborted"
+    resume_experiment(part)
+    res = open_run(part).summary
+    assert np.array_equal(full["rms_um"], res["rms_um"]) and np.array_equal(full["trend_rms_um"], res["trend_rms_um"])
