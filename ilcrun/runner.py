@@ -204,6 +204,12 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> Run
     return _loop(cfg, rig, writer, law, schedule, start=0, state=None, progress=progress)
 
 
+def check_experiment(cfg: dict) -> None:
+    """Every check run_experiment makes before the first trial (rig, law, schedule), without running."""
+    profile, _ = load_profile(cfg["_rig_path"])
+    _prepare(cfg, open_driver(profile))
+
+
 def _prepare(cfg: dict, rig):
     """The law and the schedule of a run, checked against each other before any trial."""
     law = make_law(cfg["controller"], rig)

@@ -188,3 +188,10 @@ def test_stepper_run_resumes_exactly(tmp_path):
     resume_experiment(part)
     res = open_run(part).summary
     assert np.array_equal(full["rms_um"], res["rms_um"]) and np.array_equal(full["trend_rms_um"], res["trend_rms_um"])
+
+
+def test_validate_refuses_too_many_basis_functions_too(cli):
+    code, _, err = cli("validate", CONFIGS / "aarnoudse2019-walking-high.yaml", "--set", "drive.frequencies_hz=[500]")
+    assert code == 2 and "only 20 samples" in err and len(err.strip().splitlines()) == 1
+    code, out, _ = cli("validate", CONFIGS / "aarnoudse2019-walking-high.yaml")
+    assert code == 0 and "valid" in out

@@ -114,7 +114,10 @@ def validate(config, overrides, show):
 
     from ilcrun.config import load_config
 
+    from ilcrun.runner import check_experiment
+
     cfg = load_config(config, overrides)
+    check_experiment(cfg)
     if show:
         click.echo(yaml.safe_dump({k: v for k, v in cfg.items() if not k.startswith("_")}, sort_keys=False))
     else:
