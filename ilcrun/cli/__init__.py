@@ -25,7 +25,10 @@ COMMANDS = {
     "schema": ("ilcrun.cli.experiment:schema", "Print the JSON Schema of experiment configs."),
     "drivers": ("ilcrun.cli.experiment:drivers", "List drivers, rig profiles and ready experiments."),
     "inspect": ("ilcrun.cli.inspect:inspect_cmd", "Show what a run file holds."),
+    "design": ("ilcrun.cli.design:design", "Design learning filters: BSN half width, Q-filter conditions."),
+    "identify": ("ilcrun.cli.design:identify_cmd", "Identify a rig's model from one recorded excitation run."),
     "analyze": ("ilcrun.cli.analyze:analyze", "Convergence, WVD and DWT analysis of a run's errors."),
+    "sweep": ("ilcrun.cli.sweep:sweep", "Run a sweep spec: one run per point, a summary table."),
 }
 
 
@@ -69,6 +72,11 @@ def main(argv=None):
     except click.exceptions.Abort:
         click.echo("ilcrun: aborted", err=True)
         sys.exit(1)
+    except click.UsageError as exc:
+        # bad arguments: one line, like every other bad input
+        hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+        click.echo(f"ilcrun: error: {exc.format_message()}{hint}", err=True)
+        sys.exit(exc.exit_code)
     except click.ClickException as exc:
         exc.show()
         sys.exit(exc.exit_code)
