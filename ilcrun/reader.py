@@ -166,6 +166,7 @@ def open_run(path) -> Run:
             config_text = _py(f["config"][()])
             rig_text = _py(f["rig"][()])
             summary = {k: np.asarray(f["summary"][k][:]) for k in SUMMARY_KEYS}
+            summary.update({k: np.asarray(f["summary"][k][:]) for k in f["summary"] if k not in summary})
     except RunFileError:
         raise
     except Exception as exc:  # h5py raises many kinds on damaged files; all mean the same here

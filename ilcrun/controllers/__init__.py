@@ -19,6 +19,8 @@ LAWS = {
     "projection_ilc": "ilcrun.controllers.feng2017:ProjectionIlc",
     "wavelet_projection_ilc": "ilcrun.controllers.feng2017:WaveletProjectionIlc",
     "static": "ilcrun.controllers.feng2017:StaticFeedforward",
+    "alpha_grid": "ilcrun.controllers.alpha_grid:AlphaGridILC",
+    "alpha_basis": "ilcrun.controllers.alpha_basis:AlphaBasisILC",
 }
 
 
