@@ -380,7 +380,9 @@ def expand(sweep: Sweep) -> list:
                 rigs[cfg["_rig_path"]] = load_profile(cfg["_rig_path"])[1]
             rig_text = rigs[cfg["_rig_path"]]
         except ConfigError as exc:
-            raise ConfigError(f"sweep point {index} ({shown}): {exc.message}", where=exc.where) from None
+            # an inline base is part of the spec: name its keys from the spec's top level
+            msg = f"base.{exc.message}" if isinstance(sweep.spec.get("base"), dict) else exc.message
+            raise ConfigError(f"sweep point {index} ({shown}): {msg}", where=exc.where) from None
         if name in names:
             name = f"{name}_{index}"
         names[name] = index
