@@ -228,6 +228,8 @@ class ListOf:
 
     def validate(self, v, path, ctx):
         if v is None:
+            if self.default is None:      # an optional list: null stays null
+                return None
             v = []
         if not isinstance(v, list):
             raise ctx.error(path, f"expected a list, got {_show(v)}")
