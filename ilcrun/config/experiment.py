@@ -14,9 +14,12 @@ from ilcrun.errors import ConfigError
 
 def controller_schema() -> Tagged:
     """The ``controller`` section: one variant per registered learning law."""
+    from ilcrun.config.schema import LazyVariants
     from ilcrun.controllers import LAWS, law_class
 
-    return Tagged("law", {name: law_class(name).CONFIG for name in LAWS}, doc="the learning law and its parameters")
+    # Only the law a config names is imported to validate it; the JSON Schema imports all.
+    laws = LazyVariants({name: (lambda n=name: law_class(n).CONFIG) for name in LAWS})
+    return Tagged("law", laws, doc="the learning law and its parameters")
 
 
 class Optional:

@@ -184,6 +184,28 @@ class Section:
         return s
 
 
+class LazyVariants(dict):
+    """A mapping of variant name -> Section whose values are built on first access
+    (e.g. a learning law's schema, which means importing the law's module)."""
+
+    def __init__(self, factories: dict):
+        super().__init__({k: None for k in factories})
+        self._factories = factories
+
+    def __getitem__(self, key):
+        v = super().__getitem__(key)
+        if v is None:
+            v = self._factories[key]()
+            super().__setitem__(key, v)
+        return v
+
+    def items(self):
+        return [(k, self[k]) for k in self]
+
+    def values(self):
+        return [self[k] for k in self]
+
+
 @dataclass
 class Tagged:
     tag: str
