@@ -177,4 +177,29 @@ def open_run(path) -> Run:
     lengths = {v.shape for v in summary.values()}
     if len(lengths) != 1 or len(next(iter(lengths))) != 1:
         raise RunFileError(f"{path} is not a readable run file (summary arrays disagree in length)")
+    if attrs.get("status") == "running":
+        summary = _add_unlisted_iterations(path, summary)
     return Run(path, attrs, config_text, rig_text, summary)
+
+
+def _add_unlisted_iterations(path: Path, summary: dict) -> dict:
+    """A live or killed run's index may lag its folder: add the committed iteration files beyond it."""
+    import h5py
+
+    n = len(summary["iteration"])
+    rows = []
+    d = iteration_dir(path)
+    while (d / f"{n + len(rows):05d}.h5").exists():
+        try:
+            with h5py.File(d / f"{n + len(rows):05d}.h5", "r", locking=False) as f:
+                rows.append({k: _py(v) for k, v in f.attrs.items()})
+        except Exception:      # damaged: reading that iteration will say so; stop here
+            break
+    if not rows:
+        return summary
+    out = {}
+    for k, v in summary.items():
+        fill = 0 if v.dtype.kind in "iu" else np.nan
+        extra = np.array([r.get(k, fill) for r in rows], dtype=v.dtype)
+        out[k] = np.concatenate([v, extra])
+    return out

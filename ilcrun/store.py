@@ -3,7 +3,7 @@
 Layout (``format = "ilcrun-run"``, ``format_version = 1``) - a run ``NAME.h5`` is
 a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
 
-    NAME.h5                         index, replaced atomically after every iteration
+    NAME.h5                         index, replaced atomically (at most once a second while running)
       attrs: format, format_version, name, status, started_utc, updated_utc, ended_utc,
              stop_reason, seed, iterations_planned, iterations_completed, fs_hz,
              stroke_um, sensor_gain_v_per_um, noise_floor_v, noise_floor_um,
@@ -28,10 +28,13 @@ Crash safety (a run killed at any moment - SIGKILL, power cut - stays readable):
   folder is ``fsync``-ed (not after interim "running" index renames: after a
   power loss the index may list one iteration fewer than the folder holds); a
   reader sees the old file or the new one, never a partial one. Left-over ``.tmp`` files are ignored (and removed on resume);
-* iteration i is committed in two steps: first ``NAME.h5.d/0000i.h5``, then the
-  index that lists it. A kill between the two leaves an iteration file the
-  index does not list yet; readers see the run without it and ``--resume``
-  finds it from the files (:func:`complete_iterations`);
+* iteration i is committed by its own file ``NAME.h5.d/0000i.h5``; the index
+  that lists it follows at the end of the run, at a status change, and at most
+  once every ``INDEX_INTERVAL_S`` seconds while the run goes on (rebuilding it
+  after every iteration would cost more than the iteration itself). So the
+  index of a live or killed run may lag the folder; :func:`ilcrun.open_run` (and
+  with it ``inspect`` and ``analyze``) adds the committed iteration files beyond
+  it, and ``--resume`` works from the files (:func:`complete_iterations`);
 * each iteration file holds everything resume needs: the learning law's state
   for the next iteration (``state/``) and the run's outcome after it (attrs
   ``outcome`` and ``outcome_reason``); noise of iteration i comes from
@@ -51,6 +54,7 @@ import errno
 import fcntl
 import os
 import platform
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -59,6 +63,8 @@ import numpy as np
 from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
 
 FORMAT = "ilcrun-run"
+#: While a run goes on, its index is rewritten at most this often (seconds).
+INDEX_INTERVAL_S = 1.0
 FORMAT_VERSION = 1
 STATUSES = ("running", "completed", "converged", "diverged", "aborted", "failed", "interrupted")
 UNITS = {"t": "s", "r": "V", "r_um": "um", "u": "V", "u_ff": "V", "y": "V", "e": "V"}
@@ -159,6 +165,8 @@ class RunWriter:
         self.rig_text = rig_text
         self.rows: list[dict] = list(resume_rows or [])
         self._lock_fh = None
+        self.index_interval_s = INDEX_INTERVAL_S
+        self._index_written = -float("inf")   # time.monotonic() of the last index write
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
@@ -251,6 +259,9 @@ class RunWriter:
     def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
         import h5py
 
+        interim = status == "running" and not ended and bool(self.rows)
+        if interim and time.monotonic() - self._index_written < self.index_interval_s:
+            return                      # readers find the newer iteration files themselves
         self.meta["status"] = status
         self.meta["stop_reason"] = stop_reason
         self.meta["updated_utc"] = _utc_now()
@@ -287,8 +298,8 @@ class RunWriter:
         # after the first iteration skips the folder flush: after a power loss it may show
         # the previous iteration's index - still consistent, and the newer iteration file is
         # on disk for resume. The first index and the final one are flushed with the folder.
-        interim = status == "running" and not ended and bool(self.rows)
         _atomic_h5(self.path, fill, sync_dir=not interim)
+        self._index_written = time.monotonic()
 
 
 def extra_metric_keys(rows) -> list:

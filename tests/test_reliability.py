@@ -147,7 +147,7 @@ def test_sigkill_at_20_random_moments_then_resume(tmp_path, reference, cli):
 
 
 def test_killed_between_iteration_file_and_index(tmp_path, reference, monkeypatch):
-    """The index still lists k iterations, the files hold k + 1: resume keeps the extra one."""
+    """The index still lists k iterations, the files hold k + 1: readers and resume keep the extra one."""
     cfg = load_config(CONFIG, ["iterations=30"])
 
     class Killed(BaseException):
@@ -167,7 +167,8 @@ def test_killed_between_iteration_file_and_index(tmp_path, reference, monkeypatc
             run_experiment(cfg, out)
         monkeypatch.setattr(RunWriter, "write_index", real)
         run = open_run(out)
-        assert run.status == "interrupted" and len(run.iterations) == k
+        assert run.status == "interrupted" and len(run.iterations) == k + 1   # open_run adds unlisted files
+        assert run.iterations[k].index == k
         assert complete_iterations(out) == list(range(k + 1))
         res = resume_experiment(out)
         assert res.status == open_run(reference).status
@@ -395,8 +396,10 @@ def _full_disk_after(monkeypatch, n_files):
 
 def test_disk_full_while_running(tmp_path, cli, monkeypatch, reference):
     out = tmp_path / "full.h5"
-    # 1 file for the first index, then 2 per iteration (iteration file + index): 5 iterations fit
-    _full_disk_after(monkeypatch, 1 + 2 * 5)
+    # 1 file for the first index, then 1 per iteration (the interim index is not rewritten
+    # within INDEX_INTERVAL_S, here never): 5 iterations fit
+    monkeypatch.setattr("ilcrun.store.INDEX_INTERVAL_S", 1e9)
+    _full_disk_after(monkeypatch, 1 + 5)
     code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q")
     monkeypatch.undo()
     assert code == 3, err
