@@ -19,7 +19,6 @@ The signal, in DAC volts, for a record of N samples at fs:
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
@@ -45,7 +44,9 @@ def excitation_signal(kind: str, n: int, fs_hz: float, band_hz, amplitude_v: flo
         raise ValueError("the record is too short for the excitation after the settle time")
     t = np.arange(m) / fs_hz
     if kind == "chirp":
-        x = signal.chirp(t, f0=f_lo, t1=t[-1], f1=f_hi, method="logarithmic", phi=-90.0)
+        from scipy.signal import chirp
+
+        x = chirp(t, f0=f_lo, t1=t[-1], f1=f_hi, method="logarithmic", phi=-90.0)
         x = amplitude_v * x
     else:
         p = max(int(round(period_s * fs_hz)), 16)

@@ -37,31 +37,16 @@ as printed.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
-from scipy.ndimage import gaussian_filter1d
 
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.errors import ConfigError
 
-try:  # shared ZPETC (ilcrun.filters.zpetc)
-    from ilcrun.filters.zpetc import zpetc as _zpetc
-except ImportError:  # pragma: no cover - until the shared filter is installed
-    _zpetc = None
-try:  # shared moving-window LTV zero-phase Butterworth (ilcrun.filters.ltv)
-    from ilcrun.filters.ltv import ltv_zero_phase_butter as _ltv_butter
-except ImportError:  # pragma: no cover
-    _ltv_butter = None
-try:  # shared DWT modulus-maximum locator (ilcrun.analysis.wavelet)
-    from ilcrun.analysis.wavelet import high_frequency_locations as _hf_locations
-except ImportError:  # pragma: no cover
-    _hf_locations = None
+def _lfilter(*args, **kw):
+    """scipy.signal.lfilter, imported on first use (scipy.signal is slow to import)."""
+    from scipy.signal import lfilter
 
-
-def _need(fn, what: str):
-    if fn is None:
-        raise ConfigError(f"this law needs {what}, which is not installed")
-    return fn
+    return lfilter(*args, **kw)
 
 
 def zpoly_add(p, q):
@@ -111,20 +96,22 @@ class SPModel:
 
     def sp(self, x):
         """``S P x`` from rest (causal)."""
-        return signal.lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
+        return _lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
 
     def dc_gain(self) -> float:
         return float(np.sum(self.pb) / np.sum(self.pa))
 
     def learning_filter(self, margin: float):
         """``L = F + C_fb ~ (S P)^-1`` with ``F`` the ZPETC of ``P`` (module notes)."""
-        f = _need(_zpetc, "the ZPETC filter (ilcrun.filters.zpetc)")(self.pb, self.pa, margin=margin)
+        from ilcrun.filters.zpetc import zpetc
+
+        f = zpetc(self.pb, self.pa, margin=margin)
         cb, ca = self.cb, self.ca
 
         def apply(e):
             out = f.apply(e)
             if cb is not None:
-                out = out + signal.lfilter(cb, ca, e)
+                out = out + _lfilter(cb, ca, e)
             return out
 
         return apply
@@ -170,6 +157,8 @@ def bandwidth_profile(n: int, locations, omega_l_hz: float, omega_h_hz: float, w
 def gaussian_smooth(x, cutoff_hz: float, fs_hz: float) -> np.ndarray:
     """Zero-phase Gaussian low-pass with -3 dB at ``cutoff_hz``: sigma = sqrt(ln 2) / (2 pi f_c)."""
     sigma = np.sqrt(np.log(2.0)) / (2 * np.pi * cutoff_hz) * fs_hz
+    from scipy.ndimage import gaussian_filter1d
+
     return gaussian_filter1d(np.asarray(x, float), sigma, mode="nearest")
 
 
@@ -221,7 +210,7 @@ class _FengLaw(LearningLaw):
         """
         if self.q_cutoff_hz is None:
             return np.asarray(x, float)
-        ltv = _need(_ltv_butter, "the LTV Butterworth filter (ilcrun.filters.ltv)")
+        from ilcrun.filters.ltv import ltv_zero_phase_butter as ltv
         return ltv(x, float(self.q_cutoff_hz), self.fs_hz, order=self.q_order)
 
     def learn(self, state, record: Record, q=None):
@@ -316,7 +305,7 @@ class WaveletProjectionIlc(ProjectionIlc):
 
     def locate(self, e) -> np.ndarray:
         """Sample indices of the high-frequency regions of e (sec. III.A-B, eq. 19, Fig. 5)."""
-        find = _need(_hf_locations, "the DWT locator (ilcrun.analysis.wavelet)")
+        from ilcrun.analysis.wavelet import high_frequency_locations as find
         return np.asarray(find(e, self.fs_hz, level=self.detail_level, count=self.n_locations, envelope=True,
                                wavelet=self.wavelet, decomposition_level=self.dwt_levels), int)
 
@@ -330,7 +319,7 @@ class WaveletProjectionIlc(ProjectionIlc):
     def update(self, state, task: Task, record: Record, next_task: Task) -> dict:
         loc = self.locate(record.e)
         om = self.profile(record.e.size, loc)
-        ltv = _need(_ltv_butter, "the LTV Butterworth filter (ilcrun.filters.ltv)")
+        from ilcrun.filters.ltv import ltv_zero_phase_butter as ltv
         u_target = self.learn(state, record, q=lambda x: ltv(x, om, self.fs_hz, order=self.q_order))  # eq. (24)
         theta, u_next = self.project(u_target, task, next_task)
         return {"u_ff": u_next, "theta": theta, "hf_locations": loc, "bandwidth_hz": om}
