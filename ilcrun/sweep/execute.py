@@ -401,7 +401,8 @@ def _pool(jobs, method):
         method = "spawn"
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
-        ctx.set_forkserver_preload(["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py", "scipy.signal"])
+        ctx.set_forkserver_preload(["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py",
+                                     "ilcrun.sweep._preload"])
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
 
 

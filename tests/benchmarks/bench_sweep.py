@@ -28,14 +28,27 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SPEC = """\
-name: bench16
+# Two 16-point sweeps: tiny points (Lee 2008, 51 x 500 samples, ~0.2 s each: fixed costs
+# such as interpreter start-up and loading the compiled kernel in each worker weigh) and
+# points of realistic cost (Feng 2017 projection ILC, 31 x 2000 samples, ~0.45 s each).
+SPECS = {
+    "lee": """\
+name: bench16-lee
 description: 16 points, SCILC + BSN on the simulated Lee 2008 rig
-base: {base}
+base: {root}/configs/lee2008-scilc-bsn.yaml
 grid:
   controller.filter.half_width: [3, 4, 5, 6]
 seeds: [0, 1, 2, 3]
-"""
+""",
+    "feng": """\
+name: bench16-feng
+description: 16 points, projection ILC (C3) on the simulated Feng 2017 rig
+base: {root}/configs/feng2017-c3.yaml
+grid:
+  controller.q_cutoff_hz: [100, 120, 140, 160]
+seeds: [0, 1, 2, 3]
+""",
+}
 
 
 def _children_cpu() -> float:
@@ -62,12 +75,19 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
+    ap.add_argument("--sweeps", default="lee,feng", help="which 16-point sweeps: lee, feng")
     args = ap.parse_args()
+    for name in [x for x in args.sweeps.split(",") if x]:
+        bench(name, args)
+
+
+def bench(name, args):
     methods = [m for m in args.methods.split(",") if m]
     with tempfile.TemporaryDirectory(prefix="ilcrun-bench-", dir=args.tmp) as tmp:
         tmp = Path(tmp)
-        spec = tmp / "bench16.yaml"
-        spec.write_text(SPEC.format(base=ROOT / "configs" / "lee2008-scilc-bsn.yaml"))
+        spec = tmp / f"bench16-{name}.yaml"
+        spec.write_text(SPECS[name].format(root=ROOT))
+        print(f"{spec.stem}:")
         times: dict = {"jobs 1": []} | {f"jobs 2 ({m})": [] for m in methods}
         k = 0
         for _ in range(args.repeat):
@@ -81,7 +101,7 @@ def main():
                 print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f})",
                       flush=True)
         base = statistics.median(times["jobs 1"])
-        print(f"\n16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
+        print(f"\n{spec.stem}: 16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
               f"median of {args.repeat}:")
         for label, ts in times.items():
             med = statistics.median(ts)
