@@ -396,7 +396,7 @@ def bench_stepper():
     """The piezo-stepper walking experiment (10 s per iteration at 10 kHz), recording included."""
     if not (ROOT / "ilcrun" / "drivers" / "stepper.py").exists():
         return None, "pending: ilcrun/drivers/stepper.py is not on this branch yet"
-    cfgs = sorted((ROOT / "configs").glob("*stepper*walk*.yaml")) or sorted((ROOT / "configs").glob("*stepper*.yaml"))
+    cfgs = [p for p in [ROOT / "configs" / "aarnoudse2019-walking-10s.yaml"] if p.exists()]
     if not cfgs:
         return None, "pending: no stepper config in configs/"
     from ilcrun import load_config, run_experiment
