@@ -189,14 +189,18 @@ def builtin_configs() -> dict:
     return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
 
 
-def find_config(path_or_name) -> Path:
+def find_named(path_or_name, builtins: dict, what: str) -> Path:
+    """A path as given (it exists or has a suffix), else the shipped file of that name."""
     p = Path(path_or_name)
     if p.exists() or p.suffix:
         return p
-    builtins = builtin_configs()
     if str(path_or_name) in builtins:
         return builtins[str(path_or_name)]
-    raise ConfigError(f"no config file '{path_or_name}' (built-in experiments: {', '.join(builtins) or 'none'})")
+    raise ConfigError(f"no {what} '{path_or_name}' (ready ones: {', '.join(builtins) or 'none'})")
+
+
+def find_config(path_or_name) -> Path:
+    return find_named(path_or_name, builtin_configs(), "config file")
 
 
 def json_schema() -> dict:

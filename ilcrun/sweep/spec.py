@@ -402,13 +402,9 @@ def builtin_sweeps() -> dict:
 
 
 def find_sweep(path_or_name) -> Path:
-    p = Path(path_or_name)
-    if p.exists() or p.suffix:
-        return p
-    found = builtin_sweeps()
-    if str(path_or_name) in found:
-        return found[str(path_or_name)]
-    raise ConfigError(f"no sweep spec '{path_or_name}' (ready sweeps: {', '.join(found) or 'none'})")
+    from ilcrun.config.experiment import find_named
+
+    return find_named(path_or_name, builtin_sweeps(), "sweep spec")
 
 
 def json_schema() -> dict:
