@@ -256,6 +256,13 @@ def bench_updates(sizes, repeat):
         if cfg is None:
             rows.append(row)
             continue
+        if cfg["law"] == "excitation":
+            row["note"] = "not a learning law: the identification excitation (no update)"
+            rows.append(row)
+            continue
+        if cfg["law"].startswith("alpha_"):
+            rows.append(_bench_alpha_update(cfg["law"], sizes, repeat))
+            continue
         law = None
         for rig in rigs:  # the first rig the law accepts (model-based laws may need a given plant)
             try:
@@ -287,6 +294,49 @@ def bench_updates(sizes, repeat):
                 break
         rows.append(row)
     return rows
+
+
+def _bench_alpha_update(law_name, sizes, repeat):
+    """Commutation-angle laws need a real task (alpha per sample): one walking trial of the
+    piezo-stepper of N samples, then the time of ``law.update`` on it."""
+    from ilcrun import load_config
+    from ilcrun.controllers import Record, make_law
+    from ilcrun.drive import DriveSchedule
+    from ilcrun.drivers import open_driver
+    from ilcrun.drivers.profile import load_profile
+
+    row = {"law": law_name, "times": {}, "note": "piezo-stepper, walking at 5 Hz"}
+    base = ROOT / "configs" / ("aarnoudse2019-walking-basis.yaml" if law_name == "alpha_basis"
+                               else "aarnoudse2019-walking-grid.yaml")
+    for n in sizes:
+        try:
+            cfg = load_config(base, [f"drive.duration_s={n / 1e4}", "drive.mode=constant",
+                                     "drive.frequency_hz=5.0"])
+        except Exception:
+            cfg = None
+        if cfg is None:
+            try:
+                raw = __import__("yaml").safe_load(base.read_text())
+                raw["drive"] = {"mode": "constant", "experiment": "walking", "frequency_hz": 5.0,
+                                "duration_s": n / 1e4}
+                from ilcrun.config import resolve
+
+                cfg = resolve(raw, {}, str(base))
+            except Exception as exc:
+                row["note"] = f"failed at N = {n}: {type(exc).__name__}: {exc}"[:120]
+                break
+        rig = open_driver(load_profile(cfg["_rig_path"])[0])
+        sched = DriveSchedule(cfg, rig)
+        law = make_law(cfg["controller"], rig)
+        task = sched.task(0)
+        state = law.start(task)
+        u_ff = np.asarray(state["u_ff"], float)
+        trial = rig.run_task(task, u_ff, rng=np.random.default_rng(1), channels_ff=law.channel_feedforward(state))
+        e = sched.error(task, trial.y)
+        rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=e, channels=trial.channels)
+        law.update(state, task, rec, task)
+        row["times"][n] = best_time(lambda: law.update(state, task, rec, task), repeat if n < 10 ** 6 else 3)
+    return row
 
 
 # -- recording share -----------------------------------------------------------------------------
