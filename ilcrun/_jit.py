@@ -40,12 +40,18 @@ class _Lazy:
         functools.update_wrapper(self, fn)
 
     def _use_python(self, args) -> bool:
+        return self.wants_python(len(args[self._size_arg]))
+
+    def wants_python(self, n: int) -> bool:
+        """Whether a call on ``n`` samples should take the Python path (and spend budget on it).
+
+        For callers that keep an equivalent numpy implementation of a kernel next to it.
+        """
         mode = os.environ.get("ILCRUN_JIT", "auto")
         if mode == "never":
             return True
         if self._impl is not None or mode == "always":
             return False
-        n = len(args[self._size_arg])
         if n <= self._budget:
             self._budget -= n
             return True

@@ -27,13 +27,20 @@ the transpose ``psi_bar_j^T`` of eq. 3.42.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ilcrun._jit import compiled
+
 TWO_PI = 2.0 * np.pi
 
 RBF_KINDS = ("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic")
+#: Kinds the compiled kernel evaluates (the same IEEE operations as numpy: +, *, /, sqrt);
+#: the Gaussian stays on numpy, whose exp may round differently from the compiled one, and
+#: the inverse multiquadric too (compiled, it was no faster than numpy).
+_KERNEL_CODE = {"multiquadric": 1, "inverse_quadratic": 3}
 
 
 def rbf_kernel(kind: str, r, eta: float):
@@ -48,6 +55,33 @@ def rbf_kernel(kind: str, r, eta: float):
     if kind == "inverse_quadratic":
         return 1.0 / (1.0 + q)
     raise ValueError(f"unknown radial basis kind {kind!r}; expected one of {RBF_KINDS}")
+
+
+def rbf_matrix_kernel(a, centres, eta, code, out):
+    """``out[i, k] = psi(|a_i - c_k|)`` for kind ``code`` of :data:`_KERNEL_CODE`, without temporaries.
+
+    The operations per entry are those of :func:`rbf_kernel` in the same order, so the
+    result equals numpy's bit for bit; it only avoids the five ``(n, M)`` temporaries.
+    """
+    m = centres.size
+    for i in range(a.size):
+        ai = a[i]
+        if code == 1:
+            for k in range(m):
+                t = eta * abs(ai - centres[k])
+                out[i, k] = math.sqrt(1.0 + t * t)
+        elif code == 2:  # not dispatched here (see _KERNEL_CODE), kept for completeness
+            for k in range(m):
+                t = eta * abs(ai - centres[k])
+                out[i, k] = 1.0 / math.sqrt(1.0 + t * t)
+        else:
+            for k in range(m):
+                t = eta * abs(ai - centres[k])
+                out[i, k] = 1.0 / (1.0 + t * t)
+    return out
+
+
+rbf_matrix_jit = compiled(rbf_matrix_kernel)
 
 
 @dataclass(frozen=True)
@@ -82,8 +116,12 @@ class RBFBasis:
         return np.linspace(lo, hi, self.n_basis)
 
     def __call__(self, alpha):
-        a = np.asarray(alpha, dtype=float).reshape(-1, 1)
-        return rbf_kernel(self.kind, np.abs(a - self.centres[None, :]), self.eta)
+        a = np.asarray(alpha, dtype=float).reshape(-1)
+        code = _KERNEL_CODE.get(self.kind)
+        if code is None or rbf_matrix_jit.wants_python(a.size):
+            return rbf_kernel(self.kind, np.abs(a[:, None] - self.centres[None, :]), self.eta)
+        out = np.empty((a.size, self.n_basis))
+        return rbf_matrix_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code, out)
 
 
 @dataclass(frozen=True)

@@ -61,3 +61,15 @@ def test_bad_basis_parameters_raise():
         RBFBasis("gaussian", 5, eta=0.0)
     with pytest.raises(ValueError):
         make_basis("fourier", 30)
+
+
+@pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric"])
+def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind):
+    from ilcrun.bases import rbf_kernel, rbf_matrix_jit
+
+    b = RBFBasis(kind, 30, 1.3)
+    a = np.random.default_rng(3).uniform(-1.0, 8.0, 5000)
+    ref = rbf_kernel(kind, np.abs(a[:, None] - b.centres[None, :]), 1.3)
+    got = rbf_matrix_jit.impl(a, b.centres, 1.3, {"multiquadric": 1, "inverse_quadratic": 3}[kind],
+                              np.empty((a.size, 30)))
+    assert np.array_equal(got, ref)

@@ -151,3 +151,18 @@ def test_bad_inputs_raise():
         StepperParams(tilt_sitoff_m=(1e-7, 0.0))
     with pytest.raises(ValueError):
         experiment_voltages(a, "running")
+
+
+def test_compiled_play_and_relay_equal_the_numpy_forms():
+    from ilcrun.drivers.stepper import (contact_relay_jit, contact_relay_numpy, play_operator_jit,
+                                        play_operator_scan)
+
+    rng = np.random.default_rng(7)
+    x = np.cumsum(rng.normal(0.0, 5.0, 4001))
+    r = np.array([8.0, 25.0, 60.0])
+    p0 = x[0] - r
+    assert np.array_equal(play_operator_jit.impl(x, r, p0, np.empty((3, x.size))), play_operator_scan(x, r, p0))
+    v = 100.0 * np.sin(np.arange(4001) / 50.0) + rng.normal(0.0, 3.0, 4001)
+    for on, off in ((-9.5, -20.5), (-20.5, -9.5)):
+        got = contact_relay_jit.impl(v, on, off, np.empty(v.size, dtype=bool))
+        assert np.array_equal(got, contact_relay_numpy(v, on, off))

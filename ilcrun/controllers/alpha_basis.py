@@ -220,10 +220,11 @@ class AlphaBasisILC(LearningLaw):
         return lambda a: self.basis(np.asarray(a, float)) @ theta
 
     def _command(self, theta, task: Task):
-        a = np.asarray(task.extras["alpha"], dtype=float)
+        rel = relative_alpha(np.asarray(task.extras["alpha"], dtype=float))
         u = self.u_of_alpha(theta)
-        s1, s2 = split_compensation(u, relative_alpha(a))
-        return u(relative_alpha(a)), s1, s2
+        u_rel = u(rel)      # the basis matrix of a whole task is evaluated once, not twice
+        s1, s2 = split_compensation(u, rel, u_at_alpha=u_rel)
+        return u_rel, s1, s2
 
     def preflight(self, tasks):
         """Refuse tasks whose steps have fewer samples than basis functions, or a rank-deficient fit."""

@@ -46,16 +46,21 @@ def reset_ramp(alpha_rel, group: int):
     return np.clip((np.asarray(alpha_rel, float) - a0) / (a1 - a0), 0.0, 1.0)
 
 
-def split_compensation(u, alpha):
+def split_compensation(u, alpha, u_at_alpha=None):
     """Split a compensating input into the two shear waveforms (eq. 5.1).
 
     ``u`` is a vectorised callable on ``[0, 2 pi]`` (the learned ``u_j``); the
     waveforms are evaluated at ``alpha`` (any angles; wrapped per step).
+    ``u_at_alpha``, when given, is ``u(alpha)`` already evaluated by the caller;
+    it is used only where wrapping leaves ``alpha`` unchanged everywhere.
     Returns ``(s_comp1, s_comp2)`` in volts, same shape as ``alpha``.
     """
     a = wrap_alpha(alpha)
     jump = float(np.asarray(u(np.array([TWO_PI])))[0] - np.asarray(u(np.array([0.0])))[0])
-    ua = np.asarray(u(a), dtype=float)
+    if u_at_alpha is not None and np.array_equal(a, np.asarray(alpha, dtype=float)):
+        ua = np.asarray(u_at_alpha, dtype=float)
+    else:
+        ua = np.asarray(u(a), dtype=float)
     return ua - jump * reset_ramp(a, 1), ua - jump * reset_ramp(a, 2)
 
 

@@ -38,10 +38,11 @@ slightly as the drive frequency rises and the effect flattens above ~20 Hz
 Shear hysteresis (section 4.1, Fig. 4.2): a rate-independent Prandtl-Ishlinskii
 operator ``H[s] = w0 s + sum_i w_i P_{r_i}[s]`` with play operators of radii
 ``hyst_radii_v``. The play recursion ``p_n = clip(p_{n-1}, s_n - r, s_n + r)``
-is evaluated without a per-sample loop: clips compose into clips, so the prefix
-compositions are an associative scan done by log2(N) vectorised doubling steps
-(:func:`play_operator`). The play states start as if the current branch had
-been running since the last reversal.
+runs compiled sample by sample for long records; short ones use a vectorised
+form: clips compose into clips, so the prefix compositions are an associative
+scan done by log2(N) doubling steps (:func:`play_operator`; both give the same
+numbers). The play states start as if the current branch had been running since
+the last reversal.
 
 Disturbance (ch. 4). A tilted clamp (Fig. 4.8, section 4.3) displaces the
 mover at the sitoff and liftoff moments: ``d(alpha) = sum_k A_k S(wrap(alpha -
@@ -93,6 +94,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ilcrun._jit import compiled
 
 TWO_PI = 2.0 * np.pi
 #: Nominal shear gain of the thesis, G = 1 / 1.67e8 m/V (section 5.1).
@@ -190,10 +193,42 @@ def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | N
 
 
 def play_operator(x, radii, p0):
-    """Play (backlash) operators ``p_n = clip(p_{n-1}, x_n - r, x_n + r)``, vectorised.
+    """Play (backlash) operators ``p_n = clip(p_{n-1}, x_n - r, x_n + r)``.
 
     ``x``: (N,) input; ``radii``: (R,); ``p0``: (R,) state before sample 0.
-    Returns (R, N). Each step is the clip map ``c_n(p) = clip(p, lo_n, hi_n)``;
+    Returns (R, N). Long records run the recursion compiled
+    (:func:`play_operator_kernel`); short ones the vectorised scan
+    (:func:`play_operator_scan`). Both select the same values (min and max are exact),
+    so they agree bit for bit.
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    r = np.ascontiguousarray(radii, dtype=float).reshape(-1)
+    p0 = np.ascontiguousarray(np.broadcast_to(np.asarray(p0, float), r.shape))
+    if play_operator_jit.wants_python(x.size) or np.any(r < 0):
+        return play_operator_scan(x, r, p0)
+    return play_operator_jit.impl(x, r, p0, np.empty((r.size, x.size)))
+
+
+def play_operator_kernel(x, r, p0, out):
+    """The play recursion sample by sample (compiled by :data:`play_operator_jit`)."""
+    for j in range(r.size):
+        p = p0[j]
+        rj = r[j]
+        for n in range(x.size):
+            lo = x[n] - rj
+            hi = x[n] + rj
+            p = min(max(p, lo), hi)
+            out[j, n] = p
+    return out
+
+
+play_operator_jit = compiled(play_operator_kernel)
+
+
+def play_operator_scan(x, radii, p0):
+    """:func:`play_operator` vectorised with numpy.
+
+    Each step is the clip map ``c_n(p) = clip(p, lo_n, hi_n)``;
     ``clip(., C, D) o clip(., A, B) = clip(., clip(A, C, D), clip(B, C, D))``, so
     the prefix compositions follow from a Hillis-Steele scan in ceil(log2 N) passes.
     """
@@ -214,7 +249,36 @@ def play_operator(x, radii, p0):
 
 
 def contact_relay(v, on_v: float, off_v: float):
-    """Contact state of a clamp: on above ``on_v`` (sitoff), off below ``off_v`` (liftoff)."""
+    """Contact state of a clamp: on above ``on_v`` (sitoff), off below ``off_v`` (liftoff).
+
+    Before any crossing the clamp is in contact unless retracted past liftoff; a sample
+    that reaches both thresholds (only if ``on_v <= off_v``) counts as off. Long records
+    run the relay compiled (:func:`contact_relay_kernel`), short ones
+    :func:`contact_relay_numpy`; the two give the same booleans.
+    """
+    v = np.ascontiguousarray(v, dtype=float)
+    if v.size == 0 or contact_relay_jit.wants_python(v.size):
+        return contact_relay_numpy(v, on_v, off_v)
+    return contact_relay_jit.impl(v, float(on_v), float(off_v), np.empty(v.size, dtype=np.bool_))
+
+
+def contact_relay_kernel(v, on_v, off_v, out):
+    """The relay sample by sample (compiled by :data:`contact_relay_jit`)."""
+    state = v[0] > off_v
+    for n in range(v.size):
+        if v[n] <= off_v:
+            state = False
+        elif v[n] >= on_v:
+            state = True
+        out[n] = state
+    return out
+
+
+contact_relay_jit = compiled(contact_relay_kernel)
+
+
+def contact_relay_numpy(v, on_v: float, off_v: float):
+    """:func:`contact_relay` vectorised with running maxima of the crossing indices."""
     v = np.asarray(v, dtype=float)
     idx = np.arange(v.size)
     last_on = np.maximum.accumulate(np.where(v >= on_v, idx, -1))
@@ -308,6 +372,15 @@ class PiezoStepper:
         play = play_operator(s, r, p0)
         return p.hyst_w0 * s + w @ play
 
+    @staticmethod
+    def _by_direction(fn, a, sign):
+        """``fn(a, +1)`` where ``sign > 0``, else ``fn(a, -1)``; each evaluated only if needed."""
+        if np.all(sign > 0):
+            return fn(a, 1)
+        if not np.any(sign > 0):
+            return fn(a, -1)
+        return np.where(sign > 0, fn(a, 1), fn(a, -1))
+
     # -- the experiment ---------------------------------------------------------
     def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):
         """Mover position [m] at the encoder samples of one experiment.
@@ -338,10 +411,10 @@ class PiezoStepper:
         w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
         dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
         dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
-        m = np.where(sign > 0, self.slip_modulation(a, 1), self.slip_modulation(a, -1))
+        m = self._by_direction(self.slip_modulation, a, sign)
         gain = p.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
         y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
-        d = np.where(sign > 0, self.tilt_disturbance(a, 1), self.tilt_disturbance(a, -1))
+        d = self._by_direction(self.tilt_disturbance, a, sign)
         y = y_shear + d - d[0]
         if p.noise_nm > 0:
             y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
