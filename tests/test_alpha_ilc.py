@@ -259,3 +259,20 @@ def test_fit_from_1000_and_50_samples_agree_section_3_5_1():
     th2, _, _ = fit_error(b, a[i50], e[i50])
     diff = b(a[i1000]) @ (th1 - th2)
     assert np.sqrt(np.mean(diff**2)) < 0.01 * np.sqrt(np.mean(e**2))
+
+
+def test_seminormal_fit_matches_the_svd_to_rounding_on_30_rbfs():
+    from ilcrun.controllers.alpha_basis import _cholesky_qr_fit, _seminormal_fit
+
+    b = RBFBasis("inverse_quadratic", 30, 1.0)
+    rng = np.random.default_rng(4)
+    for n in (1428, 3333, 10000):
+        a = np.sort(rng.uniform(0, TWO_PI, n))
+        e = 1e-7 * (np.sign(np.sin(a)) + 0.2 * np.cos(9 * a)) + rng.normal(0, 1e-9, n)
+        P = b(a)
+        u, s, vt = np.linalg.svd(P, full_matrices=False)
+        ref = vt.T @ ((u.T @ e) / s)
+        scale = np.max(np.abs(ref))
+        floor = np.max(np.abs(_cholesky_qr_fit(P, e) - ref)) / scale
+        got = np.max(np.abs(_seminormal_fit(P, e) - ref)) / scale
+        assert got < max(10 * floor, 1e-9)

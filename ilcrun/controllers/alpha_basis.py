@@ -73,7 +73,9 @@ def fit_error(basis, alpha, e, where: str | None = None):
             f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
             f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
             where=where)
-    fast = _cholesky_qr_fit(P, e)
+    fast = _seminormal_fit(P, e)
+    if fast is None:
+        fast = _cholesky_qr_fit(P, e)
     if fast is not None:
         theta = fast
         resid = e - P @ theta
@@ -90,6 +92,39 @@ def fit_error(basis, alpha, e, where: str | None = None):
     theta = vt.T @ ((u_.T @ e) / s)
     resid = e - P @ theta
     return theta, rank, float(np.sqrt(np.mean(resid**2)))
+
+
+def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
+    """Least-squares fit through the corrected semi-normal equations, or None when ``P`` is too ill-conditioned.
+
+    ``R = chol(P^T P)``, ``theta = R^-1 R^-T P^T e``, then ``refinements`` steps of
+    iterative refinement on the residual (Bjorck's CSNE). Each step shrinks the error
+    of the plain normal equations by about ``eps cond(P)^2`` (< 1e-3 below
+    ``max_condition``), so two steps reach the rounding floor ``eps cond(P)`` of a
+    QR or SVD solution (the 30 inverse quadratic RBFs of a step have ``cond ~ 8e5``;
+    tests compare with the SVD). It needs one ``M x M`` product of the tall matrix
+    instead of the four of :func:`_cholesky_qr_fit`. The singular values of ``R``
+    decide like those of CholeskyQR2; above ``max_condition`` (where the squared
+    condition number makes them unreliable) the caller falls back to CholeskyQR2 and
+    then to the SVD.
+    """
+    from scipy.linalg import solve_triangular
+
+    try:
+        R = np.linalg.cholesky(P.T @ P).T
+    except np.linalg.LinAlgError:
+        return None
+    sv = np.linalg.svd(R, compute_uv=False)
+    if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
+        return None
+
+    def solve(b):
+        return solve_triangular(R, solve_triangular(R, b, trans="T", check_finite=False), check_finite=False)
+
+    theta = solve(P.T @ e)
+    for _ in range(int(refinements)):
+        theta = theta + solve(P.T @ (e - P @ theta))
+    return theta
 
 
 def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
