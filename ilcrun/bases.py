@@ -84,6 +84,27 @@ def rbf_matrix_kernel(a, centres, eta, code, out):
 rbf_matrix_jit = compiled(rbf_matrix_kernel)
 
 
+def rbf_combination_kernel(a, centres, eta, code, theta, out):
+    """``out[i] = sum_k theta_k psi(|a_i - c_k|)`` (k in order) without forming the matrix."""
+    m = centres.size
+    for i in range(a.size):
+        ai = a[i]
+        acc = 0.0
+        if code == 1:
+            for k in range(m):
+                t = eta * abs(ai - centres[k])
+                acc += theta[k] * math.sqrt(1.0 + t * t)
+        else:
+            for k in range(m):
+                t = eta * abs(ai - centres[k])
+                acc += theta[k] * (1.0 / (1.0 + t * t))
+        out[i] = acc
+    return out
+
+
+rbf_combination_jit = compiled(rbf_combination_kernel)
+
+
 @dataclass(frozen=True)
 class RBFBasis:
     """``n`` radial basis functions of Table 3.1 with equidistant centres.
@@ -122,6 +143,19 @@ class RBFBasis:
             return rbf_kernel(self.kind, np.abs(a[:, None] - self.centres[None, :]), self.eta)
         out = np.empty((a.size, self.n_basis))
         return rbf_matrix_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code, out)
+
+    def combine(self, alpha, theta):
+        """``psi(alpha)^T theta`` (eq. 3.4), equal to ``self(alpha) @ theta`` up to rounding.
+
+        Long records are summed by a compiled loop without the ``(n, M)`` matrix.
+        """
+        a = np.asarray(alpha, dtype=float).reshape(-1)
+        theta = np.asarray(theta, dtype=float).reshape(-1)
+        code = _KERNEL_CODE.get(self.kind)
+        if code is None or theta.size != self.n_basis or rbf_combination_jit.wants_python(a.size):
+            return self(a) @ theta
+        return rbf_combination_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code,
+                                        np.ascontiguousarray(theta), np.empty(a.size))
 
 
 @dataclass(frozen=True)

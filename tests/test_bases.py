@@ -73,3 +73,18 @@ def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind):
     got = rbf_matrix_jit.impl(a, b.centres, 1.3, {"multiquadric": 1, "inverse_quadratic": 3}[kind],
                               np.empty((a.size, 30)))
     assert np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric", "gaussian"])
+def test_combine_equals_matrix_times_theta(kind):
+    from ilcrun.bases import rbf_combination_jit
+
+    b = RBFBasis(kind, 30, 1.0)
+    a = np.random.default_rng(5).uniform(0.0, 2 * np.pi, 3000)
+    theta = np.random.default_rng(6).normal(size=30)
+    ref = b(a) @ theta
+    assert np.allclose(b.combine(a, theta), ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
+    if kind != "gaussian":
+        code = {"multiquadric": 1, "inverse_quadratic": 3}[kind]
+        got = rbf_combination_jit.impl(a, b.centres, 1.0, code, theta, np.empty(a.size))
+        assert np.allclose(got, ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))

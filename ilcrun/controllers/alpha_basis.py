@@ -252,6 +252,9 @@ class AlphaBasisILC(LearningLaw):
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
+        combine = getattr(self.basis, "combine", None)
+        if combine is not None:
+            return lambda a: combine(np.asarray(a, float), theta)
         return lambda a: self.basis(np.asarray(a, float)) @ theta
 
     def _command(self, theta, task: Task):
