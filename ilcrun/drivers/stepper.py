@@ -324,8 +324,20 @@ class PiezoStepper:
         self._events = contact_events(self.params, +1)
 
     # -- alpha-domain pieces ---------------------------------------------------
-    def tilt_disturbance(self, alpha, direction: int = 1):
-        """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``."""
+    def event_offsets(self, alpha):
+        """``wrap(alpha - alpha_k)`` to ``[-pi, pi)`` for each contact event ``alpha_k`` (positive direction).
+
+        Shared by :meth:`tilt_disturbance` and :meth:`slip_modulation` (``offsets=``), which
+        otherwise each compute the ones they need.
+        """
+        a = np.asarray(alpha, dtype=float)
+        return {name: _wrap_pm_pi(a - ev) for name, ev in self._events.items()}
+
+    def tilt_disturbance(self, alpha, direction: int = 1, offsets=None):
+        """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``.
+
+        ``offsets``: :meth:`event_offsets` of ``alpha`` (used for ``direction > 0`` only).
+        """
         p = self.params
         a = np.asarray(alpha, dtype=float)
         if direction < 0:
@@ -335,13 +347,16 @@ class PiezoStepper:
                 "liftoff1": p.tilt_liftoff_m[0], "liftoff2": p.tilt_liftoff_m[1]}
         d = np.zeros_like(a)
         for name, amp in amps.items():
-            x = _wrap_pm_pi(a - ev[name])
+            x = offsets[name] if offsets is not None else _wrap_pm_pi(a - ev[name])
             # periodic smooth step: tanh step minus its wrapped ramp, continuous at x = +-pi
             d += amp * (0.5 * (1.0 + np.tanh((x - p.tilt_lag_rad) / p.tilt_width_rad)) - x / TWO_PI)
         return d
 
-    def slip_modulation(self, alpha, direction: int = 1):
-        """Relative change ``m(alpha)`` of the shear gain during take-over (walking)."""
+    def slip_modulation(self, alpha, direction: int = 1, offsets=None):
+        """Relative change ``m(alpha)`` of the shear gain during take-over (walking).
+
+        ``offsets``: :meth:`event_offsets` of ``alpha`` (used for ``direction > 0`` only).
+        """
         p = self.params
         a = np.asarray(alpha, dtype=float)
         if direction < 0:
@@ -349,9 +364,12 @@ class PiezoStepper:
             sgn = -1.0
         else:
             amps, ev, sgn = p.slip_pos, self._events, 1.0
+        if direction < 0:
+            offsets = None
         m = np.zeros_like(a)
         for g, amp in zip((1, 2), amps):
-            x = _wrap_pm_pi(a - ev[f"sitoff{g}"]) - sgn * p.tilt_lag_rad
+            name = f"sitoff{g}"
+            x = (offsets[name] if offsets is not None else _wrap_pm_pi(a - ev[name])) - sgn * p.tilt_lag_rad
             m += amp * np.exp(-0.5 * (x / p.slip_width_rad) ** 2)
         return m
 
@@ -411,10 +429,15 @@ class PiezoStepper:
         w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
         dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
         dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
-        m = self._by_direction(self.slip_modulation, a, sign)
+        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
+            offsets = self.event_offsets(a)
+            m = self.slip_modulation(a, 1, offsets)
+            d = self.tilt_disturbance(a, 1, offsets)
+        else:
+            m = self._by_direction(self.slip_modulation, a, sign)
+            d = self._by_direction(self.tilt_disturbance, a, sign)
         gain = p.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
         y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
-        d = self._by_direction(self.tilt_disturbance, a, sign)
         y = y_shear + d - d[0]
         if p.noise_nm > 0:
             y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
