@@ -97,7 +97,8 @@ def fit_error(basis, alpha, e, where: str | None = None):
 def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     """Least-squares fit through the corrected semi-normal equations, or None when ``P`` is too ill-conditioned.
 
-    ``R = chol(P^T P)``, ``theta = R^-1 R^-T P^T e``, then ``refinements`` steps of
+    ``R = chol(P^T P)``, ``theta = R^-1 R^-T P^T e`` (through the explicit inverse of
+    the small triangular ``R``), then ``refinements`` steps of
     iterative refinement on the residual (Bjorck's CSNE). Each step shrinks the error
     of the plain normal equations by about ``eps cond(P)^2`` (< 1e-3 below
     ``max_condition``), so two steps reach the rounding floor ``eps cond(P)`` of a
@@ -118,12 +119,11 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
         return None
 
-    def solve(b):
-        return solve_triangular(R, solve_triangular(R, b, trans="T", check_finite=False), check_finite=False)
-
-    theta = solve(P.T @ e)
+    Ri = solve_triangular(R, np.eye(R.shape[0]), check_finite=False)   # R^-1, so each solve is two products
+    G_inv = Ri @ Ri.T
+    theta = G_inv @ (P.T @ e)
     for _ in range(int(refinements)):
-        theta = theta + solve(P.T @ (e - P @ theta))
+        theta = theta + G_inv @ (P.T @ (e - P @ theta))
     return theta
 
 
