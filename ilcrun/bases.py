@@ -147,13 +147,23 @@ class RBFBasis:
     def combine(self, alpha, theta):
         """``psi(alpha)^T theta`` (eq. 3.4), equal to ``self(alpha) @ theta`` up to rounding.
 
-        Long records are summed by a compiled loop without the ``(n, M)`` matrix.
+        Summed over the functions in order, per sample, without the ``(n, M)`` matrix:
+        compiled for long records, vectorised over the samples for short ones (the two
+        give the same bits, so the path never changes a result).
         """
         a = np.asarray(alpha, dtype=float).reshape(-1)
         theta = np.asarray(theta, dtype=float).reshape(-1)
         code = _KERNEL_CODE.get(self.kind)
-        if code is None or theta.size != self.n_basis or rbf_combination_jit.wants_python(a.size):
+        if code is None or theta.size != self.n_basis:
             return self(a) @ theta
+        if rbf_combination_jit.wants_python(a.size):
+            # the kernel's operations in the kernel's order, vectorised over the samples:
+            # the same bits whichever path runs
+            out = np.zeros(a.size)
+            for ck, tk in zip(self.centres, theta):
+                t = self.eta * np.abs(a - ck)
+                out += tk * (np.sqrt(1.0 + t * t) if code == 1 else 1.0 / (1.0 + t * t))
+            return out
         return rbf_combination_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code,
                                         np.ascontiguousarray(theta), np.empty(a.size))
 

@@ -76,7 +76,7 @@ def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind):
 
 
 @pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric", "gaussian"])
-def test_combine_equals_matrix_times_theta(kind):
+def test_combine_equals_matrix_times_theta(kind, monkeypatch):
     from ilcrun.bases import rbf_combination_jit
 
     b = RBFBasis(kind, 30, 1.0)
@@ -88,3 +88,5 @@ def test_combine_equals_matrix_times_theta(kind):
         code = {"multiquadric": 1, "inverse_quadratic": 3}[kind]
         got = rbf_combination_jit.impl(a, b.centres, 1.0, code, theta, np.empty(a.size))
         assert np.allclose(got, ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
+        monkeypatch.setenv("ILCRUN_JIT", "never")
+        assert np.array_equal(b.combine(a, theta), got)  # the Python path gives the compiled bits
