@@ -73,7 +73,9 @@ def fit_error(basis, alpha, e, where: str | None = None):
             f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
             f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
             where=where)
-    fast = _cholesky_qr_fit(P, e)
+    fast = _seminormal_fit(P, e)
+    if fast is None:
+        fast = _cholesky_qr_fit(P, e)
     if fast is not None:
         theta = fast
         resid = e - P @ theta
@@ -90,6 +92,39 @@ def fit_error(basis, alpha, e, where: str | None = None):
     theta = vt.T @ ((u_.T @ e) / s)
     resid = e - P @ theta
     return theta, rank, float(np.sqrt(np.mean(resid**2)))
+
+
+def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
+    """Least-squares fit through the corrected semi-normal equations, or None when ``P`` is too ill-conditioned.
+
+    ``R = chol(P^T P)``, ``theta = R^-1 R^-T P^T e`` (through the explicit inverse of
+    the small triangular ``R``), then ``refinements`` steps of
+    iterative refinement on the residual (Bjorck's CSNE). Each step shrinks the error
+    of the plain normal equations by about ``eps cond(P)^2`` (< 1e-3 below
+    ``max_condition``), so two steps reach the rounding floor ``eps cond(P)`` of a
+    QR or SVD solution (the 30 inverse quadratic RBFs of a step have ``cond ~ 8e5``;
+    tests compare with the SVD). It needs one ``M x M`` product of the tall matrix
+    instead of the four of :func:`_cholesky_qr_fit`. The singular values of ``R``
+    decide like those of CholeskyQR2; above ``max_condition`` (where the squared
+    condition number makes them unreliable) the caller falls back to CholeskyQR2 and
+    then to the SVD.
+    """
+    from scipy.linalg import solve_triangular
+
+    try:
+        R = np.linalg.cholesky(P.T @ P).T
+    except np.linalg.LinAlgError:
+        return None
+    sv = np.linalg.svd(R, compute_uv=False)
+    if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
+        return None
+
+    Ri = solve_triangular(R, np.eye(R.shape[0]), check_finite=False)   # R^-1, so each solve is two products
+    G_inv = Ri @ Ri.T
+    theta = G_inv @ (P.T @ e)
+    for _ in range(int(refinements)):
+        theta = theta + G_inv @ (P.T @ (e - P @ theta))
+    return theta
 
 
 def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
@@ -217,13 +252,17 @@ class AlphaBasisILC(LearningLaw):
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
+        combine = getattr(self.basis, "combine", None)
+        if combine is not None:
+            return lambda a: combine(np.asarray(a, float), theta)
         return lambda a: self.basis(np.asarray(a, float)) @ theta
 
     def _command(self, theta, task: Task):
-        a = np.asarray(task.extras["alpha"], dtype=float)
+        rel = relative_alpha(np.asarray(task.extras["alpha"], dtype=float))
         u = self.u_of_alpha(theta)
-        s1, s2 = split_compensation(u, relative_alpha(a))
-        return u(relative_alpha(a)), s1, s2
+        u_rel = u(rel)      # the basis matrix of a whole task is evaluated once, not twice
+        s1, s2 = split_compensation(u, rel, u_at_alpha=u_rel)
+        return u_rel, s1, s2
 
     def preflight(self, tasks):
         """Refuse tasks whose steps have fewer samples than basis functions, or a rank-deficient fit."""
