@@ -219,8 +219,8 @@ def load_sweep(path) -> Sweep:
         from ilcrun.config.experiment import find_config
 
         cand = Path(source).parent / base
-        bpath = cand if cand.exists() else find_config(base)
         try:
+            bpath = cand if cand.exists() else find_config(base)
             braw, blines, bsource = read_yaml(bpath)
         except ConfigError as exc:
             raise ConfigError(f"base: {exc.message}", where=ctx.where(("base",))) from None
