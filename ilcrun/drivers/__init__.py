@@ -19,17 +19,37 @@ from ilcrun.errors import ConfigError
 _BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig"}
 
 
-def available_drivers() -> dict:
-    """Name -> "module:attr" of every registered driver (entry points, then built-ins)."""
-    found = dict(_BUILTIN)
-    try:
-        from importlib.metadata import entry_points
+_registered: dict = {}   # tuple(sys.path) -> the entry points found on it
 
-        for ep in entry_points(group="ilcrun.drivers"):
-            found[ep.name] = ep.value
-    except Exception:  # a broken third-party distribution must not hide the built-ins
-        pass
-    return found
+
+def _entry_points() -> dict:
+    # Scanning every installed distribution's metadata costs a few ms, and a run asks
+    # several times (validating the config, opening the rig; a sweep once per point):
+    # scan once per search path.
+    import sys
+
+    key = tuple(sys.path)
+    if key not in _registered:
+        found = {}
+        try:
+            from importlib.metadata import entry_points
+
+            for ep in entry_points(group="ilcrun.drivers"):
+                found[ep.name] = ep.value
+        except Exception:  # a broken third-party distribution must not hide the built-ins
+            pass
+        _registered.clear()
+        _registered[key] = found
+    return _registered[key]
+
+
+def available_drivers() -> dict:
+    """Name -> "module:attr" of every registered driver (entry points, then built-ins).
+
+    The entry points are read once per process (and ``sys.path``): a driver package
+    installed while a Python session runs is found after a restart.
+    """
+    return dict(_BUILTIN) | _entry_points()
 
 
 def _load(target: str):
