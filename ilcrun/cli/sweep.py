@@ -72,8 +72,14 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
       ilcrun sweep my-sweep.yaml --out runs/sweeps/b --dask tcp://10.0.0.5:8786
     """
     from ilcrun.sweep import expand, load_sweep, run_sweep
+    from ilcrun.sweep.execute import start_workers_early
 
+    local = not dask_address and not dry_run
+    if local and jobs is not None and jobs > 1:
+        start_workers_early()       # its preload overlaps loading and expanding the spec
     sw = load_sweep(spec)
+    if local and jobs is None and sw.jobs > 1 and sw.executor == "local":
+        start_workers_early()
     points = expand(sw)
     if check and not sw.checks:
         raise click.UsageError(f"--check: the spec {sw.source} has no 'check' assertions")
