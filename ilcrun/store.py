@@ -145,6 +145,42 @@ def _versions() -> dict:
             "h5py": h5py.__version__, "python": platform.python_version()}
 
 
+_ATTR_TYPES: dict = {}   # numpy dtype -> (HDF5 file type, memory type) of attributes
+
+
+def _set_attr(obj, name: str, value):
+    """``obj.attrs[name] = value`` for a new attribute, with less work for plain numbers and text.
+
+    An iteration file has some thirty attributes and h5py's general path (type guessing,
+    conversion checks, delete-if-present) cost more than HDF5 itself to write them; this
+    one writes the same type, dataspace and value. Anything else goes through h5py.
+    """
+    from h5py import h5a, h5s, h5t, string_dtype
+
+    if isinstance(value, str):
+        data = np.array(value, dtype=string_dtype())
+    elif isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
+        data = np.asarray(value)
+        if data.dtype.kind not in "iuf":
+            obj.attrs[name] = value
+            return
+    else:
+        obj.attrs[name] = value
+        return
+    key = name.encode("utf-8")
+    if h5a.exists(obj.id, key):
+        obj.attrs[name] = value
+        return
+    types = _ATTR_TYPES.get(data.dtype)
+    if types is None:
+        types = _ATTR_TYPES[data.dtype] = (h5t.py_create(data.dtype, logical=True), h5t.py_create(data.dtype))
+    attr = h5a.create(obj.id, key, types[0], h5s.create(h5s.SCALAR))
+    try:
+        attr.write(data, mtype=types[1])
+    finally:
+        attr.close()
+
+
 def _write_state(group, state: dict):
     for k, v in state.items():
         group.create_dataset(k, data=np.asarray(v), track_times=False)
@@ -241,11 +277,12 @@ class RunWriter:
                 units.update({k: self.meta["sensor_units"] for k in ("r", "y", "e")})
             for k, v in arrays.items():
                 ds = f.create_dataset(k, data=np.asarray(v, dtype=float), track_times=False)
-                ds.attrs["units"] = units.get(k, "")
-            f.attrs["iteration"] = i
+                _set_attr(ds, "units", units.get(k, ""))
+            _set_attr(f, "iteration", i)
             for k, v in metrics.items():
-                f.attrs[k] = v
-            f.attrs["outcome"], f.attrs["outcome_reason"] = outcome
+                _set_attr(f, k, v)
+            _set_attr(f, "outcome", outcome[0])
+            _set_attr(f, "outcome_reason", outcome[1])
             if state is not None:
                 _write_state(f.create_group("state"), state)
             if channels:
