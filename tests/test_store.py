@@ -92,3 +92,29 @@ def test_unwritable_output(tmp_path, cli):
     blocker.write_text("x")
     code, out, err = cli("experiment", CONFIGS / "lee2008-scilc-bsn.yaml", "--out", blocker / "x.h5")
     assert code == 3 and "cannot create the run" in err and len(err.strip().splitlines()) == 1
+
+
+def test_fast_attributes_match_h5py(tmp_path):
+    import h5py
+
+    from ilcrun.store import _set_attr
+
+    values = {"f": 0.25, "nan": float("nan"), "i": 3, "np_f": np.float64(1.5), "f32": np.float32(2.5),
+              "np_i": np.int64(-4), "u8": np.uint8(7), "b": True, "s": "running", "empty": "", "uni": "µm",
+              "arr": np.arange(3.0)}
+    with h5py.File(tmp_path / "a.h5", "w", track_order=True) as a, \
+            h5py.File(tmp_path / "b.h5", "w", track_order=True) as b:
+        for k, v in values.items():
+            a.attrs[k] = v
+            _set_attr(b, k, v)
+        _set_attr(b, "i", 9)            # an existing name is replaced, as attrs[k] = v does
+        a.attrs["i"] = 9
+    with h5py.File(tmp_path / "a.h5", "r") as a, h5py.File(tmp_path / "b.h5", "r") as b:
+        assert list(a.attrs) == list(b.attrs)
+        for k in a.attrs:
+            ia, ib = a.attrs.get_id(k), b.attrs.get_id(k)
+            assert ia.get_type().equal(ib.get_type()), k
+            assert ia.shape == ib.shape, k
+            va, vb = a.attrs[k], b.attrs[k]
+            assert type(va) is type(vb), k
+            np.testing.assert_array_equal(va, vb)
