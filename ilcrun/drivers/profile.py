@@ -6,6 +6,7 @@ Built-in profiles live in the repository's ``drivers/`` folder (installed as the
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 from ilcrun.config.schema import Context, Field, Section, Tagged
@@ -173,8 +174,19 @@ def load_profile(name_or_path: str, *, where: str | None = None, key: str | None
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{pre}cannot read the rig profile {str(path)!r}: {exc}", where=where) from None
-    raw, lines = parse_yaml(text, str(path))
-    return _validate(raw, lines, str(path)), text
+    key = (str(path), text)
+    if key not in _validated:
+        raw, lines = parse_yaml(text, str(path))
+        if len(_validated) >= 32:
+            _validated.clear()
+        _validated[key] = _validate(raw, lines, str(path))
+    return copy.deepcopy(_validated[key]), text
+
+
+# (path, YAML text) -> validated profile. Parsing and validating a measured rig's profile
+# costs ~5 ms, and a sweep loads it once per point while expanding and again in every
+# run; the file is still read every time, so an edited profile is parsed afresh.
+_validated: dict = {}
 
 
 def profile_from_text(text: str, source: str = "<rig>") -> dict:
