@@ -303,7 +303,11 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
     if jobs < 1:
         raise IlcrunError(f"--jobs must be at least 1, got {jobs}")
     parallel = executor != "local" or jobs > 1
-    hw = sorted({_driver_of(p) for p in points} - {"sim"})
+    drivers: dict = {}   # rig text -> driver name (points mostly share one rig)
+    for p in points:
+        if p.rig_text not in drivers:
+            drivers[p.rig_text] = _driver_of(p)
+    hw = sorted(set(drivers.values()) - {"sim"})
     if parallel and hw and not sweep.parallel_hardware:
         how = "--jobs > 1" if executor == "local" else "a Dask executor"
         raise IlcrunError(f"the sweep drives real hardware (driver {', '.join(hw)}): {how} would run several "
