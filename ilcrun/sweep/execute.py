@@ -303,7 +303,11 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
     if jobs < 1:
         raise IlcrunError(f"--jobs must be at least 1, got {jobs}")
     parallel = executor != "local" or jobs > 1
-    hw = sorted({_driver_of(p) for p in points} - {"sim"})
+    drivers: dict = {}   # rig text -> driver name (points mostly share one rig)
+    for p in points:
+        if p.rig_text not in drivers:
+            drivers[p.rig_text] = _driver_of(p)
+    hw = sorted(set(drivers.values()) - {"sim"})
     if parallel and hw and not sweep.parallel_hardware:
         how = "--jobs > 1" if executor == "local" else "a Dask executor"
         raise IlcrunError(f"the sweep drives real hardware (driver {', '.join(hw)}): {how} would run several "
@@ -392,17 +396,44 @@ def _run_inline(todo, out_dir, hook, finish, stop):
             stop.count = max(stop.count, 1)
 
 
-def _pool(jobs, method):
+_PRELOAD = ["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py", "ilcrun.sweep._preload"]
+
+
+def _context(method):
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
     method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD") or "forkserver"
     if method not in multiprocessing.get_all_start_methods():
         method = "spawn"
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
-        ctx.set_forkserver_preload(["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py",
-                                     "ilcrun.sweep._preload"])
+        ctx.set_forkserver_preload(_PRELOAD)
+    return ctx, method
+
+
+def start_workers_early(method: str | None = None):
+    """Start the fork server of the local worker processes now, in the background.
+
+    Its preload (imports, numba and the cached kernels, most of a second) then runs
+    while this process still validates and expands the sweep, instead of after it;
+    :func:`run_sweep` with ``jobs > 1`` uses the running server. Returns at once.
+    Nothing happens for other start methods or when the server cannot start (the
+    pool then starts it, or reports the problem, as before).
+    """
+    try:
+        ctx, method = _context(method)
+        if method == "forkserver":
+            from multiprocessing import forkserver
+
+            forkserver.ensure_running()
+    except Exception:
+        pass
+
+
+def _pool(jobs, method):
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx, _ = _context(method)
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
 
 
