@@ -216,7 +216,7 @@ def _config_text(cfg: dict) -> str:
     return yaml.safe_dump(public, sort_keys=False)
 
 
-def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> RunResult:
+def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, durable: bool = True) -> RunResult:
     """Run a resolved experiment config and record every iteration in the run file ``out``.
 
     Parameters
@@ -229,12 +229,17 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None) -> Run
         Overwrite an existing run at ``out``.
     progress : callable, optional
         Called as ``progress(i, n_total, metrics)`` after every iteration.
+    durable : bool
+        Flush every committed file to disk (the default: a power loss loses at most the
+        iteration in flight). False flushes once at the end of the run instead; commits stay
+        atomic, so a killed process still loses at most the iteration in flight
+        (:meth:`ilcrun.store.RunWriter.create`). Sweeps of simulated rigs use it.
     """
     profile, rig_text = load_profile(cfg["_rig_path"])
     rig = open_driver(profile)
     law, schedule = _prepare(cfg, rig)
     meta = _meta(cfg, rig, schedule)
-    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force)
+    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force, durable=durable)
     return _loop(cfg, rig, writer, law, schedule, start=0, state=None, progress=progress)
 
 

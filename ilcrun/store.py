@@ -98,12 +98,14 @@ def _fsync_dir(d: Path):
         os.close(fd)
 
 
-def _atomic_h5(final: Path, fill, *, sync_dir: bool = True):
+def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place.
 
-    The file's data is always flushed to disk before the rename, so whichever version the
-    name points to after a crash is complete. ``sync_dir`` also flushes the folder, which
-    makes the rename itself durable at once (otherwise the journal commits it shortly after).
+    With ``sync`` the file's data is flushed to disk before the rename, so whichever version
+    the name points to after a power loss is complete. ``sync_dir`` also flushes the folder,
+    which makes the rename itself durable at once (otherwise the journal commits it shortly
+    after). Without ``sync`` the rename is still atomic for every process (a killed writer
+    leaves the old file or the new one) but the OS decides when the data reaches the disk.
     """
     import h5py
 
@@ -111,10 +113,11 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True):
     try:
         with h5py.File(tmp, "w", track_order=True) as f:
             fill(f)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
+        if sync:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, final)
-        if sync_dir:
+        if sync and sync_dir:
             _fsync_dir(final.parent)
     except OSError as exc:
         try:
@@ -202,11 +205,19 @@ class RunWriter:
         self.rows: list[dict] = list(resume_rows or [])
         self._lock_fh = None
         self.index_interval_s = INDEX_INTERVAL_S
+        #: flush every file to disk as it is committed (survives power loss); False: only the
+        #: end of the run is flushed (see :meth:`create`)
+        self.durable = True
         self._index_written = -float("inf")   # time.monotonic() of the last index write
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
-    def create(cls, path, meta, config_text, rig_text, *, force=False) -> "RunWriter":
+    def create(cls, path, meta, config_text, rig_text, *, force=False, durable=True) -> "RunWriter":
+        """Start a run file. ``durable=False`` skips the per-iteration flushes to disk:
+        every commit stays atomic (a killed process loses at most the iteration in flight),
+        but after a power loss the run's last iterations may be lost or damaged until its
+        final index, written after one flush of everything (``os.sync``), marks it complete.
+        Meant for runs that are cheap to repeat, such as simulated sweep points."""
         path = Path(path)
         d = iteration_dir(path)
         if not path.exists() and d.is_dir() and _never_started(d):
@@ -224,6 +235,7 @@ class RunWriter:
         if not os.access(parent, os.W_OK):
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
+        w.durable = bool(durable)
         w._lock()
         try:
             w.write_index("running")
@@ -290,7 +302,7 @@ class RunWriter:
                 for k, v in channels.items():
                     g.create_dataset(k, data=np.asarray(v), track_times=False)
 
-        _atomic_h5(self.dir / f"{_iter_name(i)}.h5", fill)
+        _atomic_h5(self.dir / f"{_iter_name(i)}.h5", fill, sync=self.durable)
         self.rows = [r for r in self.rows if r["iteration"] < i] + [{"iteration": i, **metrics}]
 
     def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
@@ -335,7 +347,10 @@ class RunWriter:
         # after the first iteration skips the folder flush: after a power loss it may show
         # the previous iteration's index - still consistent, and the newer iteration file is
         # on disk for resume. The first index and the final one are flushed with the folder.
-        _atomic_h5(self.path, fill, sync_dir=not interim)
+        final = status != "running" or ended
+        if final and not self.durable:
+            os.sync()                   # every iteration file on disk before the index says the run ended
+        _atomic_h5(self.path, fill, sync_dir=not interim, sync=self.durable or final)
         self._index_written = time.monotonic()
 
 
