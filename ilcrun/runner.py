@@ -216,7 +216,7 @@ def _config_text(cfg: dict) -> str:
     return yaml.safe_dump(public, sort_keys=False)
 
 
-def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, durable: bool = True) -> RunResult:
+def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: str = "auto") -> RunResult:
     """Run a resolved experiment config and record every iteration in the run file ``out``.
 
     Parameters
@@ -229,18 +229,30 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, durabl
         Overwrite an existing run at ``out``.
     progress : callable, optional
         Called as ``progress(i, n_total, metrics)`` after every iteration.
-    durable : bool
-        Flush every committed file to disk (the default: a power loss loses at most the
-        iteration in flight). False flushes once at the end of the run instead; commits stay
-        atomic, so a killed process still loses at most the iteration in flight
-        (:meth:`ilcrun.store.RunWriter.create`). Sweeps of simulated rigs use it.
+    sync : {"auto", "iteration", "end", "none"}
+        When the committed files are flushed to disk (:data:`ilcrun.store.SYNC_MODES`).
+        Every commit is atomic in any mode, so a killed process loses at most the iteration
+        in flight; the mode decides what a power loss can take. "auto": "iteration" on
+        hardware (nothing committed is lost), "none" on simulated rigs (their runs repeat
+        exactly from the config; flushing is left to the OS).
     """
     profile, rig_text = load_profile(cfg["_rig_path"])
     rig = open_driver(profile)
     law, schedule = _prepare(cfg, rig)
     meta = _meta(cfg, rig, schedule)
-    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force, durable=durable)
+    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force, sync=sync_mode(sync, rig))
     return _loop(cfg, rig, writer, law, schedule, start=0, state=None, progress=progress)
+
+
+def sync_mode(sync: str, rig) -> str:
+    """The sync mode of a run on ``rig``: ``auto`` becomes "none" on simulated rigs, "iteration" elsewhere."""
+    from ilcrun.store import SYNC_MODES
+
+    if sync == "auto":
+        return "none" if getattr(rig, "simulated", False) else "iteration"
+    if sync not in SYNC_MODES:
+        raise IlcrunError(f"sync must be auto or one of {', '.join(SYNC_MODES)}, not '{sync}'")
+    return sync
 
 
 def check_experiment(cfg: dict) -> None:
@@ -257,7 +269,7 @@ def _prepare(cfg: dict, rig):
     return law, schedule
 
 
-def resume_experiment(path, *, progress=None) -> RunResult:
+def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
     """Continue a run from its last complete iteration, from what is on disk only.
 
     The config and the rig profile come from the index, the learning law's state
@@ -298,6 +310,7 @@ def resume_experiment(path, *, progress=None) -> RunResult:
             and k not in ("format", "format_version", "status", "iterations_completed")}
     meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
     writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
+    writer.sync = sync_mode(sync, rig)
     if outcome[0] != "running":
         # the run had reached its end (killed before the final index was written)
         try:

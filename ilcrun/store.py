@@ -21,13 +21,23 @@ a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
       state/                        the learning law's state for the next iteration
       channels/                     extra per-channel records of multi-channel drivers
 
-Crash safety (a run killed at any moment - SIGKILL, power cut - stays readable):
+Crash safety (a run killed at any moment stays readable):
 
-* every file is written under a temporary name (``.NAME.tmp``), flushed,
-  ``fsync``-ed and renamed into place (an atomic replace on POSIX), then the
-  folder is ``fsync``-ed (not after interim "running" index renames: after a
-  power loss the index may list one iteration fewer than the folder holds); a
-  reader sees the old file or the new one, never a partial one. Left-over ``.tmp`` files are ignored (and removed on resume);
+* every file is written complete under a temporary name (``.NAME.tmp``) and
+  renamed into place (an atomic replace on POSIX); a reader sees the old file or
+  the new one, never a partial one. Left-over ``.tmp`` files are ignored (and
+  removed on resume);
+* what a power loss or an OS crash can take depends on the run's ``sync`` mode
+  (:data:`SYNC_MODES`): with ``iteration`` (the default on hardware) every file is
+  ``fsync``-ed before its rename and the folder after it (not after interim
+  "running" index renames: after a power loss the index may list one iteration
+  fewer than the folder holds), so nothing committed is lost; ``end`` flushes all
+  the run's files once, before the final index; ``none`` (the default on
+  simulated rigs, whose runs are repeatable from their config) leaves the flushing
+  to the OS;
+* iteration files of one layout (all but the first and the last, as a rule) are
+  written from a byte image of that layout (:mod:`ilcrun._h5image`): the same
+  HDF5 objects h5py would create, for a fraction of the cost;
 * iteration i is committed by its own file ``NAME.h5.d/0000i.h5``; the index
   that lists it follows at the end of the run, at a status change, and at most
   once every ``INDEX_INTERVAL_S`` seconds while the run goes on (rebuilding it
@@ -60,9 +70,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ilcrun._h5image import ImageWriter, Plan
 from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
 
 FORMAT = "ilcrun-run"
+#: When a run's committed files are flushed to disk (``fsync``): after every commit, once at
+#: the end of the run, or never (left to the OS). See :meth:`RunWriter.create`.
+SYNC_MODES = ("iteration", "end", "none")
 #: While a run goes on, its index is rewritten at most this often (seconds).
 INDEX_INTERVAL_S = 1.0
 FORMAT_VERSION = 1
@@ -109,10 +123,18 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """
     import h5py
 
-    tmp = final.with_name("." + final.name + ".tmp")
-    try:
+    def write(tmp: Path):
         with h5py.File(tmp, "w", track_order=True) as f:
             fill(f)
+
+    _atomic_write(final, write, sync_dir=sync_dir, sync=sync)
+
+
+def _atomic_write(final: Path, write, *, sync_dir: bool = True, sync: bool = True):
+    """``write(tmp_path)`` a complete file under a temporary name, then rename it into place (see _atomic_h5)."""
+    tmp = final.with_name("." + final.name + ".tmp")
+    try:
+        write(tmp)
         if sync:
             with open(tmp, "rb+") as fh:
                 os.fsync(fh.fileno())
@@ -205,19 +227,24 @@ class RunWriter:
         self.rows: list[dict] = list(resume_rows or [])
         self._lock_fh = None
         self.index_interval_s = INDEX_INTERVAL_S
-        #: flush every file to disk as it is committed (survives power loss); False: only the
-        #: end of the run is flushed (see :meth:`create`)
-        self.durable = True
+        #: when committed files are flushed to disk: "iteration", "end" or "none" (see SYNC_MODES)
+        self.sync = "iteration"
+        self._unsynced: list[Path] = []       # files written since the last flush (sync "end")
         self._index_written = -float("inf")   # time.monotonic() of the last index write
+        self._images = ImageWriter()          # iteration files of one layout, from a byte image
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
-    def create(cls, path, meta, config_text, rig_text, *, force=False, durable=True) -> "RunWriter":
-        """Start a run file. ``durable=False`` skips the per-iteration flushes to disk:
-        every commit stays atomic (a killed process loses at most the iteration in flight),
-        but after a power loss the run's last iterations may be lost or damaged until its
-        final index, written after one flush of everything (``os.sync``), marks it complete.
-        Meant for runs that are cheap to repeat, such as simulated sweep points."""
+    def create(cls, path, meta, config_text, rig_text, *, force=False, sync="iteration") -> "RunWriter":
+        """Start a run file; ``sync`` says when committed files are flushed to disk
+        (:data:`SYNC_MODES`). Every commit is atomic whatever ``sync`` is: a killed process
+        loses at most the iteration in flight. ``sync`` only decides what a power loss or an
+        OS crash can take: with "iteration" nothing committed; with "end" an unfinished run's
+        last iterations (the final index follows a flush of all the run's files); with
+        "none" anything the OS had not yet written back (a few seconds' worth).
+        """
+        if sync not in SYNC_MODES:
+            raise ValueError(f"sync must be one of {', '.join(SYNC_MODES)}, not {sync!r}")
         path = Path(path)
         d = iteration_dir(path)
         if not path.exists() and d.is_dir() and _never_started(d):
@@ -235,7 +262,7 @@ class RunWriter:
         if not os.access(parent, os.W_OK):
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
-        w.durable = bool(durable)
+        w.sync = sync
         w._lock()
         try:
             w.write_index("running")
@@ -283,26 +310,31 @@ class RunWriter:
                         outcome: tuple = ("running", "")):
         """Commit iteration i. ``outcome`` is (status, reason) of the run after it, without Ctrl-C:
         ``running`` when the run goes on, else the final status the run reached by itself."""
-        def fill(f):
-            units = dict(UNITS)
-            if self.meta.get("sensor_units"):
-                units.update({k: self.meta["sensor_units"] for k in ("r", "y", "e")})
-            for k, v in arrays.items():
-                ds = f.create_dataset(k, data=np.asarray(v, dtype=float), track_times=False)
-                _set_attr(ds, "units", units.get(k, ""))
-            _set_attr(f, "iteration", i)
-            for k, v in metrics.items():
-                _set_attr(f, k, v)
-            _set_attr(f, "outcome", outcome[0])
-            _set_attr(f, "outcome_reason", outcome[1])
-            if state is not None:
-                _write_state(f.create_group("state"), state)
-            if channels:
-                g = f.create_group("channels")
-                for k, v in channels.items():
-                    g.create_dataset(k, data=np.asarray(v), track_times=False)
-
-        _atomic_h5(self.dir / f"{_iter_name(i)}.h5", fill, sync=self.durable)
+        units = dict(UNITS)
+        if self.meta.get("sensor_units"):
+            units.update({k: self.meta["sensor_units"] for k in ("r", "y", "e")})
+        plan = Plan()
+        for k, v in arrays.items():
+            plan.dataset(k, v, dtype=float)
+        if state is not None:
+            plan.groups.append("state")
+            for k, v in state.items():
+                plan.dataset(f"state/{k}", np.asarray(v))
+        if channels:
+            plan.groups.append("channels")
+            for k, v in channels.items():
+                plan.dataset(f"channels/{k}", np.asarray(v))
+        for k in arrays:
+            plan.attr(k, "units", units.get(k, ""))
+        plan.attr("", "iteration", i)
+        for k, v in metrics.items():
+            plan.attr("", k, v)
+        plan.attr("", "outcome", outcome[0])
+        plan.attr("", "outcome_reason", outcome[1])
+        final = self.dir / f"{_iter_name(i)}.h5"
+        _atomic_write(final, lambda tmp: self._images.write(tmp, plan), sync=self.sync == "iteration")
+        if self.sync == "end":
+            self._unsynced.append(final)
         self.rows = [r for r in self.rows if r["iteration"] < i] + [{"iteration": i, **metrics}]
 
     def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
@@ -319,15 +351,15 @@ class RunWriter:
         rel = self.dir.name
 
         def fill(f):
-            f.attrs["format"] = FORMAT
-            f.attrs["format_version"] = FORMAT_VERSION
+            _set_attr(f, "format", FORMAT)
+            _set_attr(f, "format_version", FORMAT_VERSION)
             for k, v in self.meta.items():
                 if isinstance(v, dict):
                     for kk, vv in v.items():
-                        f.attrs[f"{k}.{kk}"] = vv
+                        _set_attr(f, f"{k}.{kk}", vv)
                 elif v is not None:
-                    f.attrs[k] = v
-            f.attrs["iterations_completed"] = len(self.rows)
+                    _set_attr(f, k, v)
+            _set_attr(f, "iterations_completed", len(self.rows))
             f.create_dataset("config", data=self.config_text)
             f.create_dataset("rig", data=self.rig_text)
             s = f.create_group("summary", track_order=True)
@@ -348,10 +380,26 @@ class RunWriter:
         # the previous iteration's index - still consistent, and the newer iteration file is
         # on disk for resume. The first index and the final one are flushed with the folder.
         final = status != "running" or ended
-        if final and not self.durable:
-            os.sync()                   # every iteration file on disk before the index says the run ended
-        _atomic_h5(self.path, fill, sync_dir=not interim, sync=self.durable or final)
+        if final and self._unsynced:
+            self._flush_unsynced()      # every iteration file on disk before the index says the run ended
+        _atomic_h5(self.path, fill, sync_dir=not interim,
+                   sync=self.sync == "iteration" or (final and self.sync == "end"))
         self._index_written = time.monotonic()
+
+    def _flush_unsynced(self):
+        for p in self._unsynced:
+            try:
+                fd = os.open(p, os.O_RDONLY)
+            except OSError:
+                continue
+            try:
+                os.fsync(fd)
+            except OSError:
+                pass
+            finally:
+                os.close(fd)
+        _fsync_dir(self.dir)
+        self._unsynced = []
 
 
 def extra_metric_keys(rows) -> list:

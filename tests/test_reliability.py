@@ -400,7 +400,7 @@ def test_disk_full_while_running(tmp_path, cli, monkeypatch, reference):
     # within INDEX_INTERVAL_S, here never): 5 iterations fit
     monkeypatch.setattr("ilcrun.store.INDEX_INTERVAL_S", 1e9)
     _full_disk_after(monkeypatch, 1 + 5)
-    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q")
+    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q", "--sync", "iteration")
     monkeypatch.undo()
     assert code == 3, err
     assert "disk full" in err and "--resume" in err and len(err.strip().splitlines()) == 1
@@ -414,10 +414,39 @@ def test_disk_full_while_running(tmp_path, cli, monkeypatch, reference):
     assert_same_run(out, reference)
 
 
+def test_disk_full_while_running_unsynced(tmp_path, cli, monkeypatch, reference):
+    """Without per-iteration flushes (the default on a simulated rig) a full disk shows in the
+    write itself: the first iterations are written by h5py, later ones from the layout's image
+    (one writev each); the fourth of those fails."""
+    out = tmp_path / "full.h5"
+    real, count = os.writev, {"n": 0}
+
+    def writev(fd, vecs):
+        count["n"] += 1
+        if count["n"] > 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd, vecs)
+
+    monkeypatch.setattr(os, "writev", writev)
+    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q")
+    monkeypatch.undo()
+    assert code == 3, err
+    assert "disk full" in err and "--resume" in err and len(err.strip().splitlines()) == 1
+    run = open_run(out)
+    n = len(run.iterations)
+    assert 4 <= n <= 5 and run.status == "failed"
+    for i in range(n):
+        assert _iteration_bytes(out, i) == _iteration_bytes(reference, i)
+    assert not [n for n in os.listdir(iteration_dir(out)) if n.endswith(".tmp")]
+    code, stdout, err = cli("experiment", "--resume", out, "-q")
+    assert code == 0, err
+    assert_same_run(out, reference)
+
+
 def test_disk_full_at_start_leaves_nothing(tmp_path, cli, monkeypatch):
     out = tmp_path / "full0.h5"
     _full_disk_after(monkeypatch, 0)
-    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=3", "-q")
+    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=3", "-q", "--sync", "iteration")
     monkeypatch.undo()
     assert code == 3 and "disk full" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and not iteration_dir(out).exists()

@@ -58,7 +58,12 @@ def _summary_lines(run) -> list[str]:
               help="Continue an interrupted or aborted run from its last complete iteration.")
 @click.option("--quiet", "-q", is_flag=True, help="No per-iteration progress.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def experiment(config, out, overrides, force, resume, quiet, as_json):
+@click.option("--sync", type=click.Choice(["auto", "iteration", "end", "none"]), default="auto", show_default=True,
+              help="When the run's files are flushed to disk: after every iteration (nothing committed is "
+                   "lost on a power cut), once at the end, or left to the OS. auto: 'iteration' on hardware, "
+                   "'none' on simulated rigs (their runs repeat exactly). A killed process loses at most the "
+                   "iteration in flight in every mode.")
+def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     """Run the experiment CONFIG and record every iteration in one run file.
 
     CONFIG is a YAML file or the name of a ready experiment (see 'ilcrun drivers');
@@ -82,11 +87,11 @@ def experiment(config, out, overrides, force, resume, quiet, as_json):
     if resume:
         if config or overrides:
             raise IlcrunError("--resume takes the run file only (its config is inside it)")
-        result = resume_experiment(resume, progress=show)
+        result = resume_experiment(resume, progress=show, sync=sync)
     else:
         cfg = load_config(config or DEFAULT_EXPERIMENT, overrides)
         out = out or str(Path("runs") / f"{cfg['name']}.h5")
-        result = run_experiment(cfg, out, force=force, progress=show)
+        result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
     run = open_run(result.path)
     if as_json:
         from ilcrun.store import extra_metric_keys

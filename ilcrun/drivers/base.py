@@ -73,6 +73,10 @@ class Driver:
     profile: dict
     #: resolution of the applied command (e.g. a DAC's LSB): the tolerance of the check of ``Trial.u``
     command_quantum_v: float = 0.0
+    #: True for drivers that simulate a rig: their runs repeat exactly from the config, so
+    #: run files are not flushed to disk after every iteration (``sync="auto"`` of
+    #: :func:`ilcrun.run_experiment`); hardware drivers keep the default False
+    simulated: bool = False
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)

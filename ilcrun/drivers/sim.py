@@ -17,6 +17,8 @@ class SimulatedRig(Driver):
         A validated rig profile (:func:`ilcrun.drivers.profile.load_profile`).
     """
 
+    simulated = True
+
     name = "sim"
 
     def __init__(self, profile: dict):

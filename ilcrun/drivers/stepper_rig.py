@@ -89,6 +89,8 @@ def params_from_profile(prof: dict) -> StepperParams:
 class StepperRig(Driver):
     """Simulated piezo-stepper rig behind the driver interface (see the module doc)."""
 
+    simulated = True
+
     name = "stepper"
     PROFILE_SCHEMA = PROFILE_SCHEMA
     sensor_units = "counts"

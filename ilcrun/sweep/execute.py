@@ -8,7 +8,6 @@ summary (``summary.csv``, ``summary.json``) only by the process that calls
 from __future__ import annotations
 
 import csv
-import functools
 import io
 import json
 import math
@@ -48,7 +47,7 @@ def run_point(task: dict) -> dict:
     try:
         if hook is not None:
             hook(task["params"])
-        run_experiment(task["config"], task["path"], force=True, durable=task.get("durable", True))
+        run_experiment(task["config"], task["path"], force=True)
         row = row_from_run(task["path"], task["config"])
     except IlcrunError as exc:
         row = _partial_row(task) | {"status": "failed", "error": str(exc)}
@@ -251,19 +250,8 @@ def _task(point, out_dir: Path, hook) -> dict:
     # A simulated point is cheap to repeat and a sweep re-runs unfinished points, so its run
     # is flushed to disk once at its end instead of after every iteration; points on
     # hardware keep the per-iteration flushes.
-    durable = _rig_driver(point.rig_text) != "sim"
     return {"config": cfg, "path": str(out_dir / "runs" / point.filename), "params": point.params,
-            "name": point.name, "hook": hook, "durable": durable}
-
-
-@functools.lru_cache(maxsize=64)
-def _rig_driver(rig_text: str) -> str:
-    import yaml
-
-    try:
-        return str((yaml.safe_load(rig_text) or {}).get("driver", "sim"))
-    except yaml.YAMLError:
-        return "unknown"
+            "name": point.name, "hook": hook}
 
 
 def _reusable(point, path: Path) -> dict | None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import json
 import math
 import os
 import platform
@@ -340,12 +341,13 @@ def _bench_alpha_update(law_name, sizes, repeat):
 
 
 # -- recording share -----------------------------------------------------------------------------
-def bench_recording(cases):
-    """Time in RunWriter.write_iteration + write_index against the whole experiment (in process)."""
+def bench_recording(cases, runs):
+    """Time in RunWriter.write_iteration + write_index against the wall time of the experiment:
+    in process (warm, after one run) and of a whole ``ilcrun experiment`` process (median of runs)."""
     from ilcrun import load_config, run_experiment, store
 
     rows = []
-    for label, cfg_name, sets in cases:
+    for label, cfg_name, sets, sync in cases:
         acc = {"rec": 0.0, "fsync": 0.0, "n_fsync": 0}
         saved = {}
         real_fsync = os.fsync
@@ -371,13 +373,15 @@ def bench_recording(cases):
                     acc["rec"] += time.perf_counter() - t0
 
             setattr(store.RunWriter, meth, timed)
+        cfg_path = ROOT / "configs" / f"{cfg_name}.yaml"
         try:
             with tempfile.TemporaryDirectory(dir=ROOT) as d:
-                cfg = load_config(ROOT / "configs" / f"{cfg_name}.yaml", sets)
-                run_experiment(cfg, Path(d) / "warm.h5")  # warm-up: imports, kernel cache
+                cfg = load_config(cfg_path, sets)
+                for k in range(2):  # warm-up: imports, numba and the kernel cache (after the Python budget)
+                    run_experiment(cfg, Path(d) / f"warm{k}.h5", sync=sync)
                 acc.update(rec=0.0, fsync=0.0, n_fsync=0)
                 t0 = time.perf_counter()
-                res = run_experiment(cfg, Path(d) / "r.h5")
+                res = run_experiment(cfg, Path(d) / "r.h5", sync=sync)
                 wall = time.perf_counter() - t0
                 size = (Path(d) / "r.h5").stat().st_size + sum(
                     p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
@@ -385,8 +389,23 @@ def bench_recording(cases):
             store.os.fsync = real_fsync
             for meth, orig in saved.items():
                 setattr(store.RunWriter, meth, orig)
-        rows.append({"case": label, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
-                     "share": acc["rec"] / wall, "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6})
+        procs = []
+        with tempfile.TemporaryDirectory(dir=ROOT) as d:
+            args = [sys.executable, str(ROOT / "tests" / "benchmarks" / "recording_probe.py"), str(cfg_path),
+                    str(Path(d) / "p.h5"), "--sync", sync] + [x for kv in sets for x in ("--set", kv)]
+            env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+            for _ in range(runs):
+                t0 = time.perf_counter()
+                r = subprocess.run(args, capture_output=True, text=True, env=env, cwd=ROOT)
+                dt = time.perf_counter() - t0
+                if r.returncode not in (0, 1):
+                    raise RuntimeError(f"recording probe failed: {r.stderr.strip()[-300:]}")
+                procs.append((dt, json.loads(r.stdout.strip().splitlines()[-1])["rec"]))
+        procs.sort()
+        p_wall, p_rec = procs[len(procs) // 2]
+        rows.append({"case": label, "sync": sync, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
+                     "share": acc["rec"] / wall, "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6,
+                     "p_wall": p_wall, "p_rec": p_rec, "p_share": p_rec / p_wall})
     return rows
 
 
@@ -531,17 +550,24 @@ def report(args):
     parts.append(table(["law", *[f"N = {s:.0e}" for s in sizes], "note"],
                        [[u["law"], *[fmt_s(u["times"].get(s)) for s in sizes], u["note"]] for u in ups]))
 
-    rec_cases = [("lee2008-scilc-bsn (500 samples/iteration)", "lee2008-scilc-bsn", []),
-                 ("lee2008-scilc-bsn, cycles = 1000 (1e5 samples/iteration)", "lee2008-scilc-bsn",
-                  ["trajectory.cycles=1000"])]
+    rec_cases = [("lee2008-scilc-bsn (51 x 500 samples)", "lee2008-scilc-bsn", [], "auto"),
+                 ("lee2008-scilc-bsn (51 x 500 samples)", "lee2008-scilc-bsn", [], "iteration"),
+                 ("lee2008-scilc-bsn, cycles = 1000 (51 x 1e5 samples)", "lee2008-scilc-bsn",
+                  ["trajectory.cycles=1000"], "auto"),
+                 ("feng2017-c4 (31 x 500 samples, wavelet projection ILC)", "feng2017-c4", [], "auto"),
+                 ("aarnoudse2019-walking-10s (6 x 1e5 samples, 16 arrays)", "aarnoudse2019-walking-10s", [], "auto")]
     if args.quick:
-        rec_cases = rec_cases[:1]
-    recs = bench_recording(rec_cases)
-    parts.append("**Recording** (in process, warm: time in `RunWriter.write_iteration` + `write_index` against "
-                 "the whole `run_experiment`, 51 iterations)")
-    parts.append(table(["experiment", "wall", "recording", "share", "of which fsync", "run size"],
-                       [[r["case"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
-                         f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", f"{r['mb']:.1f} MB"] for r in recs]))
+        rec_cases = rec_cases[:2]
+    recs = bench_recording(rec_cases, 1 if args.quick else 3)
+    parts.append("**Recording**: time in `RunWriter.write_iteration` + `write_index`, against the wall time of "
+                 "`run_experiment` in process (warm, after one run) and of a whole `ilcrun experiment` process "
+                 "(median of 3). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
+                 "the OS); `iteration` fsyncs every committed file.")
+    parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "of which fsync",
+                        "whole process: wall", "recording", "share", "run size"],
+                       [[r["case"], r["sync"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
+                         f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", fmt_s(r["p_wall"]), fmt_s(r["p_rec"]),
+                         f"{100 * r['p_share']:.0f} %", f"{r['mb']:.1f} MB"] for r in recs]))
 
     procs = bench_processes(args.runs)
     parts.append("**Whole process** (fresh interpreter, not pinned; median and best of the runs; cold = empty "

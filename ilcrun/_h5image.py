@@ -1,0 +1,283 @@
+"""Many HDF5 files of one layout, written from a byte image instead of object by object.
+
+A run writes one iteration file after another, and all of them have the same
+layout: the same datasets (names, dtypes, shapes, units), groups and attributes;
+only the numbers differ. Creating those objects through HDF5 costs about 2 ms per
+file (each dataset and attribute is a small transaction of the library), far more
+than the numbers themselves take to write. So the first file of a layout is made
+by h5py as usual, with a unique bit pattern (a *sentinel*) in place of every
+numeric attribute value; its bytes become the layout's *image*: the dataset
+storage offsets come from HDF5 (``DatasetID.get_offset``), the attribute value
+offsets from finding the sentinels. Every further file of that layout is the
+image with the attribute values put in place and the arrays written at their
+offsets, in one ``writev`` - a few tens of microseconds plus the data.
+
+What makes this sound:
+
+* only layouts HDF5 stores plainly are imaged: contiguous datasets, attributes in
+  version-1 object headers (files created without creation-order tracking, whose
+  headers carry no checksum), numeric attribute values of fixed size. Text and
+  other attribute values are part of the layout (an iteration's ``outcome`` text
+  differs only at the end of a run, which then gets a layout of its own);
+* a sentinel must occur exactly once in the image, outside the data regions;
+* files with much array data (``IMAGE_MAX_BYTES``) are left to h5py, whose per-object
+  cost is small beside writing the data;
+* the first file written from an image is read back with h5py and compared with
+  what was asked, value by value; any difference (another HDF5 version laying out
+  files differently, say) retires the image and the layout is written by h5py
+  from then on. Every file is a normal HDF5 file either way.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+
+import numpy as np
+
+_NUMERIC = "iuf"
+#: Layouts with more array data than this are always written by h5py: there the data, not
+#: the objects, sets the cost, and an image would cost more to make than it saves.
+IMAGE_MAX_BYTES = 4 << 20
+
+
+class Plan:
+    """What one file holds: groups, datasets and attributes, in creation order.
+
+    ``datasets``: (path, array); ``attrs``: (object path, name, value) with ``""`` for the
+    root group.
+    """
+
+    __slots__ = ("groups", "datasets", "attrs")
+
+    def __init__(self):
+        self.groups: list[str] = []
+        self.datasets: list[tuple[str, np.ndarray]] = []
+        self.attrs: list[tuple[str, str, object]] = []
+
+    def dataset(self, path: str, data, dtype=None):
+        self.datasets.append((path, np.ascontiguousarray(data, dtype=dtype)))
+
+    def attr(self, obj: str, name: str, value):
+        self.attrs.append((obj, name, value))
+
+    # -- the layout ------------------------------------------------------------------------------
+    def numeric_slots(self) -> list[int]:
+        """Indices of the attributes whose values an image can carry (plain numbers)."""
+        return [k for k, (_, _, v) in enumerate(self.attrs) if _attr_array(v) is not None]
+
+    def layout_key(self):
+        """Hashable description of everything but the numbers, or None when no image can be used."""
+        ds = []
+        for path, a in self.datasets:
+            if a.dtype.kind not in "iufb" or a.dtype.byteorder == ">":
+                return None
+            ds.append((path, a.dtype.str, a.shape))
+        at = []
+        for obj, name, v in self.attrs:
+            arr = _attr_array(v)
+            if arr is not None:
+                at.append((obj, name, arr.dtype.str))
+            elif isinstance(v, (str, bool, np.bool_)):
+                at.append((obj, name, type(v).__name__, v))
+            else:
+                return None
+        return (tuple(self.groups), tuple(ds), tuple(at))
+
+    def fill(self, f, values=None):
+        """Create everything in the open h5py file ``f``; ``values`` replaces attribute values by index."""
+        from ilcrun.store import _set_attr
+
+        for g in self.groups:
+            f.create_group(g)
+        for path, a in self.datasets:
+            f.create_dataset(path, data=a, track_times=False)
+        for k, (obj, name, v) in enumerate(self.attrs):
+            if values is not None and k in values:
+                v = values[k]
+            _set_attr(f[obj] if obj else f, name, v)
+
+
+def _attr_array(v):
+    """The numpy scalar an attribute value is stored as, when it is a plain number."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return None
+    a = np.asarray(v)
+    return a if a.dtype.kind in _NUMERIC and a.dtype.byteorder != ">" else None
+
+
+class Image:
+    """The bytes of one layout's file, with where each array and each number goes."""
+
+    def __init__(self, data: bytes, regions: list, slots: list):
+        #: [(offset, nbytes, dataset index)] of the arrays, sorted by offset
+        self.regions = regions
+        #: [(offset, nbytes, attribute index)] of the numeric attribute values
+        self.slots = slots
+        self.data = data
+        self.checked = False
+        # the bytes between the arrays, and which slots fall into which of them
+        self.gaps, self.gap_slots = [], []
+        start = 0
+        bounds = [(o, n) for o, n, _ in regions] + [(len(data), 0)]
+        for o, n in bounds:
+            self.gaps.append(data[start:o])
+            self.gap_slots.append([(so - start, sn, k) for so, sn, k in slots if start <= so < o])
+            start = o + n
+
+    def write(self, path, plan: Plan):
+        """Write ``plan``'s file (same layout as the image's) to ``path``."""
+        vecs = []
+        arrays = plan.datasets
+        for g, (gap, gslots) in enumerate(zip(self.gaps, self.gap_slots)):
+            if gslots:
+                gap = bytearray(gap)
+                for off, n, k in gslots:
+                    gap[off:off + n] = _attr_array(plan.attrs[k][2]).tobytes()
+            vecs.append(gap)
+            if g < len(self.regions):
+                _, n, d = self.regions[g]
+                vecs.append(memoryview(arrays[d][1]).cast("B"))
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            _writev_all(fd, [v for v in vecs if len(v)])
+        finally:
+            os.close(fd)
+
+
+def _writev_all(fd, vecs):
+    total = sum(len(v) for v in vecs)
+    done = 0
+    while vecs:
+        n = os.writev(fd, vecs[:1024])
+        done += n
+        if done >= total:
+            return
+        # a short write: drop what went out and go on from there
+        while vecs and n >= len(vecs[0]):
+            n -= len(vecs[0])
+            vecs = vecs[1:]
+        if n:
+            vecs = [memoryview(vecs[0])[n:]] + vecs[1:]
+
+
+def _sentinel(dtype: np.dtype, rng) -> np.ndarray:
+    return np.frombuffer(rng.bytes(dtype.itemsize), dtype=dtype)[0]
+
+
+def build_image(path, plan: Plan) -> Image | None:
+    """Write ``plan``'s file to ``path`` with h5py (sentinels in place of the numbers) and
+    return the image of its layout; None when the layout cannot be imaged. The file at
+    ``path`` is then a scratch file: the caller writes the real one from the image."""
+    import h5py
+
+    rng = np.random.default_rng(0x11C)
+    slots = plan.numeric_slots()
+    sentinels = {k: _sentinel(_attr_array(plan.attrs[k][2]).dtype, rng) for k in slots}
+    with h5py.File(path, "w", libver="earliest") as f:
+        plan.fill(f, sentinels)
+        regions = []
+        for d, (p, a) in enumerate(plan.datasets):
+            if a.nbytes == 0:
+                continue
+            off = f[p].id.get_offset()
+            if off is None:
+                return None
+            regions.append((int(off), a.nbytes, d))
+    with open(path, "rb") as fh:
+        data = fh.read()
+    regions.sort()
+    ends = [o + n for o, n, _ in regions]
+    if any(e > o for e, (o, _, _) in zip(ends, regions[1:])) or (ends and ends[-1] > len(data)):
+        return None
+    # sentinels are looked for outside the arrays only
+    masked = bytearray(data)
+    for o, n, _ in regions:
+        masked[o:o + n] = bytes(n)
+    found = []
+    for k, s in sentinels.items():
+        b = s.tobytes()
+        at = masked.find(b)
+        if at < 0 or masked.find(b, at + 1) >= 0:
+            return None
+        found.append((at, len(b), k))
+    found.sort()
+    return Image(bytes(data), regions, found)
+
+
+def matches(path, plan: Plan) -> bool:
+    """Whether the file at ``path`` holds exactly what ``plan`` asks (read with h5py)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r", locking=False) as f:
+            for p, a in plan.datasets:
+                got = f[p][()]
+                if got.dtype != a.dtype or got.shape != a.shape or got.tobytes() != a.tobytes():
+                    return False
+            for obj, name, v in plan.attrs:
+                got = (f[obj] if obj else f).attrs[name]
+                if isinstance(got, bytes):
+                    got = got.decode()
+                want = _attr_array(v)
+                if want is not None:
+                    if np.asarray(got).dtype != want.dtype or np.asarray(got).tobytes() != want.tobytes():
+                        return False
+                elif got != v:
+                    return False
+    except (OSError, KeyError, ValueError, TypeError):
+        return False
+    return True
+
+
+class ImageWriter:
+    """Writes plans through images of their layouts: the first file of a layout by h5py, the
+    second makes the image, later ones are written from it (images of the last few layouts kept)."""
+
+    def __init__(self, keep: int = 4):
+        self._images: OrderedDict = OrderedDict()
+        self._keep = keep
+        #: layouts found not to image faithfully: always written by h5py
+        self._refused: set = set()
+        self._seen: OrderedDict = OrderedDict()   # layouts written once, by h5py
+
+    def write(self, path, plan: Plan):
+        key = plan.layout_key() if sum(a.nbytes for _, a in plan.datasets) <= IMAGE_MAX_BYTES else None
+        if key is None or key in self._refused:
+            self._write_h5py(path, plan)
+            return
+        img = self._images.get(key)
+        if img is None and key not in self._seen:
+            # a layout seen once may never come back (trial lengths that change every iteration):
+            # plain h5py costs less than making an image
+            self._seen[key] = None
+            while len(self._seen) > 4 * self._keep:
+                self._seen.popitem(last=False)
+            self._write_h5py(path, plan)
+            return
+        if img is None:
+            img = build_image(path, plan)
+            if img is None:
+                self._refused.add(key)
+                self._write_h5py(path, plan)
+                return
+            self._images[key] = img
+            while len(self._images) > self._keep:
+                self._images.popitem(last=False)
+        else:
+            self._images.move_to_end(key)
+        img.write(path, plan)
+        if not img.checked:
+            if not matches(path, plan):
+                self._images.pop(key, None)
+                self._refused.add(key)
+                self._write_h5py(path, plan)
+                return
+            img.checked = True
+
+    @staticmethod
+    def _write_h5py(path, plan: Plan):
+        import h5py
+
+        with h5py.File(path, "w", libver="earliest") as f:
+            plan.fill(f)

@@ -1,0 +1,145 @@
+"""Iteration files written from a layout's byte image hold exactly what h5py would write."""
+
+import h5py
+import numpy as np
+import pytest
+
+from ilcrun import _h5image
+from ilcrun._h5image import ImageWriter, Plan
+
+
+def _plan(rng, n=300, k=0):
+    p = Plan()
+    p.dataset("e", rng.standard_normal(n), dtype=float)
+    p.dataset("y", rng.standard_normal(n), dtype=float)
+    p.groups.append("state")
+    p.dataset("state/u_ff", rng.standard_normal(n + 1))
+    p.dataset("state/theta", rng.standard_normal(7))
+    p.dataset("state/gain", np.float64(rng.standard_normal()))
+    p.dataset("state/count", np.int64(rng.integers(-5, 5)))
+    p.dataset("state/mask", rng.random(11) > 0.5)
+    p.dataset("state/empty", np.zeros(0))
+    p.groups.append("channels")
+    p.dataset("channels/codes", rng.integers(-2**15, 2**15, 50).astype(np.int16))
+    p.attr("e", "units", "V")
+    p.attr("y", "units", "V")
+    p.attr("", "iteration", k)
+    p.attr("", "rms_v", float(rng.random()))
+    p.attr("", "nan_metric", float("nan"))
+    p.attr("", "clipped", int(rng.integers(0, 100)))
+    p.attr("", "small", np.float32(rng.random()))
+    p.attr("", "outcome", "running")
+    p.attr("", "outcome_reason", "")
+    return p
+
+
+def _contents(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                a = obj[()]
+                out[name] = (a.dtype.str, np.shape(a), np.asarray(a).tobytes())
+            for k, v in obj.attrs.items():
+                out[f"{name}@{k}"] = (type(v).__name__, np.asarray(v).tobytes() if not isinstance(v, str) else v)
+        visit("/", f)
+        f.visititems(visit)
+    return out
+
+
+def test_image_files_equal_h5py_files(tmp_path):
+    rng = np.random.default_rng(3)
+    w = ImageWriter()
+    built = []
+    real_build = _h5image.build_image
+
+    def counting_build(path, plan):
+        built.append(path)
+        return real_build(path, plan)
+
+    _h5image.build_image = counting_build
+    try:
+        for k in range(6):
+            plan = _plan(rng, k=k)
+            w.write(tmp_path / f"img{k}.h5", plan)
+            ImageWriter._write_h5py(tmp_path / f"ref{k}.h5", plan)
+            assert _contents(tmp_path / f"img{k}.h5") == _contents(tmp_path / f"ref{k}.h5")
+    finally:
+        _h5image.build_image = real_build
+    assert len(built) == 1                     # the second file of the layout made the image
+    assert len(w._images) == 1 and not w._refused
+
+
+def test_new_layouts_go_through_h5py_and_text_is_part_of_the_layout(tmp_path):
+    rng = np.random.default_rng(4)
+    w = ImageWriter()
+    for k, n in enumerate([100, 200, 300, 400]):             # a new trial length every time
+        w.write(tmp_path / f"a{k}.h5", _plan(rng, n=n))
+    assert not w._images
+    plans = [_plan(rng, n=100, k=k) for k in range(3)]
+    plans[2].attrs[-2] = ("", "outcome", "converged")         # the last iteration of a run
+    for k, p in enumerate(plans):
+        w.write(tmp_path / f"b{k}.h5", p)
+        with h5py.File(tmp_path / f"b{k}.h5") as f:
+            assert f.attrs["outcome"] == p.attrs[-2][2]
+            assert np.array_equal(f["state/u_ff"][:], p.datasets[2][1])
+
+
+def test_layouts_that_cannot_be_imaged_are_written_by_h5py(tmp_path):
+    rng = np.random.default_rng(5)
+    w = ImageWriter()
+    for k in range(3):
+        p = _plan(rng, k=k)
+        p.attr("", "pair", [1.0, 2.0])                       # not a plain number: no image
+        w.write(tmp_path / f"c{k}.h5", p)
+        with h5py.File(tmp_path / f"c{k}.h5") as f:
+            assert list(f.attrs["pair"]) == [1.0, 2.0] and f.attrs["iteration"] == k
+    assert not w._images
+
+
+def test_an_image_that_does_not_read_back_is_retired(tmp_path, monkeypatch):
+    rng = np.random.default_rng(6)
+    w = ImageWriter()
+    real_build = _h5image.build_image
+
+    def shifted_build(path, plan):
+        img = real_build(path, plan)
+        img.slots = [(o + 1, n, k) for o, n, k in img.slots]   # every number one byte off
+        return _h5image.Image(img.data, img.regions, img.slots)
+
+    monkeypatch.setattr(_h5image, "build_image", shifted_build)
+    plans = [_plan(rng, k=k) for k in range(4)]
+    for k, p in enumerate(plans):
+        w.write(tmp_path / f"d{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"ref{k}.h5", p)
+        assert _contents(tmp_path / f"d{k}.h5") == _contents(tmp_path / f"ref{k}.h5")
+    assert w._refused and not w._images
+
+
+@pytest.mark.parametrize("n", [1, 4096, 200_000])
+def test_short_writes_are_completed(tmp_path, monkeypatch, n):
+    import os
+
+    real = os.writev
+
+    def one_piece_at_a_time(fd, vecs):
+        v = memoryview(vecs[0]).cast("B")
+        return real(fd, [v[: max(1, len(v) // 3)]])
+
+    monkeypatch.setattr(os, "writev", one_piece_at_a_time)
+    rng = np.random.default_rng(7)
+    w = ImageWriter()
+    for k in range(3):
+        p = _plan(rng, n=n, k=k)
+        w.write(tmp_path / f"s{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"r{k}.h5", p)
+        assert _contents(tmp_path / f"s{k}.h5") == _contents(tmp_path / f"r{k}.h5")
+
+
+def test_large_files_are_left_to_h5py(tmp_path, monkeypatch):
+    monkeypatch.setattr(_h5image, "IMAGE_MAX_BYTES", 1000)
+    rng = np.random.default_rng(8)
+    w = ImageWriter()
+    for k in range(3):
+        w.write(tmp_path / f"l{k}.h5", _plan(rng, k=k))
+    assert not w._images and not w._seen
