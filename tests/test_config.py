@@ -40,6 +40,16 @@ def test_set_override(tmp_path):
     assert cfg["iterations"] == 3
 
 
+def test_exponent_numbers_without_dot_or_sign_are_numbers(tmp_path):
+    # YAML 1.1 would read 1e1 and 3.2e1 as text
+    cfg = load_config(write(tmp_path, BASE.replace("frequency_hz: 10", "frequency_hz: 1e1")
+                            .replace("stroke_um: 32", "stroke_um: 3.2e1")), ["controller.learning_gain=-4e0"])
+    assert cfg["trajectory"]["frequency_hz"] == 10.0 and cfg["trajectory"]["stroke_um"] == 32.0
+    assert cfg["controller"]["learning_gain"] == -4.0
+    cfg = load_config(write(tmp_path, BASE.replace("seed: 1", "description: '1e5'")))
+    assert cfg["description"] == "1e5"           # quoted stays text
+
+
 @pytest.mark.parametrize("text, needle, line", [
     (BASE.replace("seed: 1", "sede: 1"), "did you mean 'seed'", 1),
     (BASE.replace("stroke_um: 32", "stroke_um: lots"), "trajectory.stroke_um: expected a number", 6),

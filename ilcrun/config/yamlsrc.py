@@ -2,11 +2,26 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
 
 from ilcrun.errors import ConfigError
+
+
+class Loader(yaml.SafeLoader):
+    """The safe loader, reading numbers in exponent notation as YAML 1.2 does.
+
+    YAML 1.1 (PyYAML) reads ``1e-2`` and ``1.67e8`` as text: its floats need a dot and a
+    signed exponent. Everyone writes them without, so here any decimal mantissa with an
+    exponent is a float."""
+
+
+Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
 class Located(dict):
@@ -39,7 +54,7 @@ def _to_python(node, source: str, path: tuple, lines: dict, constructor):
 def parse_yaml(text: str, source: str) -> tuple[object, dict]:
     """Parse YAML text; return (value, lines) where ``lines`` maps key paths to file:line."""
     try:
-        loader = yaml.SafeLoader(text)
+        loader = Loader(text)
         try:
             node = loader.get_single_node()
             lines: dict = {}
