@@ -167,3 +167,24 @@ def test_small_jobs_run_python_then_the_compiled_kernel(monkeypatch):
     k(np.ones(8), out)                                    # over it: compiled from now on
     assert k._impl is not None and k._impl is not _double
     assert np.array_equal(out, np.full(8, 2.0))
+
+
+def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged():
+    alpha, beta, gamma = 0.131, 2.0, 2.0            # the Feng 2017 rig's hysteresis
+    t = np.arange(4000) / 2500.0
+    fast = 2.0 * np.sin(2 * np.pi * 500.0 * t)      # 2 V at 500 Hz: (beta + gamma) |dv| up to 10
+    for fn in (K.bouc_wen_kernel, K.bouc_wen_jit.impl):
+        h = np.empty_like(fast)
+        fn(fast, alpha, beta, gamma, h)
+        # every sub-step moves h at most to its asymptote alpha / (beta + gamma) (dv, h of one sign)
+        # or leaves it (opposite signs, beta = gamma): h never leaves [-a, a] with a = alpha / (beta + gamma)
+        assert np.all(np.isfinite(h)) and np.max(np.abs(h)) <= alpha / (beta + gamma) + 1e-12
+    slow = 0.6 * np.sin(2 * np.pi * 20.0 * t)      # (beta + gamma) |dv| <= 0.12: one step per sample
+    h = np.empty_like(slow)
+    K.bouc_wen_jit.impl(slow, alpha, beta, gamma, h)
+    ref, hp, vp = np.empty_like(slow), 0.0, 0.0
+    for n, v in enumerate(slow):
+        dv = v - vp
+        hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
+        ref[n], vp = hp, v
+    assert np.array_equal(h, ref)

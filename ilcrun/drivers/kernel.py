@@ -124,13 +124,28 @@ def bouc_wen_kernel(v, alpha, beta, gamma, h):
     vp = 0.0
     for n in range(v.shape[0]):
         dv = v[n] - vp
-        hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
+        m = (beta + abs(gamma)) * abs(dv)
+        if m <= 1.0:
+            hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
+        else:  # split the step (see bouc_wen)
+            k = int(np.ceil(m))
+            d = dv / k
+            for _ in range(k):
+                hp = hp + alpha * d - beta * abs(d) * hp - gamma * d * abs(hp)
         h[n] = hp
         vp = v[n]
 
 
 def bouc_wen(v, alpha: float, beta: float, gamma: float):
-    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n)."""
+    """Rate-independent Bouc-Wen hysteresis (exponent 1) on a voltage record; returns h(n).
+
+    h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, dv = v(n) - v(n-1):
+    the explicit step of dh = alpha dv - beta |dv| h - gamma dv |h|. A step moves h towards
+    its asymptote alpha / (beta +- gamma) by the fraction m = (beta +- gamma) |dv|; for
+    m > 1 it would overshoot (and for m > 2 grow without bound), so a sample whose
+    (beta + |gamma|) |dv| exceeds 1 is taken in ceil of that many equal sub-steps. Commands
+    slow enough for one step (every calibrated operating point) are not affected.
+    """
     v = np.ascontiguousarray(v, float)
     h = np.empty_like(v)
     bouc_wen_jit(v, float(alpha), float(beta), float(gamma), h)
@@ -214,7 +229,14 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
             va = min(max(va, p[7]), p[8])
         if hyst[0] != 0.0:
             dv = va - v_prev
-            h = h + hyst[1] * dv - hyst[2] * abs(dv) * h - hyst[3] * dv * abs(h)
+            m = (hyst[2] + abs(hyst[3])) * abs(dv)
+            if m <= 1.0:
+                h = h + hyst[1] * dv - hyst[2] * abs(dv) * h - hyst[3] * dv * abs(h)
+            else:  # split the step (see bouc_wen)
+                k = int(np.ceil(m))
+                d = dv / k
+                for _ in range(k):
+                    h = h + hyst[1] * d - hyst[2] * abs(d) * h - hyst[3] * d * abs(h)
             v_prev = va
             va = va - h
         # plant state update with input va (DF2T, b[0] = 0)

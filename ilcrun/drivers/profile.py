@@ -25,7 +25,8 @@ HYSTERESIS_SCHEMA = Tagged("kind", {
         "beta": Field("float", doc="Bouc-Wen beta (1/V)"),
         "gamma": Field("float", doc="Bouc-Wen gamma (1/V)"),
     }, doc="rate-independent Bouc-Wen hysteresis on the amplifier voltage: "
-           "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h"),
+           "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h "
+           "(a sample with (beta + |gamma|) |dv| > 1 is split into sub-steps)"),
 }, default={"kind": "none"})
 
 RIG_SCHEMA = Section({
