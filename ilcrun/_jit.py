@@ -32,8 +32,9 @@ PYTHON_BUDGET = 50_000  # samples per kernel and process run as plain Python bef
 
 
 class _Lazy:
-    def __init__(self, fn, size_arg=0, python_budget=PYTHON_BUDGET):
+    def __init__(self, fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python"):
         self.py_func = fn
+        self._options = {"nogil": True, "error_model": error_model}
         self._impl = None
         self._size_arg = size_arg
         self._budget = python_budget
@@ -65,9 +66,9 @@ class _Lazy:
                           RuntimeWarning, stacklevel=3)
             return self.py_func
         try:
-            return numba.njit(cache=True, nogil=True)(self.py_func)
+            return numba.njit(cache=True, **self._options)(self.py_func)
         except (RuntimeError, OSError):  # no writable cache folder
-            return numba.njit(cache=False, nogil=True)(self.py_func)
+            return numba.njit(cache=False, **self._options)(self.py_func)
 
     @property
     def impl(self):
@@ -88,10 +89,16 @@ class _Lazy:
 
             if impl is self.py_func:
                 raise
-            self._impl = numba.njit(cache=False, nogil=True)(self.py_func)
+            self._impl = numba.njit(cache=False, **self._options)(self.py_func)
             return self._impl(*args)
 
 
-def compiled(fn, size_arg=0, python_budget=PYTHON_BUDGET):
-    """A lazily numba-compiled version of ``fn`` (``.py_func`` is ``fn``); see the module notes."""
-    return _Lazy(fn, size_arg, python_budget)
+def compiled(fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python"):
+    """A lazily numba-compiled version of ``fn`` (``.py_func`` is ``fn``); see the module notes.
+
+    ``error_model="numpy"`` lets a float division by zero give inf/nan, as numpy does,
+    instead of raising; without the zero check numba can vectorise loops that divide.
+    Only for kernels whose divisors cannot be zero (or whose Python reference works on
+    numpy floats), so that both paths still give the same numbers.
+    """
+    return _Lazy(fn, size_arg, python_budget, error_model)

@@ -81,28 +81,33 @@ def rbf_matrix_kernel(a, centres, eta, code, out):
     return out
 
 
-rbf_matrix_jit = compiled(rbf_matrix_kernel)
+rbf_matrix_jit = compiled(rbf_matrix_kernel, error_model="numpy")  # 1 + t^2 >= 1: no division by zero
 
 
 def rbf_combination_kernel(a, centres, eta, code, theta, out):
-    """``out[i] = sum_k theta_k psi(|a_i - c_k|)`` (k in order) without forming the matrix."""
+    """``out[i] = sum_k theta_k psi(|a_i - c_k|)`` (k in order) without forming the matrix.
+
+    Summed function by function over all samples (the order of the terms of every
+    ``out[i]`` is still ``k = 0, 1, ...``), so the inner loop runs over the samples.
+    """
     m = centres.size
     for i in range(a.size):
-        ai = a[i]
-        acc = 0.0
+        out[i] = 0.0
+    for k in range(m):
+        ck = centres[k]
+        tk = theta[k]
         if code == 1:
-            for k in range(m):
-                t = eta * abs(ai - centres[k])
-                acc += theta[k] * math.sqrt(1.0 + t * t)
+            for i in range(a.size):
+                t = eta * abs(a[i] - ck)
+                out[i] += tk * math.sqrt(1.0 + t * t)
         else:
-            for k in range(m):
-                t = eta * abs(ai - centres[k])
-                acc += theta[k] * (1.0 / (1.0 + t * t))
-        out[i] = acc
+            for i in range(a.size):
+                t = eta * abs(a[i] - ck)
+                out[i] += tk * (1.0 / (1.0 + t * t))
     return out
 
 
-rbf_combination_jit = compiled(rbf_combination_kernel)
+rbf_combination_jit = compiled(rbf_combination_kernel, error_model="numpy")
 
 
 @dataclass(frozen=True)
