@@ -276,3 +276,23 @@ def test_seminormal_fit_matches_the_svd_to_rounding_on_30_rbfs():
         floor = np.max(np.abs(_cholesky_qr_fit(P, e) - ref)) / scale
         got = np.max(np.abs(_seminormal_fit(P, e) - ref)) / scale
         assert got < max(10 * floor, 1e-9)
+
+
+def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
+    from ilcrun.controllers.alpha_basis import StepFactors, csne_fit
+
+    b = RBFBasis("inverse_quadratic", 30, 1.0)
+    _, alpha, _ = alpha_trajectory(7.0, 10_000.0, 5)
+    rng = np.random.default_rng(2)
+    e = 1e-7 * np.sign(np.sin(alpha)) + rng.normal(0, 1e-9, alpha.size)
+    windows = window_error(e, alpha)
+    f = StepFactors(b, alpha, windows)
+    assert f.direct.all() and f.matches(alpha) and not f.matches(alpha[:-1])
+    for k, (a, ew) in enumerate(windows):
+        ref, rank, rr = fit_error(b, a, ew)
+        th, r = csne_fit(b(a), ew, f.G_inv[k])
+        assert rank == 30
+        assert np.max(np.abs(th - ref)) <= 1e-9 * np.max(np.abs(ref))
+        assert abs(np.sqrt(np.mean(r**2)) - rr) <= 1e-9 * rr
+    law = AlphaBasisILC(b)
+    assert law.step_factors(alpha, windows) is law.step_factors(alpha.copy(), windows)

@@ -151,6 +151,72 @@ def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
     return np.linalg.solve(R, Q.T @ e)
 
 
+def csne_fit(P, e, G_inv, refinements: int = 2):
+    """Corrected semi-normal equations of one step with a given ``G_inv = (P^T P)^-1`` (eq. 3.41).
+
+    ``theta = G_inv P^T e``, then ``refinements`` steps ``theta += G_inv P^T (e - P
+    theta)``, the iterative refinement of :func:`_seminormal_fit` with the factors of
+    :class:`StepFactors`. Returns ``(theta, residual)``.
+    """
+    theta = G_inv @ (P.T @ e)
+    r = e - P @ theta
+    for _ in range(int(refinements)):
+        theta = theta + G_inv @ (P.T @ r)
+        r = e - P @ theta
+    return theta, r
+
+
+class StepFactors:
+    """The sampled basis matrices of every step of one angle record, checked and factored once.
+
+    For each step ``k`` with angles ``alpha_rel`` (section 5.1.2) the matrix ``P_k =
+    psi_bar_k^T`` is checked for full column rank and factored as in
+    :func:`_seminormal_fit`: ``R_k = chol(P_k^T P_k)``, singular values of ``R_k``
+    (those of ``P_k``) below ``sigma_max / max_condition`` or a failed Cholesky mark
+    the step for the general :func:`fit_error` (CholeskyQR2, then the SVD and its
+    exact rank test), and ``G_inv_k = R_k^-1 R_k^-T``. The rank check of Theorem 3.5
+    is a property of ``P_k`` alone, so a record whose angles are the same in every
+    sample (the same drive profile) has the same checks; :meth:`matches` says whether
+    a record is that one. Raises :class:`RankDeficientBasisError` for a step with fewer
+    samples than functions.
+    """
+
+    def __init__(self, basis, alpha, windows, max_condition: float = 2e6, where: str | None = None):
+        from scipy.linalg import solve_triangular
+
+        self.alpha = np.array(alpha, dtype=float)
+        m = basis.n_basis
+        k_all = len(windows)
+        G = np.empty((k_all, m, m))
+        for k, (a_rel, _) in enumerate(windows):
+            if a_rel.size < m:
+                raise RankDeficientBasisError(
+                    f"{m} basis functions but only {a_rel.size} samples in a step: the fit of Theorem 3.5 is "
+                    f"not unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
+                    where=where)
+            P = basis(a_rel)
+            G[k] = P.T @ P
+        self.direct = np.zeros(k_all, dtype=bool)
+        self.G_inv = np.empty_like(G)
+        eye = np.eye(m)
+        for k in range(k_all):
+            try:
+                R = np.linalg.cholesky(G[k]).T
+            except np.linalg.LinAlgError:
+                continue
+            sv = np.linalg.svd(R, compute_uv=False)
+            if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
+                continue
+            Ri = solve_triangular(R, eye, check_finite=False)
+            self.G_inv[k] = Ri @ Ri.T
+            self.direct[k] = True
+
+    def matches(self, alpha) -> bool:
+        """Whether ``alpha`` is, sample for sample, the record these factors belong to."""
+        a = np.asarray(alpha)
+        return a.shape == self.alpha.shape and np.array_equal(a, self.alpha)
+
+
 def _weight_value(w, a):
     return np.full(np.shape(a), float(w)) if np.isscalar(w) else np.asarray(w(a), dtype=float)
 
@@ -235,6 +301,7 @@ class AlphaBasisILC(LearningLaw):
         self.gamma = monotonic_convergence_factor(self.Q, self.L, self.h0)
         self.rho = convergence_spectral_radius(self.Q, self.L, self.h0)
         self.to_m = to_m or (lambda y: np.asarray(y, dtype=float))
+        self._factors: list = []    # StepFactors of the last two angle records fitted
 
     @classmethod
     def from_config(cls, cfg: dict, rig) -> "AlphaBasisILC":
@@ -283,6 +350,15 @@ class AlphaBasisILC(LearningLaw):
             n, rel, i, k = fewest
             fit_error(self.basis, rel, np.zeros_like(rel), where=f"iteration {i}, step {k}")
 
+    def step_factors(self, alpha, windows, where=None) -> StepFactors:
+        """The :class:`StepFactors` of this angle record: the last ones when the angles are the same."""
+        for f in self._factors:
+            if f.matches(alpha):
+                return f
+        f = StepFactors(self.basis, alpha, windows, where=where)
+        self._factors = [f] + self._factors[:1]
+        return f
+
     def start(self, task: Task):
         theta = np.zeros(self.basis.n_basis)
         u_ff, s1, s2 = self._command(theta, task)
@@ -297,12 +373,18 @@ class AlphaBasisILC(LearningLaw):
         if not windows:
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")
-        thetas, ranks, resid = [], [], []
         it = int(task.iteration)
+        factors = self.step_factors(alpha, windows, where=f"iteration {it}")
+        m = self.basis.n_basis
+        thetas, ranks, resid = [], [], []
         for k, (a_rel, e_win) in enumerate(windows):
             if self.remove_step_offset:
                 e_win = e_win - e_win.mean()
-            th, rk, rr = fit_error(self.basis, a_rel, e_win, where=f"iteration {it}, step {k}")
+            if factors.direct[k]:
+                th, r = csne_fit(self.basis(a_rel), e_win, factors.G_inv[k])
+                rk, rr = m, float(np.sqrt(np.mean(r**2)))
+            else:
+                th, rk, rr = fit_error(self.basis, a_rel, e_win, where=f"iteration {it}, step {k}")
             thetas.append(th)
             ranks.append(rk)
             resid.append(rr)
