@@ -322,6 +322,7 @@ class PiezoStepper:
     def __init__(self, params: StepperParams | None = None):
         self.params = params or StepperParams()
         self._events = contact_events(self.params, +1)
+        self._angle_cache: list = []    # (alpha, drive_hz, angle_terms) of the last two records
 
     # -- alpha-domain pieces ---------------------------------------------------
     def event_offsets(self, alpha):
@@ -399,6 +400,32 @@ class PiezoStepper:
             return fn(a, -1)
         return np.where(sign > 0, fn(a, 1), fn(a, -1))
 
+    def angle_terms(self, alpha, drive_hz):
+        """``(gain, d)``: the shear gain ``G_sim k(f) (1 + m(alpha))`` [m/V] and the tilt ``d(alpha)`` [m].
+
+        They depend on the angle record and the drive frequency only, not on the
+        voltages, so the last two records' terms are kept and reused when a trial
+        repeats a record sample for sample (the same drive profile).
+        """
+        a = np.asarray(alpha, dtype=float)
+        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
+        for ca, cf, terms in self._angle_cache:
+            if ca.shape == a.shape and np.array_equal(ca, a) and np.array_equal(cf, f):
+                return terms
+        sign = np.where(f >= 0, 1, -1)
+        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
+            offsets = self.event_offsets(a)
+            m = self.slip_modulation(a, 1, offsets)
+            d = self.tilt_disturbance(a, 1, offsets)
+        else:
+            m = self._by_direction(self.slip_modulation, a, sign)
+            d = self._by_direction(self.tilt_disturbance, a, sign)
+        gain = self.params.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
+        for x in (gain, d):
+            x.flags.writeable = False
+        self._angle_cache = [(a.copy(), f.copy(), (gain, d))] + self._angle_cache[:1]
+        return gain, d
+
     # -- the experiment ---------------------------------------------------------
     def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):
         """Mover position [m] at the encoder samples of one experiment.
@@ -420,7 +447,6 @@ class PiezoStepper:
         for c in ("clamp1", "clamp2"):
             v[c] = np.clip(v[c], *p.clamp_limit_v)
         direction = 1 if np.mean(f) >= 0 else -1
-        sign = np.where(f >= 0, 1, -1)
 
         c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
         c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
@@ -429,14 +455,7 @@ class PiezoStepper:
         w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
         dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
         dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
-        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
-            offsets = self.event_offsets(a)
-            m = self.slip_modulation(a, 1, offsets)
-            d = self.tilt_disturbance(a, 1, offsets)
-        else:
-            m = self._by_direction(self.slip_modulation, a, sign)
-            d = self._by_direction(self.tilt_disturbance, a, sign)
-        gain = p.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
+        gain, d = self.angle_terms(a, f)
         y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
         y = y_shear + d - d[0]
         if p.noise_nm > 0:
