@@ -21,7 +21,9 @@ What makes this sound:
   differs only at the end of a run, which then gets a layout of its own);
 * a sentinel must occur exactly once in the image, outside the data regions;
 * files with much array data (``IMAGE_MAX_BYTES``) are left to h5py, whose per-object
-  cost is small beside writing the data;
+  cost is small beside writing the data; h5py also stores a large array that repeats
+  an earlier one as a second name of it and a constant one as a fill value, with no
+  storage (:meth:`Plan.fill`), so those bytes are not written at all;
 * the first file written from an image is read back with h5py and compared with
   what was asked, value by value; any difference (another HDF5 version laying out
   files differently, say) retires the image and the layout is written by h5py
@@ -36,6 +38,9 @@ from collections import OrderedDict
 import numpy as np
 
 _NUMERIC = "iuf"
+#: Arrays of at least this size are stored once when they repeat an earlier array of the
+#: file, and without storage when they hold one value (see :meth:`Plan.fill`).
+COMPACT_MIN_BYTES = 64 << 10
 #: Layouts with more array data than this are always written by h5py: there the data, not
 #: the objects, sets the cost, and an image would cost more to make than it saves.
 IMAGE_MAX_BYTES = 4 << 20
@@ -68,10 +73,13 @@ class Plan:
 
     def layout_key(self):
         """Hashable description of everything but the numbers, or None when no image can be used."""
-        ds = []
+        ds, ds_arrays = [], []
         for path, a in self.datasets:
             if a.dtype.kind not in "iufb" or a.dtype.byteorder == ">":
                 return None
+            if a.nbytes >= COMPACT_MIN_BYTES and (_constant(a) or any(_same(a, b) for _, b in ds_arrays)):
+                return None              # written compactly by h5py instead
+            ds_arrays.append((path, a))
             ds.append((path, a.dtype.str, a.shape))
         at = []
         for obj, name, v in self.attrs:
@@ -84,18 +92,58 @@ class Plan:
                 return None
         return (tuple(self.groups), tuple(ds), tuple(at))
 
-    def fill(self, f, values=None):
-        """Create everything in the open h5py file ``f``; ``values`` replaces attribute values by index."""
+    def fill(self, f, values=None, compact=False):
+        """Create everything in the open h5py file ``f``; ``values`` replaces attribute values by index.
+
+        ``compact`` stores large arrays (``COMPACT_MIN_BYTES``) that hold one value throughout as
+        a dataset with that fill value and no storage, and a large array equal to an earlier one
+        with the same attributes as a second name (hard link) of it: readers see the same data.
+        """
         from ilcrun.store import _set_attr
 
         for g in self.groups:
             f.create_group(g)
+        stored = []                      # (path, array) of datasets with storage of their own
         for path, a in self.datasets:
+            if compact and a.nbytes >= COMPACT_MIN_BYTES:
+                same = next((p for p, b in stored if _same(a, b) and self._attrs_of(p) == self._attrs_of(path)),
+                            None)
+                if same is not None:
+                    f[path] = f[same]
+                    continue
+                if _constant(a):
+                    f.create_dataset(path, shape=a.shape, dtype=a.dtype, fillvalue=a.flat[0], track_times=False)
+                    continue
             f.create_dataset(path, data=a, track_times=False)
+            stored.append((path, a))
         for k, (obj, name, v) in enumerate(self.attrs):
             if values is not None and k in values:
                 v = values[k]
             _set_attr(f[obj] if obj else f, name, v)
+
+
+    def _attrs_of(self, path):
+        return [(name, v) for obj, name, v in self.attrs if obj == path]
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The array's elements as unsigned integers of the same size (so -0.0 != 0.0 and NaN == NaN)."""
+    return a.reshape(-1).view(f"u{a.dtype.itemsize}") if a.dtype.itemsize in (1, 2, 4, 8) else a.reshape(-1)
+
+
+def _constant(a: np.ndarray) -> bool:
+    v = _bits(a)
+    return v.size > 1 and bool(np.all(v == v[0]))
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    va, vb = _bits(a), _bits(b)
+    n = va.size
+    if n and (va[0] != vb[0] or va[n // 2] != vb[n // 2] or va[-1] != vb[-1]):
+        return False
+    return bool(np.array_equal(va, vb))
 
 
 def _attr_array(v):
@@ -280,4 +328,4 @@ class ImageWriter:
         import h5py
 
         with h5py.File(path, "w", libver="earliest") as f:
-            plan.fill(f)
+            plan.fill(f, compact=True)

@@ -143,3 +143,30 @@ def test_large_files_are_left_to_h5py(tmp_path, monkeypatch):
     for k in range(3):
         w.write(tmp_path / f"l{k}.h5", _plan(rng, k=k))
     assert not w._images and not w._seen
+
+
+def test_repeated_and_constant_large_arrays_are_stored_once(tmp_path):
+    rng = np.random.default_rng(9)
+    n = 20_000                                        # 160 kB per array
+    u = rng.standard_normal(n)
+    p = Plan()
+    p.dataset("u", u, dtype=float)
+    p.dataset("u_ff", u.copy(), dtype=float)          # equal, same attributes: one dataset, two names
+    p.dataset("y", u.copy(), dtype=float)             # equal but other units: stored on its own
+    p.dataset("drive_hz", np.full(n, 5.0))            # constant: a fill value, no storage
+    p.dataset("zeros", np.zeros(n))
+    p.dataset("signed", np.r_[np.zeros(n - 1), -0.0])  # -0.0 is not 0.0
+    for k, unit in (("u", "V"), ("u_ff", "V"), ("y", "counts")):
+        p.attr(k, "units", unit)
+    w = ImageWriter()
+    for k in range(3):
+        w.write(tmp_path / f"c{k}.h5", p)
+    assert not w._images                               # such files are never imaged
+    with h5py.File(tmp_path / "c2.h5") as f:
+        assert f["u"].id == f["u_ff"].id and f["y"].id != f["u"].id
+        assert f["y"].attrs["units"] == "counts" and f["u_ff"].attrs["units"] == "V"
+        for name, a in p.datasets:
+            assert f[name][()].tobytes() == a.tobytes()
+        assert f["drive_hz"].id.get_storage_size() == 0 and f["zeros"].id.get_storage_size() == 0
+        assert f["signed"].id.get_storage_size() == 8 * n
+    assert (tmp_path / "c2.h5").stat().st_size < 4 * 8 * n
