@@ -54,3 +54,10 @@ def test_c4_records_its_wavelet_locations_per_iteration(feng_runs):
             assert 1 <= loc.size <= 5 and np.all((loc >= 0) & (loc < 500))
             assert om.shape == (500,) and om.min() >= 100 - 1e-9 and om.max() <= 250 + 1e-9
             assert np.all(om[loc] > 175)                      # omega_h at the located regions
+
+
+def test_ltv_q_filter_lowers_the_max_error_once_converged_on_r2(feng_runs):
+    """Table II, r2: with the wavelet LTV Q-filter (C4) the MAX error is below the fixed
+    120 Hz Q (C3) once both have converged on the delayed reference (iterations 17-20)."""
+    c3, c4 = feng_runs["c3"].summary["max_um"], feng_runs["c4"].summary["max_um"]
+    assert np.all(c4[17:21] < c3[17:21])
