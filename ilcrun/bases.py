@@ -27,6 +27,7 @@ the transpose ``psi_bar_j^T`` of eq. 3.42.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -136,10 +137,13 @@ class RBFBasis:
     def n_basis(self) -> int:
         return int(self.n)
 
-    @property
+    @functools.cached_property
     def centres(self):
+        """The equidistant centres ``c_k`` (section 3.5.3), computed once per basis (read-only)."""
         lo, hi = self.domain
-        return np.linspace(lo, hi, self.n_basis)
+        c = np.linspace(lo, hi, self.n_basis)
+        c.flags.writeable = False
+        return c
 
     def __call__(self, alpha):
         a = np.asarray(alpha, dtype=float).reshape(-1)
