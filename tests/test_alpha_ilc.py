@@ -287,10 +287,12 @@ def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
     e = 1e-7 * np.sign(np.sin(alpha)) + rng.normal(0, 1e-9, alpha.size)
     windows = window_error(e, alpha)
     f = StepFactors(b, alpha, windows)
-    assert f.direct.all() and f.matches(alpha) and not f.matches(alpha[:-1])
+    assert not f.factored.any() and f.matches(alpha) and not f.matches(alpha[:-1])
     for k, (a, ew) in enumerate(windows):
         ref, rank, rr = fit_error(b, a, ew)
-        th, r = csne_fit(b(a), ew, f.G_inv[k])
+        P = f.matrix(k, a)
+        assert f.factored[k] and f.direct[k] and np.array_equal(P, b(a))
+        th, r = csne_fit(P, ew, f.G_inv[k])
         assert rank == 30
         assert np.max(np.abs(th - ref)) <= 1e-9 * np.max(np.abs(ref))
         assert abs(np.sqrt(np.mean(r**2)) - rr) <= 1e-9 * rr

@@ -179,37 +179,53 @@ class StepFactors:
     sample (the same drive profile) has the same checks; :meth:`matches` says whether
     a record is that one. Raises :class:`RankDeficientBasisError` for a step with fewer
     samples than functions.
+
+    A step is factored the first time :meth:`matrix` samples its basis matrix, so the
+    factors and the fit of a new record use the same ``P_k`` while it is in cache;
+    ``factored[k]`` says which steps are, ``direct[k]`` which of them take
+    :func:`csne_fit` with ``G_inv[k]``.
     """
 
     def __init__(self, basis, alpha, windows, max_condition: float = 2e6, where: str | None = None):
-        from scipy.linalg import solve_triangular
-
+        self.basis = basis
         self.alpha = np.array(alpha, dtype=float)
+        self.max_condition = float(max_condition)
         m = basis.n_basis
         k_all = len(windows)
-        G = np.empty((k_all, m, m))
-        for k, (a_rel, _) in enumerate(windows):
+        for a_rel, _ in windows:
             if a_rel.size < m:
                 raise RankDeficientBasisError(
                     f"{m} basis functions but only {a_rel.size} samples in a step: the fit of Theorem 3.5 is "
                     f"not unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
                     where=where)
-            P = basis(a_rel)
-            G[k] = P.T @ P
+        self.factored = np.zeros(k_all, dtype=bool)
         self.direct = np.zeros(k_all, dtype=bool)
-        self.G_inv = np.empty_like(G)
-        eye = np.eye(m)
-        for k in range(k_all):
-            try:
-                R = np.linalg.cholesky(G[k]).T
-            except np.linalg.LinAlgError:
-                continue
-            sv = np.linalg.svd(R, compute_uv=False)
-            if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
-                continue
-            Ri = solve_triangular(R, eye, check_finite=False)
-            self.G_inv[k] = Ri @ Ri.T
-            self.direct[k] = True
+        self.G_inv = np.empty((k_all, m, m))
+
+    def matrix(self, k: int, alpha_rel):
+        """``P_k = psi_bar_k^T`` of step ``k`` at its angles ``alpha_rel``, factoring the step on first sight."""
+        P = self.basis(alpha_rel)
+        if not self.factored[k]:
+            self._factor(k, P)
+        return P
+
+    def _factor(self, k: int, P):
+        from scipy.linalg.lapack import dtrtrs
+
+        self.factored[k] = True
+        try:
+            R = np.linalg.cholesky(P.T @ P).T
+        except np.linalg.LinAlgError:
+            return
+        sv = np.linalg.svd(R, compute_uv=False)
+        if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition:
+            return
+        # R^-1 from the triangular solve R X = I (LAPACK trtrs, as scipy's solve_triangular)
+        Ri, info = dtrtrs(R, np.eye(R.shape[0]), lower=0)
+        if info != 0:
+            return
+        self.G_inv[k] = Ri @ Ri.T
+        self.direct[k] = True
 
     def matches(self, alpha) -> bool:
         """Whether ``alpha`` is, sample for sample, the record these factors belong to."""
@@ -380,8 +396,9 @@ class AlphaBasisILC(LearningLaw):
         for k, (a_rel, e_win) in enumerate(windows):
             if self.remove_step_offset:
                 e_win = e_win - e_win.mean()
+            P = factors.matrix(k, a_rel)
             if factors.direct[k]:
-                th, r = csne_fit(self.basis(a_rel), e_win, factors.G_inv[k])
+                th, r = csne_fit(P, e_win, factors.G_inv[k])
                 rk, rr = m, float(np.sqrt(np.mean(r**2)))
             else:
                 th, rk, rr = fit_error(self.basis, a_rel, e_win, where=f"iteration {it}, step {k}")
