@@ -234,6 +234,15 @@ def test_split_compensation_eq_5_1():
     assert np.allclose(d1[g1], du[g1]) and not np.allclose(d2[g1], du[g1])
 
 
+def test_wrap_alpha_equals_mod_and_keeps_angles_already_within_a_step():
+    from ilcrun.controllers.waveform_enhancement import wrap_alpha
+
+    inside = np.linspace(0.0, TWO_PI, 1001)[:-1]
+    assert wrap_alpha(inside) is inside and np.array_equal(wrap_alpha(inside), np.mod(inside, TWO_PI))
+    for a in (np.linspace(0.0, TWO_PI, 1001), np.linspace(-7.0, 20.0, 999), np.array([TWO_PI]), np.array([])):
+        assert np.array_equal(wrap_alpha(a), np.mod(a, TWO_PI))
+
+
 def test_window_error_is_zero_at_each_step_start():
     _, a, _ = alpha_trajectory(3.0, 10_000.0, 4)
     e = 1e-7 * a + 1e-8 * np.sin(3 * a)

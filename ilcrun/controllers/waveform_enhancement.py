@@ -36,8 +36,15 @@ RESET_INTERVAL = {1: (4.0 * np.pi / 3.0, 5.0 * np.pi / 3.0), 2: (np.pi / 3.0, 2.
 
 
 def wrap_alpha(alpha):
-    """``alpha mod 2 pi`` in ``[0, 2 pi)``."""
-    return np.mod(np.asarray(alpha, dtype=float), TWO_PI)
+    """``alpha mod 2 pi`` in ``[0, 2 pi)``.
+
+    Angles already in ``[0, 2 pi)`` are their own remainder, so such an array is
+    returned as it is (not a copy), the usual case for the angles within a step.
+    """
+    a = np.asarray(alpha, dtype=float)
+    if a.size and a.min() >= 0.0 and a.max() < TWO_PI:
+        return a
+    return np.mod(a, TWO_PI)
 
 
 def reset_ramp(alpha_rel, group: int):
@@ -55,9 +62,10 @@ def split_compensation(u, alpha, u_at_alpha=None):
     it is used only where wrapping leaves ``alpha`` unchanged everywhere.
     Returns ``(s_comp1, s_comp2)`` in volts, same shape as ``alpha``.
     """
+    alpha = np.asarray(alpha, dtype=float)
     a = wrap_alpha(alpha)
     jump = float(np.asarray(u(np.array([TWO_PI])))[0] - np.asarray(u(np.array([0.0])))[0])
-    if u_at_alpha is not None and np.array_equal(a, np.asarray(alpha, dtype=float)):
+    if u_at_alpha is not None and (a is alpha or np.array_equal(a, alpha)):
         ua = np.asarray(u_at_alpha, dtype=float)
     else:
         ua = np.asarray(u(a), dtype=float)
