@@ -130,7 +130,10 @@ class DriveSchedule:
     """Turns a ``drive`` section into one :class:`~ilcrun.controllers.base.Task` per iteration.
 
     ``task.extras``: ``alpha`` [rad] and ``drive_hz`` [Hz] per sample, ``experiment``,
-    ``c_r_m_per_rad`` (0 for clamping), ``steps``.
+    ``c_r_m_per_rad`` (0 for clamping), ``steps``, and ``windows``: the split of
+    ``alpha`` into whole steps (:func:`~ilcrun.controllers.waveform_enhancement.step_windows`,
+    Assumption 2.2), made once per drive profile for the error, the metrics and the law
+    (its ``alpha_rel`` arrays are read-only, shared by the tasks of a profile).
     """
 
     def __init__(self, cfg: dict, rig):
@@ -173,8 +176,11 @@ class DriveSchedule:
             t, alpha, f = S.alpha_trajectory(prof, self.fs, n_steps)
             c_r_um = self.d["c_r_um_per_rad"] if self.walking else 0.0
             r_um = c_r_um * alpha
+            windows = step_windows(alpha)
+            for _, rel, _ in windows:
+                rel.flags.writeable = False
             extras = {"alpha": alpha, "drive_hz": f, "experiment": self.d["experiment"],
-                      "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps}
+                      "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows}
             self._cache[rid] = (t, r_um, self.rig.um_to_sensor(r_um), extras)
         t, r_um, r, extras = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid, extras=dict(extras))
@@ -195,9 +201,12 @@ class DriveSchedule:
     def error(self, task: Task, y) -> np.ndarray:
         """The per-step error of Definitions 1.1/1.2 with Assumption 2.1, in sensor units."""
         alpha = task.extras["alpha"]
+        windows = task.extras.get("windows")
+        if windows is None:
+            windows = step_windows(alpha)
         c_r = 1e6 * task.extras["c_r_m_per_rad"] * self.rig.sensor_gain_per_um
         e = np.full(alpha.size, np.nan)
-        for (sl, _, _), (_, ew) in zip(step_windows(alpha), tracking_error(y, alpha, float(c_r))):
+        for (sl, _, _), (_, ew) in zip(windows, tracking_error(y, alpha, float(c_r), windows)):
             e[sl] = ew
         if np.isnan(e).any():
             raise ValueError("the iteration does not consist of whole steps (Assumption 2.2)")

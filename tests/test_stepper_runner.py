@@ -195,3 +195,26 @@ def test_validate_refuses_too_many_basis_functions_too(cli):
     assert code == 2 and "only 20 samples" in err and len(err.strip().splitlines()) == 1
     code, out, _ = cli("validate", CONFIGS / "aarnoudse2019-walking-high.yaml")
     assert code == 0 and "valid" in out
+
+
+def test_drive_schedule_splits_each_profile_into_steps_once():
+    from ilcrun.controllers.waveform_enhancement import step_windows, trend_line_deviation, window_error
+    from ilcrun.drive import DriveSchedule
+
+    cfg = load_config(CONFIGS / "aarnoudse2019-walking-within.yaml")
+    rig = open_driver(load_profile("piezo-stepper")[0])
+    sched = DriveSchedule(cfg, rig)
+    t0, t1 = sched.task(0), sched.task(1)
+    assert t0.extras["windows"] is t1.extras["windows"]
+    alpha = t0.extras["alpha"]
+    ref = step_windows(alpha)
+    got = t0.extras["windows"]
+    assert len(got) == len(ref)
+    for (sl, rel, s0), (sl_r, rel_r, s0_r) in zip(got, ref):
+        assert sl == sl_r and s0 == s0_r and np.array_equal(rel, rel_r) and not rel.flags.writeable
+    y = np.random.default_rng(1).normal(size=alpha.size).cumsum()
+    for fn in (window_error, trend_line_deviation):
+        for (a1, v1), (a2, v2) in zip(fn(y, alpha, got), fn(y, alpha)):
+            assert np.array_equal(a1, a2) and np.array_equal(v1, v2)
+    bare = dataclasses.replace(t0, extras={k: v for k, v in t0.extras.items() if k != "windows"})
+    assert np.array_equal(sched.error(t0, y), sched.error(bare, y))

@@ -352,7 +352,8 @@ class AlphaBasisILC(LearningLaw):
         m = self.basis.n_basis
         fewest = None
         for task in tasks:
-            for k, (sl, rel, _) in enumerate(step_windows(task.extras["alpha"])):
+            split = task.extras.get("windows")
+            for k, (sl, rel, _) in enumerate(step_windows(task.extras["alpha"]) if split is None else split):
                 n = sl.stop - sl.start
                 if n < m:
                     f = float(np.max(np.abs(task.extras["drive_hz"][sl])))
@@ -385,7 +386,7 @@ class AlphaBasisILC(LearningLaw):
     def update(self, state, task: Task, record: Record, next_task: Task):
         alpha = np.asarray(task.extras["alpha"], dtype=float)
         e = task.extras.get("c_r_m_per_rad", 0.0) * alpha - self.to_m(record.y)
-        windows = window_error(e, alpha)
+        windows = window_error(e, alpha, task.extras.get("windows"))
         if not windows:
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")

@@ -166,13 +166,16 @@ class AlphaGridILC(LearningLaw):
                 "iteration": 0.0, "frac_exact": float("nan"), "frac_zoh": float("nan"),
                 "frac_interp": float("nan")}
 
-    def nominal_error(self, y, alpha, c_r: float | None = None):
-        """Per-step errors at the nominal points, averaged over steps, and rule counts."""
+    def nominal_error(self, y, alpha, c_r: float | None = None, windows=None):
+        """Per-step errors at the nominal points, averaged over steps, and rule counts.
+
+        ``windows``: the :func:`step_windows` of ``alpha`` when known (a task's ``extras``).
+        """
         c_r = self.c_r if c_r is None else float(c_r)
         y = np.asarray(y, dtype=float)
         a = np.asarray(alpha, dtype=float)
         errs, counts = [], np.zeros(3)
-        for sl, rel, start_rel in step_windows(a):
+        for sl, rel, start_rel in (step_windows(a) if windows is None else windows):
             s = sl.start
             if s == 0:
                 y0 = y[0]
@@ -193,7 +196,8 @@ class AlphaGridILC(LearningLaw):
     def update(self, state, task: Task, record: Record, next_task: Task):
         alpha = np.asarray(task.extras["alpha"], dtype=float)
         y = self.to_m(record.y)
-        e_bar, frac = self.nominal_error(y, alpha, task.extras.get("c_r_m_per_rad", self.c_r))
+        e_bar, frac = self.nominal_error(y, alpha, task.extras.get("c_r_m_per_rad", self.c_r),
+                                         task.extras.get("windows"))
         u_bar = self._apply(self.Q, state["u_bar"]) + self.beta * self._apply(self.L, e_bar)   # eq. 2.13
         u_ff, s1, s2 = self._command(u_bar, next_task)
         return {"u_bar": u_bar, "e_bar": e_bar, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,

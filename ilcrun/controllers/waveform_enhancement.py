@@ -115,32 +115,40 @@ def _value_at_start(x, alpha, sl, start_rel, k_alpha):
     return float((1.0 - w) * x[s - 1] + w * x[s])
 
 
-def window_error(e, alpha):
+def window_error(e, alpha, windows=None):
     """Per-step error windows re-zeroed at the start of each step (Assumption 2.1).
 
     ``e`` is ``y_d - y`` with a global reference (``c_r alpha`` or 0). Returns a
-    list of ``(alpha_rel, e_win)`` per complete step.
+    list of ``(alpha_rel, e_win)`` per complete step. ``windows``: the
+    :func:`step_windows` of ``alpha`` when the caller has them (a task's
+    ``extras["windows"]``), else they are found here.
     """
     e = np.asarray(e, dtype=float)
     a = np.asarray(alpha, dtype=float)
     out = []
-    for sl, rel, start_rel in step_windows(a):
+    for sl, rel, start_rel in (step_windows(a) if windows is None else windows):
         k_alpha = a[sl][0] - rel[0] + start_rel
         out.append((rel, e[sl] - _value_at_start(e, a, sl, start_rel, k_alpha)))
     return out
 
 
-def tracking_error(y, alpha, c_r: float = 0.0):
-    """Windows of ``e = c_r alpha - y`` re-zeroed per step; ``c_r = 0`` for clamping."""
+def tracking_error(y, alpha, c_r: float = 0.0, windows=None):
+    """Windows of ``e = c_r alpha - y`` re-zeroed per step; ``c_r = 0`` for clamping.
+
+    ``windows``: as in :func:`window_error`.
+    """
     a = np.asarray(alpha, dtype=float)
-    return window_error(c_r * a - np.asarray(y, dtype=float), a)
+    return window_error(c_r * a - np.asarray(y, dtype=float), a, windows)
 
 
-def trend_line_deviation(y, alpha):
-    """Per-step deviation of the position from its own least-squares line in alpha."""
+def trend_line_deviation(y, alpha, windows=None):
+    """Per-step deviation of the position from its own least-squares line in alpha.
+
+    ``windows``: as in :func:`window_error`.
+    """
     y = np.asarray(y, dtype=float)
     out = []
-    for sl, rel, _ in step_windows(alpha):
+    for sl, rel, _ in (step_windows(alpha) if windows is None else windows):
         A = np.column_stack((np.ones(rel.size), rel))
         coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
         out.append((rel, y[sl] - A @ coef))

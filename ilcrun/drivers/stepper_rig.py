@@ -171,5 +171,5 @@ class StepperRig(Driver):
     def extra_metrics(self, task, trial: Trial, e) -> dict:
         """RMS deviation of the position from a per-step least-squares trend line (section 5.1.1)."""
         y_um = self.sensor_to_um(trial.y)
-        dev = windows_rms(trend_line_deviation(y_um, task.extras["alpha"]))
+        dev = windows_rms(trend_line_deviation(y_um, task.extras["alpha"], task.extras.get("windows")))
         return {"trend_rms_um": dev, "trend_rms_counts": dev * self.sensor_gain_per_um}
