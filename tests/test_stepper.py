@@ -166,3 +166,25 @@ def test_compiled_play_and_relay_equal_the_numpy_forms():
     for on, off in ((-9.5, -20.5), (-20.5, -9.5)):
         got = contact_relay_jit.impl(v, on, off, np.empty(v.size, dtype=bool))
         assert np.array_equal(got, contact_relay_numpy(v, on, off))
+
+
+def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle():
+    from ilcrun.drivers.stepper import CHANNELS, periodic_interp_jit, periodic_interp_kernel, waveform_tables
+
+    third = np.pi / 3.0
+    special = np.array([0.0, -0.0, TWO_PI, -TWO_PI, 1e-300, -1e-20, np.nextafter(TWO_PI, 0.0), third, 2 * third,
+                        np.pi, 4 * third, 5 * third, 1e6, -1e6, 7 * np.pi, np.inf, -np.inf, np.nan])
+    rng = np.random.default_rng(3)
+    a = np.concatenate([special, rng.uniform(-50.0, 50.0, 3000), np.arange(3000) * (TWO_PI * 7.0 / 1e4),
+                        -np.arange(3000) * (TWO_PI * 3.0 / 1e4), np.array([0, 1, 2, 4, 5, 6]) * third + 6 * np.pi])
+    xp, fp = waveform_tables(StepperParams(clamp_v=(-140.0, 160.0), shear_v=(-120.0, 150.0)))
+    n_knots = np.array([x.size for x in xp])
+    XP, FP = np.zeros((4, 6)), np.zeros((4, 6))
+    for t, (x, f) in enumerate(zip(xp, fp)):
+        XP[t, :x.size], FP[t, :f.size] = x, f
+    with np.errstate(invalid="ignore"):
+        ref = [np.interp(np.mod(a, TWO_PI), x, f) for x, f in zip(xp, fp)]
+        py = periodic_interp_kernel(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
+    got = periodic_interp_jit.impl(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
+    for t in range(len(CHANNELS)):
+        assert np.array_equal(py[t], ref[t], equal_nan=True) and np.array_equal(got[t], ref[t], equal_nan=True)

@@ -153,24 +153,97 @@ class StepperParams:
         return self.step_um * 1e-6 / (1.2 * (hi - lo))
 
 
-def standard_waveforms(alpha, params: StepperParams | None = None):
-    """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
+def waveform_tables(params: StepperParams | None = None):
+    """Knots and voltages of the four standard waveforms of Fig. 1.3 on ``[0, 2 pi]``.
 
-    Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha).
+    Returns ``(xp, fp)``: one ``(knot angles, volts)`` pair per channel of
+    :data:`CHANNELS`, each the corners of a piecewise-linear, 2 pi-periodic waveform.
     """
     p = params or StepperParams()
-    a = np.mod(np.asarray(alpha, dtype=float), TWO_PI)
     cl, ch = p.clamp_v
     cm = 0.5 * (cl + ch)
     third = np.pi / 3.0
     knots = np.array([0, 1, 2, 4, 5, 6]) * third
-    clamp1 = np.interp(a, knots, [cm, ch, ch, cl, cl, cm])
-    clamp2 = np.interp(a, knots, [cm, cl, cl, ch, ch, cm])
     sl, sh = p.shear_v
     span = sh - sl
-    shear1 = np.interp(a, [0, 4 * third, 5 * third, TWO_PI], [sl + span / 5, sh, sl, sl + span / 5])
-    shear2 = np.interp(a, [0, third, 2 * third, TWO_PI], [sl + 4 * span / 5, sh, sl, sl + 4 * span / 5])
-    return {"clamp1": clamp1, "shear1": shear1, "clamp2": clamp2, "shear2": shear2}
+    xp = {"clamp1": knots, "clamp2": knots,
+          "shear1": np.array([0, 4 * third, 5 * third, TWO_PI]),
+          "shear2": np.array([0, third, 2 * third, TWO_PI])}
+    fp = {"clamp1": np.array([cm, ch, ch, cl, cl, cm]), "clamp2": np.array([cm, cl, cl, ch, ch, cm]),
+          "shear1": np.array([sl + span / 5, sh, sl, sl + span / 5]),
+          "shear2": np.array([sl + 4 * span / 5, sh, sl, sl + 4 * span / 5])}
+    return [xp[c] for c in CHANNELS], [fp[c] for c in CHANNELS]
+
+
+def standard_waveforms(alpha, params: StepperParams | None = None):
+    """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
+
+    Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha):
+    ``np.interp(np.mod(alpha, 2 pi), knots, volts)`` per channel
+    (:func:`waveform_tables`). Long records take the compiled
+    :func:`periodic_interp_kernel`, which wraps each angle once for all four channels
+    and gives the same numbers bit for bit.
+    """
+    xp, fp = waveform_tables(params)
+    alpha = np.asarray(alpha, dtype=float)
+    if periodic_interp_jit.wants_python(alpha.size):
+        a = np.mod(alpha, TWO_PI)
+        return {c: np.interp(a, x, f) for c, x, f in zip(CHANNELS, xp, fp)}
+    n_knots = np.array([x.size for x in xp], dtype=np.int64)
+    XP = np.zeros((len(xp), int(n_knots.max())))
+    FP = np.zeros_like(XP)
+    for t, (x, f) in enumerate(zip(xp, fp)):
+        XP[t, :x.size] = x
+        FP[t, :f.size] = f
+    out = periodic_interp_jit.impl(np.ascontiguousarray(alpha.reshape(-1)), TWO_PI, XP, FP, n_knots,
+                                   np.empty((len(xp), alpha.size)))
+    return {c: out[t].reshape(alpha.shape) for t, c in enumerate(CHANNELS)}
+
+
+def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
+    """``out[t, i] = np.interp(alpha[i] mod period, xp[t, :n_t], fp[t, :n_t])`` for every table ``t``.
+
+    The operations of numpy's ``interp`` (the interval by ``xp[j] <= x < xp[j+1]``,
+    starting from the previous sample's interval; a sample on a knot takes its value;
+    the slope ``(fp[j+1] - fp[j]) / (xp[j+1] - xp[j])`` times ``x - xp[j]`` plus
+    ``fp[j]``; the end values outside) and of ``np.mod`` (the floored remainder),
+    for increasing knots; compiled by :data:`periodic_interp_jit`.
+    """
+    x = np.empty(alpha.size)
+    for i in range(alpha.size):
+        x[i] = alpha[i] % period
+    for t in range(n_knots.size):
+        n = n_knots[t]
+        slope = np.zeros(n)
+        for j in range(n - 1):
+            slope[j] = (fp[t, j + 1] - fp[t, j]) / (xp[t, j + 1] - xp[t, j])
+        j = 0
+        for i in range(x.size):
+            xi = x[i]
+            if xi != xi:
+                out[t, i] = xi
+            elif xi < xp[t, 0]:
+                out[t, i] = fp[t, 0]
+            elif xi >= xp[t, n - 1]:
+                out[t, i] = fp[t, n - 1]
+            else:
+                if not (xp[t, j] <= xi and xi < xp[t, j + 1]):
+                    j = 0
+                    while xp[t, j + 1] <= xi:
+                        j += 1
+                if xp[t, j] == xi:
+                    out[t, i] = fp[t, j]
+                else:
+                    v = slope[j] * (xi - xp[t, j]) + fp[t, j]
+                    if v != v:
+                        v = slope[j] * (xi - xp[t, j + 1]) + fp[t, j + 1]
+                        if v != v and fp[t, j] == fp[t, j + 1]:
+                            v = fp[t, j]
+                    out[t, i] = v
+    return out
+
+
+periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy")  # increasing knots: no zero division
 
 
 def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None):
