@@ -188,3 +188,17 @@ def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle():
     got = periodic_interp_jit.impl(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
     for t in range(len(CHANNELS)):
         assert np.array_equal(py[t], ref[t], equal_nan=True) and np.array_equal(got[t], ref[t], equal_nan=True)
+
+
+def test_compiled_angle_offsets_equal_the_numpy_wrap():
+    from ilcrun.drivers.stepper import _wrap_pm_pi, angle_offsets_jit, angle_offsets_kernel
+
+    rng = np.random.default_rng(4)
+    a = np.concatenate([np.array([0.0, -0.0, np.pi, -np.pi, TWO_PI, 1e6, np.inf, np.nan]),
+                        rng.uniform(-60.0, 60.0, 4000), np.arange(4000) * (TWO_PI * 9.0 / 1e4)])
+    c = np.array(list(contact_events().values()) + [0.0, np.pi])
+    with np.errstate(invalid="ignore"):
+        ref = np.array([_wrap_pm_pi(a - ck) for ck in c])
+        py = angle_offsets_kernel(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+    got = angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+    assert np.array_equal(py, ref, equal_nan=True) and np.array_equal(got, ref, equal_nan=True)

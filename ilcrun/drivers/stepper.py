@@ -389,6 +389,31 @@ def _wrap_pm_pi(x):
     return np.mod(x + np.pi, TWO_PI) - np.pi
 
 
+def angle_offsets(alpha, centres):
+    """``wrap(alpha - c_k)`` to ``[-pi, pi)`` for each angle ``c_k`` of ``centres``: shape ``(K, N)``.
+
+    ``np.mod(alpha - c_k + pi, 2 pi) - pi``; long records take the compiled
+    :func:`angle_offsets_kernel` (the same operations, the same bits).
+    """
+    a = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
+    c = np.ascontiguousarray(centres, dtype=float).reshape(-1)
+    if angle_offsets_jit.wants_python(a.size):
+        return np.array([_wrap_pm_pi(a - ck) for ck in c]).reshape(c.size, a.size)
+    return angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+
+
+def angle_offsets_kernel(a, centres, half_period, period, out):
+    """``out[k, i] = ((a[i] - centres[k]) + half_period) mod period - half_period`` (floored remainder)."""
+    for k in range(centres.size):
+        ck = centres[k]
+        for i in range(a.size):
+            out[k, i] = ((a[i] - ck) + half_period) % period - half_period
+    return out
+
+
+angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy")  # period > 0: no zero division
+
+
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
@@ -404,8 +429,9 @@ class PiezoStepper:
         Shared by :meth:`tilt_disturbance` and :meth:`slip_modulation` (``offsets=``), which
         otherwise each compute the ones they need.
         """
-        a = np.asarray(alpha, dtype=float)
-        return {name: _wrap_pm_pi(a - ev) for name, ev in self._events.items()}
+        names = list(self._events)
+        x = angle_offsets(alpha, [self._events[n] for n in names])
+        return dict(zip(names, x))
 
     def tilt_disturbance(self, alpha, direction: int = 1, offsets=None):
         """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``.
