@@ -307,3 +307,23 @@ def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
         assert abs(np.sqrt(np.mean(r**2)) - rr) <= 1e-9 * rr
     law = AlphaBasisILC(b)
     assert law.step_factors(alpha, windows) is law.step_factors(alpha.copy(), windows)
+
+
+def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
+    from ilcrun.controllers.waveform_enhancement import trend_line_deviation
+
+    rng = np.random.default_rng(5)
+    for profile, n_steps in ((1.0, 2), (7.0, 12), (TABLE_5_1[1], 9), (-3.0, 5)):
+        _, a, _ = alpha_trajectory(profile, 10_000.0, n_steps)
+        y = 3e-7 * a + 1e-8 * np.sin(5 * a) + rng.normal(0.0, 1e-9, a.size) + 1e-3
+        got = trend_line_deviation(y, a)
+        ref = []
+        for sl, rel, _ in step_windows(a):
+            A = np.column_stack((np.ones(rel.size), rel))
+            coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
+            ref.append((rel, y[sl] - A @ coef))
+        assert len(got) == len(ref)
+        for (a1, d1), (a2, d2) in zip(got, ref):
+            assert np.array_equal(a1, a2)
+            assert np.max(np.abs(d1 - d2)) <= 1e-9 * np.sqrt(np.mean(d2**2))
+    assert trend_line_deviation(np.zeros(1), np.zeros(1)) == []

@@ -142,17 +142,27 @@ def tracking_error(y, alpha, c_r: float = 0.0, windows=None):
 
 
 def trend_line_deviation(y, alpha, windows=None):
-    """Per-step deviation of the position from its own least-squares line in alpha.
+    """Per-step deviation of the position from its own least-squares line in alpha (sections 5.2.1, 5.3.1).
 
-    ``windows``: as in :func:`window_error`.
+    The straight line fitted to each step in closed form on the centred data:
+    slope ``b = sum (a - a_mean)(y - y_mean) / sum (a - a_mean)^2``, deviation
+    ``(y - y_mean) - b (a - a_mean)`` (``b = 0`` for a step without spread in
+    ``a``), for all steps at once. ``windows``: as in :func:`window_error`.
     """
     y = np.asarray(y, dtype=float)
-    out = []
-    for sl, rel, _ in (step_windows(alpha) if windows is None else windows):
-        A = np.column_stack((np.ones(rel.size), rel))
-        coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
-        out.append((rel, y[sl] - A @ coef))
-    return out
+    wins = step_windows(alpha) if windows is None else windows
+    if not wins:
+        return []
+    n = np.array([rel.size for _, rel, _ in wins])
+    starts = np.concatenate(([0], np.cumsum(n)[:-1]))
+    a = np.concatenate([rel for _, rel, _ in wins])
+    v = np.concatenate([y[sl] for sl, _, _ in wins])
+    a_c = a - np.repeat(np.add.reduceat(a, starts) / n, n)
+    v_c = v - np.repeat(np.add.reduceat(v, starts) / n, n)
+    s_aa = np.add.reduceat(a_c * a_c, starts)
+    slope = np.divide(np.add.reduceat(a_c * v_c, starts), s_aa, out=np.zeros(n.size), where=s_aa > 0)
+    dev = v_c - np.repeat(slope, n) * a_c
+    return [(rel, d) for (_, rel, _), d in zip(wins, np.split(dev, starts[1:]))]
 
 
 def windows_rms(windows) -> float:
