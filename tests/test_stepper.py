@@ -202,3 +202,20 @@ def test_compiled_angle_offsets_equal_the_numpy_wrap():
         py = angle_offsets_kernel(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
     got = angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
     assert np.array_equal(py, ref, equal_nan=True) and np.array_equal(got, ref, equal_nan=True)
+
+
+def test_compiled_mover_position_equals_the_numpy_form():
+    from ilcrun.drivers.stepper import mover_position_jit, mover_position_kernel
+
+    rng = np.random.default_rng(6)
+    n = 5000
+    c1, c2 = rng.random(n) < 0.7, rng.random(n) < 0.6
+    dh1, dh2 = rng.normal(0.0, 1.0, n), rng.normal(0.0, 1.0, n)
+    gain, d = 6e-9 * (1.0 + 0.1 * rng.random(n)), 1e-7 * np.sin(np.arange(n) / 30.0) + 1e-8
+    n_on = c1.astype(float) + c2.astype(float)
+    w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+    w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+    ref = np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
+    py = mover_position_kernel(c1, c2, dh1, dh2, gain, d, np.empty(n))
+    got = mover_position_jit.impl(c1, c2, dh1, dh2, gain, d, np.empty(n))
+    assert np.array_equal(py, ref) and np.array_equal(got, ref)

@@ -414,6 +414,45 @@ def angle_offsets_kernel(a, centres, half_period, period, out):
 angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy")  # period > 0: no zero division
 
 
+def mover_position(c1, c2, dh1, dh2, gain, d):
+    """Mover position [m] from the contacts, the shear increments and the angle terms (section 1.1).
+
+    Each sample the mover follows the mean increment of the engaged shear groups
+    (weights ``w_g = c_g / (c_1 + c_2)``, 0 with no contact) times the shear gain, and
+    the tilt ``d`` relative to its first sample:
+    ``y = cumsum(gain (w_1 dh_1 + w_2 dh_2)) + d - d[0]``. Long records take the
+    compiled :func:`mover_position_kernel` (the same operations in the same order).
+    """
+    c1 = np.ascontiguousarray(c1, dtype=np.bool_)
+    c2 = np.ascontiguousarray(c2, dtype=np.bool_)
+    if c1.size == 0 or mover_position_jit.wants_python(c1.size):
+        n_on = c1.astype(float) + c2.astype(float)
+        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        return np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
+    arrays = (np.ascontiguousarray(x, dtype=float) for x in (dh1, dh2, gain, d))
+    return mover_position_jit.impl(c1, c2, *arrays, np.empty(c1.size))
+
+
+def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
+    """:func:`mover_position` sample by sample (compiled by :data:`mover_position_jit`)."""
+    acc = 0.0
+    d0 = d[0]
+    for i in range(c1.size):
+        f1 = 1.0 if c1[i] else 0.0
+        f2 = 1.0 if c2[i] else 0.0
+        n_on = f1 + f2
+        w1 = f1 / n_on if n_on > 0 else 0.0
+        w2 = f2 / n_on if n_on > 0 else 0.0
+        x = gain[i] * (w1 * dh1[i] + w2 * dh2[i])
+        acc = x if i == 0 else acc + x
+        out[i] = (acc + d[i]) - d0
+    return out
+
+
+mover_position_jit = compiled(mover_position_kernel)
+
+
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
@@ -549,14 +588,10 @@ class PiezoStepper:
 
         c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
         c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
-        n_on = c1.astype(float) + c2.astype(float)
-        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
-        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
         dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
         dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
         gain, d = self.angle_terms(a, f)
-        y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
-        y = y_shear + d - d[0]
+        y = mover_position(c1, c2, dh1, dh2, gain, d)
         if p.noise_nm > 0:
             y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
         if p.encoder_resolution_nm > 0:
