@@ -180,8 +180,8 @@ class StepFactors:
     a record is that one. Raises :class:`RankDeficientBasisError` for a step with fewer
     samples than functions.
 
-    A step is factored the first time :meth:`matrix` samples its basis matrix, so the
-    factors and the fit of a new record use the same ``P_k`` while it is in cache;
+    A step is factored the first time :meth:`matrix` samples its basis matrix for a
+    fit, so a new record samples each ``P_k`` once for both its factors and its fit;
     ``factored[k]`` says which steps are, ``direct[k]`` which of them take
     :func:`csne_fit` with ``G_inv[k]``.
     """
