@@ -234,6 +234,15 @@ def test_split_compensation_eq_5_1():
     assert np.allclose(d1[g1], du[g1]) and not np.allclose(d2[g1], du[g1])
 
 
+def test_wrap_alpha_equals_mod_and_keeps_angles_already_within_a_step():
+    from ilcrun.controllers.waveform_enhancement import wrap_alpha
+
+    inside = np.linspace(0.0, TWO_PI, 1001)[:-1]
+    assert wrap_alpha(inside) is inside and np.array_equal(wrap_alpha(inside), np.mod(inside, TWO_PI))
+    for a in (np.linspace(0.0, TWO_PI, 1001), np.linspace(-7.0, 20.0, 999), np.array([TWO_PI]), np.array([])):
+        assert np.array_equal(wrap_alpha(a), np.mod(a, TWO_PI))
+
+
 def test_window_error_is_zero_at_each_step_start():
     _, a, _ = alpha_trajectory(3.0, 10_000.0, 4)
     e = 1e-7 * a + 1e-8 * np.sin(3 * a)
@@ -287,12 +296,34 @@ def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
     e = 1e-7 * np.sign(np.sin(alpha)) + rng.normal(0, 1e-9, alpha.size)
     windows = window_error(e, alpha)
     f = StepFactors(b, alpha, windows)
-    assert f.direct.all() and f.matches(alpha) and not f.matches(alpha[:-1])
+    assert not f.factored.any() and f.matches(alpha) and not f.matches(alpha[:-1])
     for k, (a, ew) in enumerate(windows):
         ref, rank, rr = fit_error(b, a, ew)
-        th, r = csne_fit(b(a), ew, f.G_inv[k])
+        P = f.matrix(k, a)
+        assert f.factored[k] and f.direct[k] and np.array_equal(P, b(a))
+        th, r = csne_fit(P, ew, f.G_inv[k])
         assert rank == 30
         assert np.max(np.abs(th - ref)) <= 1e-9 * np.max(np.abs(ref))
         assert abs(np.sqrt(np.mean(r**2)) - rr) <= 1e-9 * rr
     law = AlphaBasisILC(b)
     assert law.step_factors(alpha, windows) is law.step_factors(alpha.copy(), windows)
+
+
+def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
+    from ilcrun.controllers.waveform_enhancement import trend_line_deviation
+
+    rng = np.random.default_rng(5)
+    for profile, n_steps in ((1.0, 2), (7.0, 12), (TABLE_5_1[1], 9), (-3.0, 5)):
+        _, a, _ = alpha_trajectory(profile, 10_000.0, n_steps)
+        y = 3e-7 * a + 1e-8 * np.sin(5 * a) + rng.normal(0.0, 1e-9, a.size) + 1e-3
+        got = trend_line_deviation(y, a)
+        ref = []
+        for sl, rel, _ in step_windows(a):
+            A = np.column_stack((np.ones(rel.size), rel))
+            coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
+            ref.append((rel, y[sl] - A @ coef))
+        assert len(got) == len(ref)
+        for (a1, d1), (a2, d2) in zip(got, ref):
+            assert np.array_equal(a1, a2)
+            assert np.max(np.abs(d1 - d2)) <= 1e-9 * np.sqrt(np.mean(d2**2))
+    assert trend_line_deviation(np.zeros(1), np.zeros(1)) == []

@@ -36,8 +36,15 @@ RESET_INTERVAL = {1: (4.0 * np.pi / 3.0, 5.0 * np.pi / 3.0), 2: (np.pi / 3.0, 2.
 
 
 def wrap_alpha(alpha):
-    """``alpha mod 2 pi`` in ``[0, 2 pi)``."""
-    return np.mod(np.asarray(alpha, dtype=float), TWO_PI)
+    """``alpha mod 2 pi`` in ``[0, 2 pi)``.
+
+    Angles already in ``[0, 2 pi)`` are their own remainder, so such an array is
+    returned as it is (not a copy), the usual case for the angles within a step.
+    """
+    a = np.asarray(alpha, dtype=float)
+    if a.size and a.min() >= 0.0 and a.max() < TWO_PI:
+        return a
+    return np.mod(a, TWO_PI)
 
 
 def reset_ramp(alpha_rel, group: int):
@@ -55,9 +62,10 @@ def split_compensation(u, alpha, u_at_alpha=None):
     it is used only where wrapping leaves ``alpha`` unchanged everywhere.
     Returns ``(s_comp1, s_comp2)`` in volts, same shape as ``alpha``.
     """
+    alpha = np.asarray(alpha, dtype=float)
     a = wrap_alpha(alpha)
     jump = float(np.asarray(u(np.array([TWO_PI])))[0] - np.asarray(u(np.array([0.0])))[0])
-    if u_at_alpha is not None and np.array_equal(a, np.asarray(alpha, dtype=float)):
+    if u_at_alpha is not None and (a is alpha or np.array_equal(a, alpha)):
         ua = np.asarray(u_at_alpha, dtype=float)
     else:
         ua = np.asarray(u(a), dtype=float)
@@ -107,36 +115,54 @@ def _value_at_start(x, alpha, sl, start_rel, k_alpha):
     return float((1.0 - w) * x[s - 1] + w * x[s])
 
 
-def window_error(e, alpha):
+def window_error(e, alpha, windows=None):
     """Per-step error windows re-zeroed at the start of each step (Assumption 2.1).
 
     ``e`` is ``y_d - y`` with a global reference (``c_r alpha`` or 0). Returns a
-    list of ``(alpha_rel, e_win)`` per complete step.
+    list of ``(alpha_rel, e_win)`` per complete step. ``windows``: the
+    :func:`step_windows` of ``alpha`` when the caller has them (a task's
+    ``extras["windows"]``), else they are found here.
     """
     e = np.asarray(e, dtype=float)
     a = np.asarray(alpha, dtype=float)
     out = []
-    for sl, rel, start_rel in step_windows(a):
+    for sl, rel, start_rel in (step_windows(a) if windows is None else windows):
         k_alpha = a[sl][0] - rel[0] + start_rel
         out.append((rel, e[sl] - _value_at_start(e, a, sl, start_rel, k_alpha)))
     return out
 
 
-def tracking_error(y, alpha, c_r: float = 0.0):
-    """Windows of ``e = c_r alpha - y`` re-zeroed per step; ``c_r = 0`` for clamping."""
+def tracking_error(y, alpha, c_r: float = 0.0, windows=None):
+    """Windows of ``e = c_r alpha - y`` re-zeroed per step; ``c_r = 0`` for clamping.
+
+    ``windows``: as in :func:`window_error`.
+    """
     a = np.asarray(alpha, dtype=float)
-    return window_error(c_r * a - np.asarray(y, dtype=float), a)
+    return window_error(c_r * a - np.asarray(y, dtype=float), a, windows)
 
 
-def trend_line_deviation(y, alpha):
-    """Per-step deviation of the position from its own least-squares line in alpha."""
+def trend_line_deviation(y, alpha, windows=None):
+    """Per-step deviation of the position from its own least-squares line in alpha (sections 5.2.1, 5.3.1).
+
+    The straight line fitted to each step in closed form on the centred data:
+    slope ``b = sum (a - a_mean)(y - y_mean) / sum (a - a_mean)^2``, deviation
+    ``(y - y_mean) - b (a - a_mean)`` (``b = 0`` for a step without spread in
+    ``a``), for all steps at once. ``windows``: as in :func:`window_error`.
+    """
     y = np.asarray(y, dtype=float)
-    out = []
-    for sl, rel, _ in step_windows(alpha):
-        A = np.column_stack((np.ones(rel.size), rel))
-        coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
-        out.append((rel, y[sl] - A @ coef))
-    return out
+    wins = step_windows(alpha) if windows is None else windows
+    if not wins:
+        return []
+    n = np.array([rel.size for _, rel, _ in wins])
+    starts = np.concatenate(([0], np.cumsum(n)[:-1]))
+    a = np.concatenate([rel for _, rel, _ in wins])
+    v = np.concatenate([y[sl] for sl, _, _ in wins])
+    a_c = a - np.repeat(np.add.reduceat(a, starts) / n, n)
+    v_c = v - np.repeat(np.add.reduceat(v, starts) / n, n)
+    s_aa = np.add.reduceat(a_c * a_c, starts)
+    slope = np.divide(np.add.reduceat(a_c * v_c, starts), s_aa, out=np.zeros(n.size), where=s_aa > 0)
+    dev = v_c - np.repeat(slope, n) * a_c
+    return [(rel, d) for (_, rel, _), d in zip(wins, np.split(dev, starts[1:]))]
 
 
 def windows_rms(windows) -> float:

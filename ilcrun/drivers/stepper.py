@@ -153,24 +153,97 @@ class StepperParams:
         return self.step_um * 1e-6 / (1.2 * (hi - lo))
 
 
-def standard_waveforms(alpha, params: StepperParams | None = None):
-    """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
+def waveform_tables(params: StepperParams | None = None):
+    """Knots and voltages of the four standard waveforms of Fig. 1.3 on ``[0, 2 pi]``.
 
-    Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha).
+    Returns ``(xp, fp)``: one ``(knot angles, volts)`` pair per channel of
+    :data:`CHANNELS`, each the corners of a piecewise-linear, 2 pi-periodic waveform.
     """
     p = params or StepperParams()
-    a = np.mod(np.asarray(alpha, dtype=float), TWO_PI)
     cl, ch = p.clamp_v
     cm = 0.5 * (cl + ch)
     third = np.pi / 3.0
     knots = np.array([0, 1, 2, 4, 5, 6]) * third
-    clamp1 = np.interp(a, knots, [cm, ch, ch, cl, cl, cm])
-    clamp2 = np.interp(a, knots, [cm, cl, cl, ch, ch, cm])
     sl, sh = p.shear_v
     span = sh - sl
-    shear1 = np.interp(a, [0, 4 * third, 5 * third, TWO_PI], [sl + span / 5, sh, sl, sl + span / 5])
-    shear2 = np.interp(a, [0, third, 2 * third, TWO_PI], [sl + 4 * span / 5, sh, sl, sl + 4 * span / 5])
-    return {"clamp1": clamp1, "shear1": shear1, "clamp2": clamp2, "shear2": shear2}
+    xp = {"clamp1": knots, "clamp2": knots,
+          "shear1": np.array([0, 4 * third, 5 * third, TWO_PI]),
+          "shear2": np.array([0, third, 2 * third, TWO_PI])}
+    fp = {"clamp1": np.array([cm, ch, ch, cl, cl, cm]), "clamp2": np.array([cm, cl, cl, ch, ch, cm]),
+          "shear1": np.array([sl + span / 5, sh, sl, sl + span / 5]),
+          "shear2": np.array([sl + 4 * span / 5, sh, sl, sl + 4 * span / 5])}
+    return [xp[c] for c in CHANNELS], [fp[c] for c in CHANNELS]
+
+
+def standard_waveforms(alpha, params: StepperParams | None = None):
+    """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
+
+    Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha):
+    ``np.interp(np.mod(alpha, 2 pi), knots, volts)`` per channel
+    (:func:`waveform_tables`). Long records take the compiled
+    :func:`periodic_interp_kernel`, which wraps each angle once for all four channels
+    and gives the same numbers bit for bit.
+    """
+    xp, fp = waveform_tables(params)
+    alpha = np.asarray(alpha, dtype=float)
+    if periodic_interp_jit.wants_python(alpha.size):
+        a = np.mod(alpha, TWO_PI)
+        return {c: np.interp(a, x, f) for c, x, f in zip(CHANNELS, xp, fp)}
+    n_knots = np.array([x.size for x in xp], dtype=np.int64)
+    XP = np.zeros((len(xp), int(n_knots.max())))
+    FP = np.zeros_like(XP)
+    for t, (x, f) in enumerate(zip(xp, fp)):
+        XP[t, :x.size] = x
+        FP[t, :f.size] = f
+    out = periodic_interp_jit.impl(np.ascontiguousarray(alpha.reshape(-1)), TWO_PI, XP, FP, n_knots,
+                                   np.empty((len(xp), alpha.size)))
+    return {c: out[t].reshape(alpha.shape) for t, c in enumerate(CHANNELS)}
+
+
+def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
+    """``out[t, i] = np.interp(alpha[i] mod period, xp[t, :n_t], fp[t, :n_t])`` for every table ``t``.
+
+    The operations of numpy's ``interp`` (the interval by ``xp[j] <= x < xp[j+1]``,
+    starting from the previous sample's interval; a sample on a knot takes its value;
+    the slope ``(fp[j+1] - fp[j]) / (xp[j+1] - xp[j])`` times ``x - xp[j]`` plus
+    ``fp[j]``; the end values outside) and of ``np.mod`` (the floored remainder),
+    for increasing knots; compiled by :data:`periodic_interp_jit`.
+    """
+    x = np.empty(alpha.size)
+    for i in range(alpha.size):
+        x[i] = alpha[i] % period
+    for t in range(n_knots.size):
+        n = n_knots[t]
+        slope = np.zeros(n)
+        for j in range(n - 1):
+            slope[j] = (fp[t, j + 1] - fp[t, j]) / (xp[t, j + 1] - xp[t, j])
+        j = 0
+        for i in range(x.size):
+            xi = x[i]
+            if xi != xi:
+                out[t, i] = xi
+            elif xi < xp[t, 0]:
+                out[t, i] = fp[t, 0]
+            elif xi >= xp[t, n - 1]:
+                out[t, i] = fp[t, n - 1]
+            else:
+                if not (xp[t, j] <= xi and xi < xp[t, j + 1]):
+                    j = 0
+                    while xp[t, j + 1] <= xi:
+                        j += 1
+                if xp[t, j] == xi:
+                    out[t, i] = fp[t, j]
+                else:
+                    v = slope[j] * (xi - xp[t, j]) + fp[t, j]
+                    if v != v:
+                        v = slope[j] * (xi - xp[t, j + 1]) + fp[t, j + 1]
+                        if v != v and fp[t, j] == fp[t, j + 1]:
+                            v = fp[t, j]
+                    out[t, i] = v
+    return out
+
+
+periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy")  # increasing knots: no zero division
 
 
 def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None):
@@ -316,6 +389,70 @@ def _wrap_pm_pi(x):
     return np.mod(x + np.pi, TWO_PI) - np.pi
 
 
+def angle_offsets(alpha, centres):
+    """``wrap(alpha - c_k)`` to ``[-pi, pi)`` for each angle ``c_k`` of ``centres``: shape ``(K, N)``.
+
+    ``np.mod(alpha - c_k + pi, 2 pi) - pi``; long records take the compiled
+    :func:`angle_offsets_kernel` (the same operations, the same bits).
+    """
+    a = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
+    c = np.ascontiguousarray(centres, dtype=float).reshape(-1)
+    if angle_offsets_jit.wants_python(a.size):
+        return np.array([_wrap_pm_pi(a - ck) for ck in c]).reshape(c.size, a.size)
+    return angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+
+
+def angle_offsets_kernel(a, centres, half_period, period, out):
+    """``out[k, i] = ((a[i] - centres[k]) + half_period) mod period - half_period`` (floored remainder)."""
+    for k in range(centres.size):
+        ck = centres[k]
+        for i in range(a.size):
+            out[k, i] = ((a[i] - ck) + half_period) % period - half_period
+    return out
+
+
+angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy")  # period > 0: no zero division
+
+
+def mover_position(c1, c2, dh1, dh2, gain, d):
+    """Mover position [m] from the contacts, the shear increments and the angle terms (section 1.1).
+
+    Each sample the mover follows the mean increment of the engaged shear groups
+    (weights ``w_g = c_g / (c_1 + c_2)``, 0 with no contact) times the shear gain, and
+    the tilt ``d`` relative to its first sample:
+    ``y = cumsum(gain (w_1 dh_1 + w_2 dh_2)) + d - d[0]``. Long records take the
+    compiled :func:`mover_position_kernel` (the same operations in the same order).
+    """
+    c1 = np.ascontiguousarray(c1, dtype=np.bool_)
+    c2 = np.ascontiguousarray(c2, dtype=np.bool_)
+    if c1.size == 0 or mover_position_jit.wants_python(c1.size):
+        n_on = c1.astype(float) + c2.astype(float)
+        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
+        return np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
+    arrays = (np.ascontiguousarray(x, dtype=float) for x in (dh1, dh2, gain, d))
+    return mover_position_jit.impl(c1, c2, *arrays, np.empty(c1.size))
+
+
+def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
+    """:func:`mover_position` sample by sample (compiled by :data:`mover_position_jit`)."""
+    acc = 0.0
+    d0 = d[0]
+    for i in range(c1.size):
+        f1 = 1.0 if c1[i] else 0.0
+        f2 = 1.0 if c2[i] else 0.0
+        n_on = f1 + f2
+        w1 = f1 / n_on if n_on > 0 else 0.0
+        w2 = f2 / n_on if n_on > 0 else 0.0
+        x = gain[i] * (w1 * dh1[i] + w2 * dh2[i])
+        acc = x if i == 0 else acc + x
+        out[i] = (acc + d[i]) - d0
+    return out
+
+
+mover_position_jit = compiled(mover_position_kernel)
+
+
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
@@ -331,8 +468,9 @@ class PiezoStepper:
         Shared by :meth:`tilt_disturbance` and :meth:`slip_modulation` (``offsets=``), which
         otherwise each compute the ones they need.
         """
-        a = np.asarray(alpha, dtype=float)
-        return {name: _wrap_pm_pi(a - ev) for name, ev in self._events.items()}
+        names = list(self._events)
+        x = angle_offsets(alpha, [self._events[n] for n in names])
+        return dict(zip(names, x))
 
     def tilt_disturbance(self, alpha, direction: int = 1, offsets=None):
         """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``.
@@ -450,14 +588,10 @@ class PiezoStepper:
 
         c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
         c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
-        n_on = c1.astype(float) + c2.astype(float)
-        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
-        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
         dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
         dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
         gain, d = self.angle_terms(a, f)
-        y_shear = np.cumsum(gain * (w1 * dh1 + w2 * dh2))
-        y = y_shear + d - d[0]
+        y = mover_position(c1, c2, dh1, dh2, gain, d)
         if p.noise_nm > 0:
             y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
         if p.encoder_resolution_nm > 0:
