@@ -109,7 +109,7 @@ def _kill_chain(out, moments, reference):
         started = out.exists()
         proc = _resume_proc(out) if started else _start(out, "iterations=30")
         _wait_files(proc, out, k)
-        time.sleep(frac * 0.03)                      # somewhere inside the next iteration (about 25 ms)
+        time.sleep(frac * 0.005)                     # somewhere inside the next iteration (a few ms)
         proc.send_signal(signal.SIGKILL)
         proc.communicate()
         if not out.exists():                         # killed before the run had started
@@ -235,7 +235,7 @@ def test_resume_writes_nothing_but_iterations_into_the_run(tmp_path, reference):
 
 def test_one_ctrl_c_finishes_the_iteration(tmp_path):
     out = tmp_path / "c1.h5"
-    proc = _start(out, "iterations=2000")
+    proc = _start(out, "iterations=100000")
     assert _wait_files(proc, out, 3)
     proc.send_signal(signal.SIGINT)
     stdout, err = proc.communicate(timeout=120)
@@ -276,7 +276,7 @@ def test_inspect_and_open_run_on_a_live_run(tmp_path, cli):
     import json
 
     out = tmp_path / "live.h5"
-    proc = _start(out, "iterations=2000")
+    proc = _start(out, "iterations=100000")
     try:
         assert _wait_files(proc, out, 4)
         run = open_run(out)
