@@ -41,7 +41,9 @@ def _worker_init():
 def run_point(task: dict) -> dict:
     """Run one point (in whatever process executes it) and return its summary row."""
     from ilcrun.runner import run_experiment
+    from ilcrun.sweep._timeline import mark
 
+    mark(f"point {task['name']} start")
     t0 = time.perf_counter()
     row: dict = {}
     hook = task.get("hook")
@@ -56,6 +58,7 @@ def run_point(task: dict) -> dict:
         row = _partial_row(task) | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     row["wall_s"] = round(time.perf_counter() - t0, 3)
     row["pid"] = os.getpid()
+    mark(f"point {task['name']} end")
     return row
 
 
@@ -380,6 +383,9 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         for r in summary.rows:
             _apply_checks(sweep, r)
     summary.write()
+    from ilcrun.sweep._timeline import mark
+
+    mark("final summary written")
     failures = [(r, r["_check_failed"]) for r in summary.rows if r.get("_check_failed")] if check else []
     for r in summary.rows:
         r.pop("_check_failed", None)
@@ -468,7 +474,10 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
+    from ilcrun.sweep._timeline import mark
+
     queue = deque(todo)
+    mark("pool start")
     pool = _pool(jobs, method)
     running: dict = {}
     try:
@@ -530,7 +539,9 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
         _kill_pool(pool)
         raise
     finally:
+        mark("pool shutdown")
         pool.shutdown(wait=True, cancel_futures=True)
+        mark("pool shut down")
 
 
 def _dask_client(executor, address):

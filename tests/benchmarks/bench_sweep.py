@@ -56,18 +56,46 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def run(spec: Path, out: Path, jobs: int, method: str | None) -> tuple[float, float]:
+def run(spec: Path, out: Path, jobs: int, method: str | None, timeline: Path | None = None) -> tuple[float, float]:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if method:
         env["ILCRUN_SWEEP_START_METHOD"] = method
+    if timeline is not None:
+        env["ILCRUN_TIMELINE"] = str(timeline)
     c0 = _children_cpu()
     t0 = time.perf_counter()
+    w0 = time.time()
     r = subprocess.run([sys.executable, "-m", "ilcrun", "sweep", str(spec), "--jobs", str(jobs), "--out", str(out),
                         "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
     if r.returncode != 0:
         sys.exit(f"sweep failed (exit {r.returncode}): {r.stderr.strip()}")
+    if timeline is not None:
+        show_timeline(timeline, w0, dt)
     return dt, _children_cpu() - c0
+
+
+def show_timeline(path: Path, w0: float, wall: float):
+    """Print the events of one sweep (see ilcrun/sweep/_timeline.py) in seconds from its start."""
+    pids: dict = {}
+    points: dict = {}
+    for line in path.read_text().splitlines():
+        t, pid, event = line.split(" ", 2)
+        who = pids.setdefault(pid, f"p{len(pids)}")
+        t = float(t) - w0
+        if event.startswith("point "):
+            name, what = event[6:].rsplit(" ", 1)
+            points.setdefault((who, name), {})[what] = t
+            continue
+        print(f"    {t:6.3f} s  {who:4s} {event}")
+    busy: dict = {}
+    for (who, name), tt in sorted(points.items(), key=lambda kv: kv[1].get("start", 0)):
+        busy.setdefault(who, []).append((tt.get("start", float("nan")), tt.get("end", float("nan"))))
+    for who, spans in busy.items():
+        run = sum(b - a for a, b in spans)
+        print(f"    {who:4s} {len(spans)} points from {spans[0][0]:6.3f} s to {spans[-1][1]:6.3f} s, "
+              f"running {run:5.2f} s of them")
+    print(f"    {wall:6.3f} s       process exit")
 
 
 def main():
@@ -76,6 +104,7 @@ def main():
     ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
     ap.add_argument("--sweeps", default="lee,feng", help="which 16-point sweeps: lee, feng")
+    ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
     args = ap.parse_args()
     for name in [x for x in args.sweeps.split(",") if x]:
         bench(name, args)
@@ -96,7 +125,10 @@ def bench(name, args):
                 jobs = 1 if label == "jobs 1" else 2
                 method = None if jobs == 1 else label.split("(")[1].rstrip(")")
                 load = os.getloadavg()[0]
-                dt, cpu = run(spec, tmp / f"out{k}", jobs, method)
+                if args.timeline:
+                    print(f"  {label}:")
+                tl = tmp / f"timeline{k}.txt" if args.timeline else None
+                dt, cpu = run(spec, tmp / f"out{k}", jobs, method, tl)
                 times[label].append(dt)
                 print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f})",
                       flush=True)
