@@ -2,9 +2,21 @@
 
 Loading numba and the compiled simulation kernels from their on-disk cache costs
 about half a second per process; done here once, every worker inherits them.
+
+The fork server itself ends when the sweep process does, and the sweep's output
+pipes stay open until it has; its exit skips the final garbage collection for the
+same reason as the command's (see :func:`ilcrun.cli.skip_final_collection`). The
+workers end through ``os._exit`` and never run it.
 """
 
+import atexit
+import gc
 import os
+
+from ilcrun.sweep._timeline import mark
+
+mark("preload kernels")
+atexit.register(gc.freeze)
 
 
 def _warm_kernels():
@@ -25,3 +37,4 @@ if os.environ.get("ILCRUN_JIT", "auto") != "never":
         _warm_kernels()
     except Exception:  # a worker without a warm kernel still runs, only slower
         pass
+mark("preload done")
