@@ -80,14 +80,14 @@ def show_timeline(path: Path, w0: float, wall: float):
     pids: dict = {}
     points: dict = {}
     for line in path.read_text().splitlines():
-        t, pid, event = line.split(" ", 2)
+        t, pid, cpu, event = line.split(" ", 3)
         who = pids.setdefault(pid, f"p{len(pids)}")
         t = float(t) - w0
         if event.startswith("point "):
             name, what = event[6:].rsplit(" ", 1)
             points.setdefault((who, name), {})[what] = t
             continue
-        print(f"    {t:6.3f} s  {who:4s} {event}")
+        print(f"    {t:6.3f} s  {who:4s} cpu {float(cpu):6.3f} s  {event}")
     busy: dict = {}
     for (who, name), tt in sorted(points.items(), key=lambda kv: kv[1].get("start", 0)):
         busy.setdefault(who, []).append((tt.get("start", float("nan")), tt.get("end", float("nan"))))
