@@ -467,6 +467,13 @@ def _kill_pool(pool):
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _broke(fut) -> bool:
+    """Whether a finished future of the pool reports that a worker process died."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
+
+
 def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     """Up to ``jobs`` points at once in a process pool. When a worker process dies, the pool breaks:
     the points that were in flight are retried once each, alone in a fresh one-process pool,
@@ -480,29 +487,38 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     mark("pool start")
     pool = _pool(jobs, method)
     running: dict = {}
+
+    def fill() -> bool:
+        """Submit queued points until ``jobs`` are in flight. False when the pool is broken: a
+        worker died since the last wait, the point never started and is back in the queue."""
+        while queue and len(running) < jobs and not stop.count:
+            p = queue.popleft()
+            _mark_running(summary, p)
+            try:
+                running[pool.submit(run_point, _task(p, out_dir, hook))] = p
+            except BrokenProcessPool:
+                queue.appendleft(p)
+                summary.rows[p.index]["attempts"] -= 1
+                return False
+        return True
+
     try:
         while queue or running:
-            while queue and len(running) < jobs and not stop.count:
-                p = queue.popleft()
-                _mark_running(summary, p)
-                try:
-                    running[pool.submit(run_point, _task(p, out_dir, hook))] = p
-                except BrokenProcessPool:
-                    # A worker died since the last wait: this point never started. Put it back;
-                    # the futures in flight report the breakage below.
-                    queue.appendleft(p)
-                    summary.rows[p.index]["attempts"] -= 1
-                    if not running:  # nothing in flight to report it: start a fresh pool
-                        pool.shutdown(wait=True)
-                        pool = _pool(jobs, method)
-                        continue
-                    break
+            if not fill() and not running:
+                # nothing in flight reports the breakage: start a fresh pool
+                pool.shutdown(wait=True)
+                pool = _pool(jobs, method)
+                continue
             if not running:
                 break
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
+            finished = [(running.pop(fut), fut) for fut in done]
+            if not any(_broke(fut) for _, fut in finished):
+                # The workers that finished get their next point before this process writes
+                # the summary (two fsyncs per point): otherwise they would wait for the disk.
+                fill()
             broken = []
-            for fut in done:
-                p = running.pop(fut)
+            for p, fut in finished:
                 try:
                     finish(p, fut.result())
                 except BrokenProcessPool:

@@ -93,8 +93,9 @@ def show_timeline(path: Path, w0: float, wall: float):
         busy.setdefault(who, []).append((tt.get("start", float("nan")), tt.get("end", float("nan"))))
     for who, spans in busy.items():
         run = sum(b - a for a, b in spans)
+        gaps = [b[0] - a[1] for a, b in zip(spans, spans[1:])]
         print(f"    {who:4s} {len(spans)} points from {spans[0][0]:6.3f} s to {spans[-1][1]:6.3f} s, "
-              f"running {run:5.2f} s of them")
+              f"running {run:5.2f} s of them; waits between points {sum(gaps):.3f} s (longest {max(gaps, default=0):.3f} s)")
     print(f"    {wall:6.3f} s       process exit")
 
 
