@@ -74,12 +74,14 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     from ilcrun.sweep._timeline import mark
 
     mark("sweep command")
-    from ilcrun.sweep import expand, load_sweep, run_sweep
-    from ilcrun.sweep.execute import start_workers_early
+    from ilcrun.sweep._workers import start_workers_early
 
     local = not dask_address and not dry_run
     if local and jobs is not None and jobs > 1:
         start_workers_early()       # its preload overlaps loading and expanding the spec
+    mark("workers starting")
+    from ilcrun.sweep import expand, load_sweep, run_sweep
+
     mark("imports done")
     sw = load_sweep(spec)
     mark("spec loaded")

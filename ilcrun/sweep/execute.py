@@ -417,44 +417,12 @@ def _run_inline(todo, out_dir, hook, finish, stop):
             stop.count = max(stop.count, 1)
 
 
-_PRELOAD = ["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py", "ilcrun.sweep._preload"]
-
-
-def _context(method):
-    import multiprocessing
-
-    method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD") or "forkserver"
-    if method not in multiprocessing.get_all_start_methods():
-        method = "spawn"
-    ctx = multiprocessing.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(_PRELOAD)
-    return ctx, method
-
-
-def start_workers_early(method: str | None = None):
-    """Start the fork server of the local worker processes now, in the background.
-
-    Its preload (imports, numba and the cached kernels, most of a second) then runs
-    while this process still validates and expands the sweep, instead of after it;
-    :func:`run_sweep` with ``jobs > 1`` uses the running server. Returns at once.
-    Nothing happens for other start methods or when the server cannot start (the
-    pool then starts it, or reports the problem, as before).
-    """
-    try:
-        ctx, method = _context(method)
-        if method == "forkserver":
-            from multiprocessing import forkserver
-
-            forkserver.ensure_running()
-    except Exception:
-        pass
-
-
 def _pool(jobs, method):
     from concurrent.futures import ProcessPoolExecutor
 
-    ctx, _ = _context(method)
+    from ilcrun.sweep._workers import context
+
+    ctx, _ = context(method)
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
 
 
