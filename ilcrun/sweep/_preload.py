@@ -3,20 +3,32 @@
 Loading numba and the compiled simulation kernels from their on-disk cache costs
 about half a second per process; done here once, every worker inherits them.
 
-The fork server itself ends when the sweep process does, and the sweep's output
-pipes stay open until it has; its exit skips the final garbage collection for the
-same reason as the command's (see :func:`ilcrun.cli.skip_final_collection`). The
-workers end through ``os._exit`` and never run it.
+The fork server ends when the sweep process does (its last client), and whoever
+reads the sweep's output waits for it too: it holds the same stdout and stderr.
+Tearing down an interpreter with numpy, scipy, h5py and numba loaded takes tens
+of milliseconds, for nothing here, so the server leaves through ``os._exit`` at
+exit, as the worker processes forked from it do anyway (they never run its exit
+handlers).
 """
 
 import atexit
-import gc
 import os
+import sys
 
 from ilcrun.sweep._timeline import mark
 
+
+def _exit_now():
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    os._exit(0)
+
+
 mark("preload kernels")
-atexit.register(gc.freeze)
+atexit.register(_exit_now)
 
 
 def _warm_kernels():
