@@ -2,7 +2,7 @@
 
 Not collected by pytest (no test_ prefix). Run from the repository root:
 
-    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods forkserver,spawn,fork]
+    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods forkserver,spawn,fork] [--timeline]
 
 Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
 so interpreter start-up, imports, worker start-up and the summary are all counted. The
@@ -12,6 +12,10 @@ runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine h
 forkserver start method the workers are children of the fork server, which is not
 reaped, so their CPU time is missing there. Other load on the machine (the load
 average is printed before each run) takes cores away from --jobs 2 and lowers the ratio.
+
+--timeline runs every sweep with ILCRUN_TIMELINE (see ilcrun/sweep/_timeline.py) and
+prints its events in seconds from the start of the process, with each process's CPU
+time, and per worker the points it ran and how long it waited between them.
 """
 
 from __future__ import annotations
