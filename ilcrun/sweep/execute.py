@@ -21,6 +21,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ilcrun.errors import EnvironmentProblem, IlcrunError
+from ilcrun.sweep._timeline import mark
 
 FINAL = ("completed", "converged", "diverged")
 OK_STATUSES = FINAL
@@ -44,7 +45,6 @@ def _worker_init():
 def run_point(task: dict) -> dict:
     """Run one point (in whatever process executes it) and return its summary row."""
     from ilcrun.runner import run_experiment
-    from ilcrun.sweep._timeline import mark
 
     mark(f"point {task['name']} start")
     t0 = time.perf_counter()
@@ -386,8 +386,6 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         for r in summary.rows:
             _apply_checks(sweep, r)
     summary.write()
-    from ilcrun.sweep._timeline import mark
-
     mark("final summary written")
     failures = [(r, r["_check_failed"]) for r in summary.rows if r.get("_check_failed")] if check else []
     for r in summary.rows:
@@ -451,8 +449,6 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     so the point that kills its process is found and recorded as failed; the others complete."""
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
-
-    from ilcrun.sweep._timeline import mark
 
     queue = deque(todo)
     mark("pool start")
