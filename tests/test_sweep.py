@@ -195,6 +195,13 @@ def test_hardware_rig_refuses_parallel_jobs(tmp_path):
     assert run_sweep(sw, tmp_path / "o", jobs=2, points=points[:1]).rows[0]["status"] in ("converged", "completed")
 
 
+def test_simulated_drivers_are_not_hardware():
+    from ilcrun.sweep.execute import _simulated
+
+    assert _simulated("sim") and _simulated("stepper")       # the piezo-stepper is simulated too
+    assert not _simulated("mydaq")
+
+
 def test_killed_worker_process_pool_loses_no_point(tmp_path):
     sw = load_sweep(spec(tmp_path, SMALL))
     res = run_sweep(sw, tmp_path / "o", jobs=2, point_hook=KillWhen(seed=1))

@@ -20,6 +20,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ilcrun.errors import EnvironmentProblem, IlcrunError
+from ilcrun.sweep._timeline import mark
 
 FINAL = ("completed", "converged", "diverged")
 OK_STATUSES = FINAL
@@ -35,12 +36,16 @@ def _worker_init():
     # Ctrl-C belongs to the sweep: an idle worker ignores it; a running point handles it
     # itself (run_experiment finishes the iteration and records 'aborted').
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from ilcrun.sweep._workers import one_blas_thread
+
+    one_blas_thread()   # in time for spawned workers; forked ones have numpy loaded already
 
 
 def run_point(task: dict) -> dict:
     """Run one point (in whatever process executes it) and return its summary row."""
     from ilcrun.runner import run_experiment
 
+    mark(f"point {task['name']} start")
     t0 = time.perf_counter()
     row: dict = {}
     hook = task.get("hook")
@@ -55,6 +60,7 @@ def run_point(task: dict) -> dict:
         row = _partial_row(task) | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     row["wall_s"] = round(time.perf_counter() - t0, 3)
     row["pid"] = os.getpid()
+    mark(f"point {task['name']} end")
     return row
 
 
@@ -242,14 +248,21 @@ def _driver_of(point) -> str:
         return "sim"
 
 
+def _simulated(driver: str) -> bool:
+    """Whether the driver of that name simulates its rig (``Driver.simulated``); unknown: no."""
+    from ilcrun.drivers import driver_class
+
+    try:
+        return bool(getattr(driver_class(driver), "simulated", False))
+    except Exception:
+        return False
+
+
 def _task(point, out_dir: Path, hook) -> dict:
     cfg = dict(point.config)
     rp = Path(cfg["_rig_path"])
     if rp.suffix and rp.exists():
         cfg["_rig_path"] = str(rp.resolve())
-    # A simulated point is cheap to repeat and a sweep re-runs unfinished points, so its run
-    # is flushed to disk once at its end instead of after every iteration; points on
-    # hardware keep the per-iteration flushes.
     return {"config": cfg, "path": str(out_dir / "runs" / point.filename), "params": point.params,
             "name": point.name, "hook": hook}
 
@@ -310,7 +323,7 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
     for p in points:
         if p.rig_text not in drivers:
             drivers[p.rig_text] = _driver_of(p)
-    hw = sorted(set(drivers.values()) - {"sim"})
+    hw = sorted(name for name in set(drivers.values()) if not _simulated(name))
     if parallel and hw and not sweep.parallel_hardware:
         how = "--jobs > 1" if executor == "local" else "a Dask executor"
         raise IlcrunError(f"the sweep drives real hardware (driver {', '.join(hw)}): {how} would run several "
@@ -368,6 +381,7 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         for r in summary.rows:
             _apply_checks(sweep, r)
     summary.write()
+    mark("final summary written")
     failures = [(r, r["_check_failed"]) for r in summary.rows if r.get("_check_failed")] if check else []
     for r in summary.rows:
         r.pop("_check_failed", None)
@@ -399,44 +413,12 @@ def _run_inline(todo, out_dir, hook, finish, stop):
             stop.count = max(stop.count, 1)
 
 
-_PRELOAD = ["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py", "ilcrun.sweep._preload"]
-
-
-def _context(method):
-    import multiprocessing
-
-    method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD") or "forkserver"
-    if method not in multiprocessing.get_all_start_methods():
-        method = "spawn"
-    ctx = multiprocessing.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(_PRELOAD)
-    return ctx, method
-
-
-def start_workers_early(method: str | None = None):
-    """Start the fork server of the local worker processes now, in the background.
-
-    Its preload (imports, numba and the cached kernels, most of a second) then runs
-    while this process still validates and expands the sweep, instead of after it;
-    :func:`run_sweep` with ``jobs > 1`` uses the running server. Returns at once.
-    Nothing happens for other start methods or when the server cannot start (the
-    pool then starts it, or reports the problem, as before).
-    """
-    try:
-        ctx, method = _context(method)
-        if method == "forkserver":
-            from multiprocessing import forkserver
-
-            forkserver.ensure_running()
-    except Exception:
-        pass
-
-
 def _pool(jobs, method):
     from concurrent.futures import ProcessPoolExecutor
 
-    ctx, _ = _context(method)
+    from ilcrun.sweep._workers import context
+
+    ctx, _ = context(method)
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
 
 
@@ -449,6 +431,13 @@ def _kill_pool(pool):
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _broke(fut) -> bool:
+    """Whether a finished future of the pool reports that a worker process died."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
+
+
 def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     """Up to ``jobs`` points at once in a process pool. When a worker process dies, the pool breaks:
     the points that were in flight are retried once each, alone in a fresh one-process pool,
@@ -457,31 +446,41 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     from concurrent.futures.process import BrokenProcessPool
 
     queue = deque(todo)
+    mark("pool start")
     pool = _pool(jobs, method)
     running: dict = {}
+
+    def fill() -> bool:
+        """Submit queued points until ``jobs`` are in flight. False when the pool is broken: a
+        worker died since the last wait, the point never started and is back in the queue."""
+        while queue and len(running) < jobs and not stop.count:
+            p = queue.popleft()
+            _mark_running(summary, p)
+            try:
+                running[pool.submit(run_point, _task(p, out_dir, hook))] = p
+            except BrokenProcessPool:
+                queue.appendleft(p)
+                summary.rows[p.index]["attempts"] -= 1
+                return False
+        return True
+
     try:
         while queue or running:
-            while queue and len(running) < jobs and not stop.count:
-                p = queue.popleft()
-                _mark_running(summary, p)
-                try:
-                    running[pool.submit(run_point, _task(p, out_dir, hook))] = p
-                except BrokenProcessPool:
-                    # A worker died since the last wait: this point never started. Put it back;
-                    # the futures in flight report the breakage below.
-                    queue.appendleft(p)
-                    summary.rows[p.index]["attempts"] -= 1
-                    if not running:  # nothing in flight to report it: start a fresh pool
-                        pool.shutdown(wait=True)
-                        pool = _pool(jobs, method)
-                        continue
-                    break
+            if not fill() and not running:
+                # nothing in flight reports the breakage: start a fresh pool
+                pool.shutdown(wait=True)
+                pool = _pool(jobs, method)
+                continue
             if not running:
                 break
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
+            finished = [(running.pop(fut), fut) for fut in done]
+            if not any(_broke(fut) for _, fut in finished):
+                # The workers that finished get their next point before this process writes
+                # the summary (two fsyncs per point): otherwise they would wait for the disk.
+                fill()
             broken = []
-            for fut in done:
-                p = running.pop(fut)
+            for p, fut in finished:
                 try:
                     finish(p, fut.result())
                 except BrokenProcessPool:
@@ -518,7 +517,9 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
         _kill_pool(pool)
         raise
     finally:
+        mark("pool shutdown")
         pool.shutdown(wait=True, cancel_futures=True)
+        mark("pool shut down")
 
 
 def _dask_client(executor, address):

@@ -122,7 +122,7 @@ SWEEP_SCHEMA = Section({
     "jobs": Field("int", 1, "points run at the same time (local executor)", min=1),
     "dask_address": Field("str", None, "scheduler address for executor: dask, e.g. tcp://10.0.0.5:8786",
                           nullable=True),
-    "parallel_hardware": Field("bool", False, "allow more than one job when the rig's driver is not 'sim' "
+    "parallel_hardware": Field("bool", False, "allow more than one job when the rig's driver drives hardware (is not simulated) "
                                               "(only when every job drives a device of its own)"),
 }, doc="an ilcrun sweep: one run per point")
 
