@@ -32,9 +32,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-# Two 16-point sweeps: tiny points (Lee 2008, 51 x 500 samples, ~0.2 s each: fixed costs
-# such as interpreter start-up and loading the compiled kernel in each worker weigh) and
-# points of realistic cost (Feng 2017 projection ILC, 31 x 2000 samples, ~0.45 s each).
+# Two 16-point sweeps: tiny points (Lee 2008, 51 x 500 samples, ~0.07 s each: fixed costs
+# such as interpreter start-up and loading the compiled kernel weigh) and points of more
+# cost (Feng 2017 projection ILC, 31 x 500 samples, ~0.15 s each), plus, for scale, the Lee
+# sweep with 20x longer trajectories.
 SPECS = {
     "lee": """\
 name: bench16-lee
@@ -50,6 +51,18 @@ description: 16 points, projection ILC (C3) on the simulated Feng 2017 rig
 base: {root}/configs/feng2017-c3.yaml
 grid:
   controller.q_cutoff_hz: [100, 120, 140, 160]
+seeds: [0, 1, 2, 3]
+""",
+    # For scale, not the 16-point benchmark itself: the Lee sweep with 20x longer trajectories
+    # (51 x 10 000 samples per point), where the fixed costs of a process weigh less.
+    "lee-long": """\
+name: bench16-lee-long
+description: 16 points, SCILC + BSN on the simulated Lee 2008 rig, 100-cycle trajectories
+base: {root}/configs/lee2008-scilc-bsn.yaml
+set:
+  trajectory.cycles: 100
+grid:
+  controller.filter.half_width: [3, 4, 5, 6]
 seeds: [0, 1, 2, 3]
 """,
 }
@@ -108,7 +121,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
-    ap.add_argument("--sweeps", default="lee,feng", help="which 16-point sweeps: lee, feng")
+    ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long")
     ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
     args = ap.parse_args()
     for name in [x for x in args.sweeps.split(",") if x]:

@@ -433,6 +433,9 @@ def bench_processes(runs):
 
 def _bench_processes(runs):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    # bytecode as an installed package has it (pip compiles at install), also where
+    # PYTHONDONTWRITEBYTECODE keeps the interpreter from caching it
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "ilcrun")], check=True)
     exe = [sys.executable, "-m", "ilcrun"]
     out = []
     for label, args in (("ilcrun --help", ["--help"]), ("ilcrun --version", ["--version"])):
