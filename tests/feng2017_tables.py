@@ -6,11 +6,15 @@
 import sys
 from pathlib import Path
 
-import h5py
-import numpy as np
+from ilcrun._blas import one_blas_thread
 
-from ilcrun import load_config, open_run, run_experiment
-from ilcrun.analysis.hf_peaks import envelope_peaks, match_offsets
+one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+
+import h5py  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ilcrun import load_config, open_run, run_experiment  # noqa: E402
+from ilcrun.analysis.hf_peaks import envelope_peaks, match_offsets  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/feng2017")

@@ -79,7 +79,10 @@ def skip_final_collection():
 
 def main(argv=None):
     """Entry point: runs the CLI, turns user errors into one line and an exit code."""
+    from ilcrun._blas import one_blas_thread
     from ilcrun.errors import IlcrunError
+
+    one_blas_thread()              # before any command imports numpy (see ilcrun._blas)
 
     skip_final_collection()
     try:

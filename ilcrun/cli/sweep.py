@@ -74,12 +74,11 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     from ilcrun.sweep._timeline import mark
 
     mark("sweep command")
-    from ilcrun.sweep._workers import one_blas_thread, start_workers_early
+    from ilcrun.sweep._workers import start_workers_early
 
     local = not dask_address and not dry_run
     if local and jobs is not None and jobs > 1:
         start_workers_early()       # its preload overlaps loading and expanding the spec
-        one_blas_thread()           # this process runs no point: BLAS threads would only spin
     mark("workers starting")
     from ilcrun.sweep import expand, load_sweep, run_sweep
 

@@ -11,25 +11,7 @@ PRELOAD = ["ilcrun.sweep._threads", "ilcrun.runner", "ilcrun.sweep.execute", "il
            "ilcrun.sweep._preload"]
 
 
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def one_blas_thread() -> None:
-    """Ask the BLAS libraries this process (and its children) load from now on for one thread.
-
-    A sweep with ``--jobs N`` runs N points in N processes, about one per core. numpy's
-    and scipy's OpenBLAS libraries would each start a thread per core in every process
-    as well, and those threads spin for a while after they start: on a 2-core machine
-    0.1-0.25 s of CPU per process, competing with the fork server's preload (the
-    critical path of a sweep's start) and later with the other worker. The points do
-    not gain from threaded BLAS (their matrices are small). The libraries read these
-    variables when they load, so this has to run before numpy is imported: the fork
-    server imports :mod:`ilcrun.sweep._threads` first, spawned workers call it from
-    their initializer, and ``ilcrun sweep --jobs N`` calls it for its own process, which
-    runs no point. Values the user set are kept.
-    """
-    for name in BLAS_THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
+from ilcrun._blas import BLAS_THREAD_VARIABLES, one_blas_thread  # noqa: F401  (workers' initializer)
 
 
 def context(method=None):
