@@ -99,7 +99,8 @@ def _iter_name(i: int) -> str:
     return f"{i:05d}"
 
 
-def _fsync_dir(d: Path):
+def _fsync_path(d: Path):
+    """fsync a file or a folder by name (errors ignored: it is a best effort)."""
     try:
         fd = os.open(d, os.O_RDONLY)
     except OSError:
@@ -140,7 +141,7 @@ def _atomic_write(final: Path, write, *, sync_dir: bool = True, sync: bool = Tru
                 os.fsync(fh.fileno())
         os.replace(tmp, final)
         if sync and sync_dir:
-            _fsync_dir(final.parent)
+            _fsync_path(final.parent)
     except OSError as exc:
         try:
             tmp.unlink()
@@ -388,17 +389,8 @@ class RunWriter:
 
     def _flush_unsynced(self):
         for p in self._unsynced:
-            try:
-                fd = os.open(p, os.O_RDONLY)
-            except OSError:
-                continue
-            try:
-                os.fsync(fd)
-            except OSError:
-                pass
-            finally:
-                os.close(fd)
-        _fsync_dir(self.dir)
+            _fsync_path(p)
+        _fsync_path(self.dir)
         self._unsynced = []
 
 

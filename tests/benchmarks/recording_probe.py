@@ -12,14 +12,14 @@ import time
 T0 = time.perf_counter()
 
 
-def main():
-    cfg, out, *opts = sys.argv[1:]
+def time_recording(acc: dict):
+    """Add the seconds spent in RunWriter.write_iteration + write_index to ``acc["rec"]``;
+    returns a function that undoes it."""
     from ilcrun import store
-    from ilcrun.cli import main as cli
 
-    acc = {"rec": 0.0}
+    saved = {}
     for meth in ("write_iteration", "write_index"):
-        orig = getattr(store.RunWriter, meth)
+        orig = saved[meth] = getattr(store.RunWriter, meth)
 
         def timed(self, *a, _orig=orig, **k):
             t0 = time.perf_counter()
@@ -29,6 +29,15 @@ def main():
                 acc["rec"] += time.perf_counter() - t0
 
         setattr(store.RunWriter, meth, timed)
+    return lambda: [setattr(store.RunWriter, m, f) for m, f in saved.items()]
+
+
+def main():
+    cfg, out, *opts = sys.argv[1:]
+    from ilcrun.cli import main as cli
+
+    acc = {"rec": 0.0}
+    time_recording(acc)
     try:
         cli(["experiment", cfg, "--out", out, "--force", "-q", *opts])
     except SystemExit as exc:

@@ -344,12 +344,13 @@ def _bench_alpha_update(law_name, sizes, repeat):
 def bench_recording(cases, runs):
     """Time in RunWriter.write_iteration + write_index against the wall time of the experiment:
     in process (warm, after one run) and of a whole ``ilcrun experiment`` process (median of runs)."""
+    from recording_probe import time_recording
+
     from ilcrun import load_config, run_experiment, store
 
     rows = []
     for label, cfg_name, sets, sync in cases:
         acc = {"rec": 0.0, "fsync": 0.0, "n_fsync": 0}
-        saved = {}
         real_fsync = os.fsync
 
         def fsync(fd):
@@ -361,18 +362,7 @@ def bench_recording(cases, runs):
                 acc["n_fsync"] += 1
 
         store.os.fsync = fsync
-        for meth in ("write_iteration", "write_index"):
-            orig = getattr(store.RunWriter, meth)
-            saved[meth] = orig
-
-            def timed(self, *a, _orig=orig, **k):
-                t0 = time.perf_counter()
-                try:
-                    return _orig(self, *a, **k)
-                finally:
-                    acc["rec"] += time.perf_counter() - t0
-
-            setattr(store.RunWriter, meth, timed)
+        restore = time_recording(acc)
         cfg_path = ROOT / "configs" / f"{cfg_name}.yaml"
         try:
             with tempfile.TemporaryDirectory(dir=ROOT) as d:
@@ -387,8 +377,7 @@ def bench_recording(cases, runs):
                     p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
         finally:
             store.os.fsync = real_fsync
-            for meth, orig in saved.items():
-                setattr(store.RunWriter, meth, orig)
+            restore()
         procs = []
         with tempfile.TemporaryDirectory(dir=ROOT) as d:
             args = [sys.executable, str(ROOT / "tests" / "benchmarks" / "recording_probe.py"), str(cfg_path),
