@@ -33,6 +33,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from ilcrun._blas import one_blas_thread  # noqa: E402
+
+one_blas_thread()  # as the ilcrun command does (before numpy loads its BLAS)
+
 import numpy as np  # noqa: E402
 
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
@@ -343,7 +347,8 @@ def _bench_alpha_update(law_name, sizes, repeat):
 # -- recording share -----------------------------------------------------------------------------
 def bench_recording(cases, runs):
     """Time in RunWriter.write_iteration + write_index against the wall time of the experiment:
-    in process (warm, after one run) and of a whole ``ilcrun experiment`` process (median of runs)."""
+    in process (warm, after two runs; the fastest of ``runs``) and of a whole ``ilcrun
+    experiment`` process (median of ``runs``)."""
     from recording_probe import time_recording
 
     from ilcrun import load_config, run_experiment, store
@@ -369,10 +374,15 @@ def bench_recording(cases, runs):
                 cfg = load_config(cfg_path, sets)
                 for k in range(2):  # warm-up: imports, numba and the kernel cache (after the Python budget)
                     run_experiment(cfg, Path(d) / f"warm{k}.h5", sync=sync)
-                acc.update(rec=0.0, fsync=0.0, n_fsync=0)
-                t0 = time.perf_counter()
-                res = run_experiment(cfg, Path(d) / "r.h5", sync=sync)
-                wall = time.perf_counter() - t0
+                best = None
+                for k in range(runs):   # the fastest of the runs (others were slowed by the machine)
+                    acc.update(rec=0.0, fsync=0.0, n_fsync=0)
+                    t0 = time.perf_counter()
+                    res = run_experiment(cfg, Path(d) / "r.h5", sync=sync, force=True)
+                    wall = time.perf_counter() - t0
+                    if best is None or wall < best[0]:
+                        best = (wall, dict(acc))
+                wall, acc = best
                 size = (Path(d) / "r.h5").stat().st_size + sum(
                     p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
         finally:
@@ -552,8 +562,8 @@ def report(args):
         rec_cases = rec_cases[:2]
     recs = bench_recording(rec_cases, 1 if args.quick else 3)
     parts.append("**Recording**: time in `RunWriter.write_iteration` + `write_index`, against the wall time of "
-                 "`run_experiment` in process (warm, after one run) and of a whole `ilcrun experiment` process "
-                 "(median of 3). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
+                 "`run_experiment` in process (warm, after two runs; fastest of 3) and of a whole `ilcrun experiment` "
+                 "process (median of 3). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
                  "the OS); `iteration` fsyncs every committed file.")
     parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "of which fsync",
                         "whole process: wall", "recording", "share", "run size"],
