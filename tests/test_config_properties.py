@@ -192,6 +192,8 @@ SWEEP = {
 
 def validate_sweep(doc, _dir=[]):
     """load_sweep + expand (every point's config resolved); nothing runs."""
+    import atexit
+    import shutil
     import tempfile
 
     import yaml
@@ -200,6 +202,7 @@ def validate_sweep(doc, _dir=[]):
 
     if not _dir:
         _dir.append(tempfile.mkdtemp(prefix="ilcrun-sweep-prop-"))
+        atexit.register(shutil.rmtree, _dir[0], True)
     p = Path(_dir[0]) / "s.yaml"
     p.write_text(yaml.safe_dump(doc, allow_unicode=True), encoding="utf-8")
     return expand(load_sweep(p))

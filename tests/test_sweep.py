@@ -195,6 +195,26 @@ def test_hardware_rig_refuses_parallel_jobs(tmp_path):
     assert run_sweep(sw, tmp_path / "o", jobs=2, points=points[:1]).rows[0]["status"] in ("converged", "completed")
 
 
+def test_summary_is_flushed_to_disk_only_for_hardware_sweeps(tmp_path, monkeypatch):
+    flushed = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        flushed.append(os.path.basename(os.readlink(f"/proc/self/fd/{fd}")))
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    sw = load_sweep(spec(tmp_path, SMALL))
+    points = expand(sw)[:1]
+    run_sweep(sw, tmp_path / "sim", jobs=1, points=points)
+    assert not [f for f in flushed if "summary" in f]
+    for p in points:
+        p.rig_text = p.rig_text.replace("driver: sim", "driver: mydaq")
+    run_sweep(sw, tmp_path / "hw", jobs=1, points=points)
+    assert {".summary.csv.tmp", ".summary.json.tmp"} <= set(flushed)
+    assert (tmp_path / "sim" / "summary.json").read_text().count('"status"') == 1
+
+
 def test_simulated_drivers_are_not_hardware():
     from ilcrun.sweep.execute import _simulated
 

@@ -149,13 +149,15 @@ class SweepResult:
         return 1 if (bad or self.interrupted or self.failures) else 0
 
 
-def _atomic_text(path: Path, text: str):
+def _atomic_text(path: Path, text: str, durable: bool = True):
+    """Replace ``path`` by ``text`` in one rename; ``durable`` also flushes it to the disk first."""
     tmp = path.with_name("." + path.name + ".tmp")
     try:
         with open(tmp, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except OSError as exc:
         raise EnvironmentProblem(f"cannot write {path}: {exc.strerror or exc}") from None
@@ -168,10 +170,18 @@ def _num(v, nd=6):
 
 
 class Summary:
-    def __init__(self, sweep, points, out_dir: Path, checked: bool):
+    """The summary table of a sweep, rewritten whole (CSV and JSON) after every point.
+
+    Every write replaces the files atomically. ``durable`` (sweeps that drive hardware)
+    also flushes them to the disk; a sweep of simulated rigs does not wait for the disk:
+    after a power cut, running the sweep again rebuilds its summary from the run files.
+    """
+
+    def __init__(self, sweep, points, out_dir: Path, checked: bool, durable: bool = True):
         self.sweep = sweep
         self.out_dir = out_dir
         self.checked = checked
+        self.durable = durable
         self.param_keys = list(points[0].params) if points else []
         self.rows = [{"index": p.index, "name": p.name, "params": dict(p.params), "hash": p.hash,
                       "status": "not run", "run": f"runs/{p.filename}", "error": "", "reused": False,
@@ -194,7 +204,7 @@ class Summary:
                "points": len(self.rows), "counts": counts, "parameters": self.param_keys,
                "checks": [c.text for c in self.sweep.checks] if self.checked else [],
                "rows": [self.public(r) for r in self.rows]}
-        _atomic_text(self.out_dir / "summary.json", json.dumps(doc, indent=2, default=str) + "\n")
+        _atomic_text(self.out_dir / "summary.json", json.dumps(doc, indent=2, default=str) + "\n", self.durable)
         buf = io.StringIO()
         cols = ["index", "name", *self.param_keys, *CSV_COLUMNS] + (["check"] if self.checked else [])
         w = csv.writer(buf)
@@ -210,7 +220,7 @@ class Summary:
                     v = r.get(c)
                 vals.append(_num(v) if not isinstance(v, (list, dict)) else json.dumps(v))
             w.writerow(vals)
-        _atomic_text(self.out_dir / "summary.csv", buf.getvalue())
+        _atomic_text(self.out_dir / "summary.csv", buf.getvalue(), self.durable)
 
 
 class _StopRequests:
@@ -333,7 +343,7 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise EnvironmentProblem(f"cannot create {out_dir}: {exc.strerror or exc}") from None
-    summary = Summary(sweep, points, out_dir, check)
+    summary = Summary(sweep, points, out_dir, check, durable=bool(hw))
     todo = []
     for p in points:
         row = _reusable(p, out_dir / "runs" / p.filename)
@@ -477,7 +487,7 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
             finished = [(running.pop(fut), fut) for fut in done]
             if not any(_broke(fut) for _, fut in finished):
                 # The workers that finished get their next point before this process writes
-                # the summary (two fsyncs per point): otherwise they would wait for the disk.
+                # the summary (two fsyncs per point on hardware): otherwise they would wait for it.
                 fill()
             broken = []
             for p, fut in finished:
