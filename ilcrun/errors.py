@@ -18,14 +18,25 @@ EXIT_BAD_INPUT = 2
 EXIT_ENVIRONMENT = 3
 
 
+def one_line(text: str) -> str:
+    """``text`` with line breaks and other control characters written as escapes (``\\n``)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class IlcrunError(Exception):
-    """An error with a one-line message meant for the user, and an exit code."""
+    """An error with a one-line message meant for the user, and an exit code.
+
+    Values quoted in a message come from the user's input and may hold line breaks
+    (a YAML string, a file name): they are escaped, so the message stays one line.
+    """
 
     exit_code = EXIT_BAD_INPUT
 
     def __init__(self, message: str, *, where: str | None = None):
-        self.message = message
-        self.where = where
+        self.message = one_line(str(message))
+        self.where = None if where is None else one_line(str(where))
         super().__init__(self.__str__())
 
     def __str__(self) -> str:

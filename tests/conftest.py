@@ -6,6 +6,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
+try:
+    from hypothesis import settings
+except ImportError:
+    pass
+else:
+    # Property tests draw the same examples on every run, so the suite passes or fails
+    # the same way each time. `pytest --hypothesis-profile=explore` draws new ones.
+    settings.register_profile("repeatable", derandomize=True, database=None)
+    settings.register_profile("explore", derandomize=False)
+    settings.load_profile("repeatable")
+
 
 @pytest.fixture
 def cli(capsys):

@@ -120,3 +120,11 @@ def test_builtin_configs_all_valid():
     assert {"lee2008-scilc-bsn", "lee2008-cite-bsn", "lee2008-scilc-bsn-multisine"} <= set(names)
     for name, path in names.items():
         load_config(path)
+
+
+def test_error_messages_stay_one_line_when_input_holds_line_breaks(tmp_path, cli):
+    from ilcrun.errors import ConfigError
+
+    assert str(ConfigError("no config file 'a\nb'", where="s.yaml:1")) == "s.yaml:1: no config file 'a\\nb'"
+    code, _, err = cli("experiment", "no\nsuch.yaml", "--out", tmp_path / "r.h5")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "no\\nsuch" in err
