@@ -93,7 +93,9 @@ def alpha_trajectory(drive_hz_profile, fs_hz: float = 10_000.0, n_steps: int = 1
     f = profile_function(drive_hz_profile)
     h = 1.0 / float(fs_hz)
     target = TWO_PI * n_steps
-    # Grow the horizon until the angle covers all steps (profiles may change in time).
+    # Grow the horizon until the angle covers all steps (profiles may change in time). The
+    # result is the same for any horizon that covers them (the cumulative sum of a prefix is
+    # the prefix of the cumulative sum), so each new try extrapolates the mean rate so far.
     n = 1024
     while True:
         t = np.arange(n) * h
@@ -105,9 +107,19 @@ def alpha_trajectory(drive_hz_profile, fs_hz: float = 10_000.0, n_steps: int = 1
             break
         if n >= max_samples:
             raise ValueError(f"{n_steps} steps need more than {max_samples} samples")
-        n = min(4 * n, max_samples)
+        n = min(max(4 * n, _extrapolated_horizon(alpha[-1], n, target)), max_samples)
     keep = np.abs(alpha) < target - 1e-12
     return t[keep], alpha[keep], fr[keep]
+
+
+def _extrapolated_horizon(alpha_end: float, n: int, target: float) -> int:
+    """Samples in which the angle reaches ``target`` at the mean rate of its first ``n`` samples, plus 1 %.
+
+    Exactly enough (with the margin) for a constant drive frequency; a profile that
+    slows down later needs one more try.
+    """
+    rate = abs(float(alpha_end)) / (n - 1)
+    return int(1.01 * target / rate) + 2 if rate > 0 else 0
 
 
 def between_iterations(freqs_hz, n_iterations: int, iterations_per_frequency: int = 2):
