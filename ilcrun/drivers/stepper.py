@@ -246,14 +246,15 @@ def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
 periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy")  # increasing knots: no zero division
 
 
-def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None):
+def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None, standard=None):
     """Channel voltages for a walking (Definition 1.1) or clamping (Definition 1.2) run.
 
     ``s_comp = (s_comp1, s_comp2)`` (volts, per sample) are added to the shear
     channels (waveform enhancement, section 5.1.1); for clamping the standard
-    shear input is 0 V.
+    shear input is 0 V. ``standard``: :func:`standard_waveforms` of ``alpha`` and
+    ``params`` when the caller has them (not modified).
     """
-    v = standard_waveforms(alpha, params)
+    v = dict(standard) if standard is not None else standard_waveforms(alpha, params)
     if mode == "clamping":
         v["shear1"] = np.zeros_like(v["shear1"])
         v["shear2"] = np.zeros_like(v["shear2"])
@@ -453,13 +454,41 @@ def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
 mover_position_jit = compiled(mover_position_kernel)
 
 
+class RecordCache:
+    """Values computed from an angle record alone, kept for the last ``size`` records.
+
+    A trial that repeats a record sample for sample (the same drive profile, e.g. the
+    two iterations per frequency of Figs. 5.2-5.12) reuses them. :meth:`get` compares
+    the key arrays exactly, so a reused value is the one its computation would give.
+    """
+
+    def __init__(self, size: int = 2):
+        self.size = int(size)
+        self._items: list = []      # (key arrays, value), newest first
+
+    def get(self, keys, compute):
+        """The value kept for the arrays ``keys``, else ``compute()`` (then kept)."""
+        for kept, value in self._items:
+            if all(k.shape == a.shape and np.array_equal(k, a) for k, a in zip(kept, keys)):
+                return value
+        value = compute()
+        self._items = [(tuple(np.array(a) for a in keys), value)] + self._items[:self.size - 1]
+        return value
+
+
+def _read_only(x):
+    x.flags.writeable = False
+    return x
+
+
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
     def __init__(self, params: StepperParams | None = None):
         self.params = params or StepperParams()
         self._events = contact_events(self.params, +1)
-        self._angle_cache: list = []    # (alpha, drive_hz, angle_terms) of the last two records
+        self._angle_cache = RecordCache()       # angle_terms of the last two records
+        self._waveform_cache = RecordCache()    # standard waveforms of the last two records
 
     # -- alpha-domain pieces ---------------------------------------------------
     def event_offsets(self, alpha):
@@ -547,9 +576,9 @@ class PiezoStepper:
         """
         a = np.asarray(alpha, dtype=float)
         f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
-        for ca, cf, terms in self._angle_cache:
-            if ca.shape == a.shape and np.array_equal(ca, a) and np.array_equal(cf, f):
-                return terms
+        return self._angle_cache.get((a, f), lambda: self._angle_terms(a, f))
+
+    def _angle_terms(self, a, f):
         sign = np.where(f >= 0, 1, -1)
         if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
             offsets = self.event_offsets(a)
@@ -559,10 +588,13 @@ class PiezoStepper:
             m = self._by_direction(self.slip_modulation, a, sign)
             d = self._by_direction(self.tilt_disturbance, a, sign)
         gain = self.params.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
-        for x in (gain, d):
-            x.flags.writeable = False
-        self._angle_cache = [(a.copy(), f.copy(), (gain, d))] + self._angle_cache[:1]
-        return gain, d
+        return _read_only(gain), _read_only(d)
+
+    def standard_waveforms(self, alpha):
+        """:func:`standard_waveforms` of ``alpha`` (read-only arrays), kept for the last two records."""
+        a = np.asarray(alpha, dtype=float)
+        compute = lambda: {c: _read_only(w) for c, w in standard_waveforms(a, self.params).items()}  # noqa: E731
+        return dict(self._waveform_cache.get((a,), compute))
 
     # -- the experiment ---------------------------------------------------------
     def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):

@@ -141,7 +141,8 @@ class StepperRig(Driver):
             comp = (channels_ff["shear1"], channels_ff["shear2"])
         else:
             comp = (u_ff, u_ff)
-        return experiment_voltages(alpha, experiment, comp, self.params)
+        return experiment_voltages(alpha, experiment, comp, self.params,
+                                   standard=self.stepper.standard_waveforms(alpha))
 
     def run_task(self, task, u_ff, *, feedback=None, rng=None, channels_ff=None) -> Trial:
         if feedback is not None:
