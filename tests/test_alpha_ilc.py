@@ -327,3 +327,37 @@ def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
             assert np.array_equal(a1, a2)
             assert np.max(np.abs(d1 - d2)) <= 1e-9 * np.sqrt(np.mean(d2**2))
     assert trend_line_deviation(np.zeros(1), np.zeros(1)) == []
+
+
+def test_surely_conditioned_never_contradicts_the_singular_value_test():
+    from scipy.linalg.lapack import dtrtrs
+
+    from ilcrun.controllers.alpha_basis import StepFactors, surely_conditioned
+
+    rng = np.random.default_rng(7)
+    decided = 0
+    for n, eta in ((40, 1.0), (300, 1.0), (1428, 1.0), (3000, 2.0), (200, 0.3), (60, 5.0)):
+        b = RBFBasis("inverse_quadratic", 30, eta)
+        for _ in range(5):
+            P = b(np.sort(rng.uniform(0, TWO_PI, n)))
+            try:
+                R = np.linalg.cholesky(P.T @ P).T
+            except np.linalg.LinAlgError:
+                continue            # not factored at all (StepFactors leaves it to fit_error)
+            Ri, info = dtrtrs(R, np.eye(30), lower=0)
+            sv = np.linalg.svd(R, compute_uv=False)
+            for mc in (1e3, 1e5, 2e6, 1e8):
+                if info == 0 and surely_conditioned(R, Ri, mc):
+                    decided += 1
+                    assert sv[-1] > sv[0] / mc
+    assert decided > 0
+    # the steps' direct flags are those of the singular-value test
+    b = RBFBasis("inverse_quadratic", 30, 1.0)
+    _, alpha, _ = alpha_trajectory(9.0, 10_000.0, 6)
+    windows = window_error(np.zeros_like(alpha), alpha)
+    for mc in (5e5, 2e6):
+        f = StepFactors(b, alpha, windows, max_condition=mc)
+        for k, (a, _) in enumerate(windows):
+            f.matrix(k, a)
+            sv = np.linalg.svd(np.linalg.cholesky(b(a).T @ b(a)).T, compute_uv=False)
+            assert f.direct[k] == (sv[-1] > sv[0] / mc)

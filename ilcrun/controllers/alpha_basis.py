@@ -151,6 +151,19 @@ def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
     return np.linalg.solve(R, Q.T @ e)
 
 
+def surely_conditioned(R, Ri, max_condition: float, margin: float = 0.99) -> bool:
+    """Whether ``cond(R) < max_condition`` follows from the Frobenius norms of ``R`` and ``Ri = R^-1``.
+
+    ``sigma_max(X) <= ||X||_F``, so ``cond(R) = sigma_max(R) sigma_max(R^-1) <= ||R||_F
+    ||R^-1||_F``. The margin covers the rounding of the computed ``Ri`` and of the
+    singular values an SVD of ``R`` would give (both ``~ M eps cond``, below 1e-7 for
+    ``cond < 1e8``), so where this is True the singular-value test of
+    :func:`_seminormal_fit` passes as well. False means undecided (ask the SVD); the 30
+    inverse quadratic RBFs of a step (``cond ~ 8e5``) are decided here.
+    """
+    return bool(np.linalg.norm(R) * np.linalg.norm(Ri) < margin * max_condition)
+
+
 def csne_fit(P, e, G_inv, refinements: int = 2):
     """Corrected semi-normal equations of one step with a given ``G_inv = (P^T P)^-1`` (eq. 3.41).
 
@@ -174,7 +187,9 @@ class StepFactors:
     :func:`_seminormal_fit`: ``R_k = chol(P_k^T P_k)``, singular values of ``R_k``
     (those of ``P_k``) below ``sigma_max / max_condition`` or a failed Cholesky mark
     the step for the general :func:`fit_error` (CholeskyQR2, then the SVD and its
-    exact rank test), and ``G_inv_k = R_k^-1 R_k^-T``. The rank check of Theorem 3.5
+    exact rank test), and ``G_inv_k = R_k^-1 R_k^-T``; the singular values are only
+    computed where the norms of ``R_k`` and ``R_k^-1`` leave the test undecided
+    (:func:`surely_conditioned`). The rank check of Theorem 3.5
     is a property of ``P_k`` alone, so a record whose angles are the same in every
     sample (the same drive profile) has the same checks; :meth:`matches` says whether
     a record is that one. Raises :class:`RankDeficientBasisError` for a step with fewer
@@ -217,13 +232,12 @@ class StepFactors:
             R = np.linalg.cholesky(P.T @ P).T
         except np.linalg.LinAlgError:
             return
-        sv = np.linalg.svd(R, compute_uv=False)
-        if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition:
-            return
         # R^-1 from the triangular solve R X = I (LAPACK trtrs, as scipy's solve_triangular)
         Ri, info = dtrtrs(R, np.eye(R.shape[0]), lower=0)
-        if info != 0:
-            return
+        if info != 0 or not surely_conditioned(R, Ri, self.max_condition):
+            sv = np.linalg.svd(R, compute_uv=False)
+            if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition or info != 0:
+                return
         self.G_inv[k] = Ri @ Ri.T
         self.direct[k] = True
 
