@@ -32,6 +32,11 @@ def test_standard_waveforms_fig_1_3():
     g1 = (a > np.pi / 3 + 0.01) & (a < 2 * np.pi / 3 - 0.01)
     assert np.allclose(d1[g1], ramp) and np.all(d2[g1] < -ramp)  # shear 2 resets, group 1 holds
     assert np.all(w["clamp2"][g1] == -150) and np.all(w["clamp1"][g1] == 150)
+    for n in (60001, 11):  # compiled and numpy path: a selection gives the same channels
+        part = standard_waveforms(a[:n], channels=("shear2", "clamp1"))
+        full = standard_waveforms(a[:n])
+        assert list(part) == ["shear2", "clamp1"]
+        assert all(np.array_equal(part[c], full[c]) for c in part)
 
 
 def test_contact_events_follow_table_4_1_and_flip_for_negative_direction():

@@ -175,20 +175,21 @@ def waveform_tables(params: StepperParams | None = None):
     return [xp[c] for c in CHANNELS], [fp[c] for c in CHANNELS]
 
 
-def standard_waveforms(alpha, params: StepperParams | None = None):
+def standard_waveforms(alpha, params: StepperParams | None = None, channels=CHANNELS):
     """Standard clamp and shear voltages of Fig. 1.3 at angles ``alpha`` [rad].
 
     Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha):
     ``np.interp(np.mod(alpha, 2 pi), knots, volts)`` per channel
-    (:func:`waveform_tables`). Long records take the compiled
-    :func:`periodic_interp_kernel`, which wraps each angle once for all four channels
-    and gives the same numbers bit for bit.
+    (:func:`waveform_tables`); ``channels`` selects some of them. Long records take the
+    compiled :func:`periodic_interp_kernel`, which wraps each angle once for all
+    channels and gives the same numbers bit for bit.
     """
-    xp, fp = waveform_tables(params)
+    tables = dict(zip(CHANNELS, zip(*waveform_tables(params))))
+    xp, fp = [tables[c][0] for c in channels], [tables[c][1] for c in channels]
     alpha = np.asarray(alpha, dtype=float)
     if periodic_interp_jit.wants_python(alpha.size):
         a = np.mod(alpha, TWO_PI)
-        return {c: np.interp(a, x, f) for c, x, f in zip(CHANNELS, xp, fp)}
+        return {c: np.interp(a, x, f) for c, x, f in zip(channels, xp, fp)}
     n_knots = np.array([x.size for x in xp], dtype=np.int64)
     XP = np.zeros((len(xp), int(n_knots.max())))
     FP = np.zeros_like(XP)
@@ -197,7 +198,7 @@ def standard_waveforms(alpha, params: StepperParams | None = None):
         FP[t, :f.size] = f
     out = periodic_interp_jit.impl(np.ascontiguousarray(alpha.reshape(-1)), TWO_PI, XP, FP, n_knots,
                                    np.empty((len(xp), alpha.size)))
-    return {c: out[t].reshape(alpha.shape) for t, c in enumerate(CHANNELS)}
+    return {c: out[t].reshape(alpha.shape) for t, c in enumerate(channels)}
 
 
 def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
@@ -372,7 +373,7 @@ def contact_events(params: StepperParams | None = None, direction: int = 1, n: i
     a = np.linspace(0.0, 2.0 * TWO_PI, n)
     if direction < 0:
         a = -a
-    w = standard_waveforms(a, p)
+    w = standard_waveforms(a, p, channels=("clamp1", "clamp2"))
     out = {}
     for g in (1, 2):
         c = contact_relay(w[f"clamp{g}"], p.sitoff_v[g - 1], p.liftoff_v[g - 1])
