@@ -261,7 +261,7 @@ def test_ctrl_c_keeps_finished_points_and_marks_the_rest(tmp_path):
 # -- Dask -----------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def dask_client():
+def dask_client(tmp_path_factory):
     pytest.importorskip("distributed")
     import dask
     from dask.distributed import Client, LocalCluster
@@ -270,7 +270,8 @@ def dask_client():
     # run_sweep's own single retry is the only one.
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, memory_limit="512MiB",
-                               dashboard_address=None, silence_logs=50)
+                               dashboard_address=None, silence_logs=50,
+                               local_directory=str(tmp_path_factory.mktemp("dask")))
         client = Client(cluster, timeout="30s")
         try:
             yield client
