@@ -11,7 +11,9 @@ runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine h
 "cpu" is the CPU time of the processes the sweep reaps (RUSAGE_CHILDREN): with the
 forkserver start method the workers are children of the fork server, which is not
 reaped, so their CPU time is missing there. Other load on the machine (the load
-average is printed before each run) takes cores away from --jobs 2 and lowers the ratio.
+average is printed before each run) takes cores away from --jobs 2 and lowers the ratio;
+on a virtual machine, so does the host ("steal": the share of CPU time the hypervisor
+gave to others during the run). A first, uncounted run fills the kernel cache.
 
 --timeline runs every sweep with ILCRUN_TIMELINE (see ilcrun/sweep/_timeline.py) and
 prints its events in seconds from the start of the process, with each process's CPU
@@ -68,6 +70,20 @@ seeds: [0, 1, 2, 3]
 }
 
 
+def _cpu_ticks() -> tuple[int, int]:
+    """(steal, total) CPU ticks of the machine so far, from /proc/stat (zeros elsewhere).
+
+    Steal is time the hypervisor gave this virtual machine's CPUs to others: a run
+    with a few per cent of it was slowed by the host, not by ilcrun.
+    """
+    try:
+        with open("/proc/stat") as fh:
+            f = [int(x) for x in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (f[7] if len(f) > 7 else 0), sum(f[:8])
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -80,16 +96,19 @@ def run(spec: Path, out: Path, jobs: int, method: str | None, timeline: Path | N
     if timeline is not None:
         env["ILCRUN_TIMELINE"] = str(timeline)
     c0 = _children_cpu()
+    s0 = _cpu_ticks()
     t0 = time.perf_counter()
     w0 = time.time()
     r = subprocess.run([sys.executable, "-m", "ilcrun", "sweep", str(spec), "--jobs", str(jobs), "--out", str(out),
                         "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    s1 = _cpu_ticks()
+    steal = (s1[0] - s0[0]) / max(1, s1[1] - s0[1])
     if r.returncode != 0:
         sys.exit(f"sweep failed (exit {r.returncode}): {r.stderr.strip()}")
     if timeline is not None:
         show_timeline(timeline, w0, dt)
-    return dt, _children_cpu() - c0
+    return dt, _children_cpu() - c0, steal
 
 
 def show_timeline(path: Path, w0: float, wall: float):
@@ -136,6 +155,7 @@ def bench(name, args):
         spec.write_text(SPECS[name].format(root=ROOT))
         print(f"{spec.stem}:")
         times: dict = {"jobs 1": []} | {f"jobs 2 ({m})": [] for m in methods}
+        run(spec, tmp / "warm-up", 1, None)   # not counted: fills the kernel cache of a new install
         k = 0
         for _ in range(args.repeat):
             for label in times:
@@ -146,10 +166,10 @@ def bench(name, args):
                 if args.timeline:
                     print(f"  {label}:")
                 tl = tmp / f"timeline{k}.txt" if args.timeline else None
-                dt, cpu = run(spec, tmp / f"out{k}", jobs, method, tl)
+                dt, cpu, steal = run(spec, tmp / f"out{k}", jobs, method, tl)
                 times[label].append(dt)
-                print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f})",
-                      flush=True)
+                print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f}, "
+                      f"steal {100 * steal:.0f} %)", flush=True)
         base = statistics.median(times["jobs 1"])
         print(f"\n{spec.stem}: 16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
               f"median of {args.repeat}:")
