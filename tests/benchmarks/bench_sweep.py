@@ -84,6 +84,22 @@ def _cpu_ticks() -> tuple[int, int]:
     return (f[7] if len(f) > 7 else 0), sum(f[:8])
 
 
+def _loop_time() -> float:
+    """Seconds of a fixed pure-Python loop (fastest of 3): the machine's speed at the moment.
+
+    Printed before and after the sweeps, so runs on one machine at different times can be
+    told apart by the host's load as well as by ilcrun's code.
+    """
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        s = 0
+        for i in range(2_000_000):
+            s += i
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -143,8 +159,10 @@ def main():
     ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long")
     ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
     args = ap.parse_args()
+    print(f"machine speed: a fixed Python loop takes {_loop_time():.3f} s")
     for name in [x for x in args.sweeps.split(",") if x]:
         bench(name, args)
+    print(f"machine speed: a fixed Python loop takes {_loop_time():.3f} s")
 
 
 def bench(name, args):
