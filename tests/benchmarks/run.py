@@ -476,10 +476,12 @@ def bench_stepper():
     with tempfile.TemporaryDirectory(dir=ROOT) as d:
         short = load_config(cfgs[0], ["iterations=1"])
         run_experiment(short, Path(d) / "warm.h5")
-        t0 = time.perf_counter()
-        res = run_experiment(cfg, Path(d) / "r.h5")
-        wall = time.perf_counter() - t0
-        with __import__("h5py").File(Path(d) / "r.h5") as f:
+        wall = float("inf")
+        for k in range(3):      # fastest of 3, as the other in-process rows
+            t0 = time.perf_counter()
+            res = run_experiment(cfg, Path(d) / f"r{k}.h5")
+            wall = min(wall, time.perf_counter() - t0)
+        with __import__("h5py").File(Path(d) / "r0.h5") as f:
             fs = float(f.attrs["fs_hz"])
             n = sum(f[f"iterations/{k}/e"].shape[0] for k in f["iterations"])
     return {"config": cfgs[0].stem, "iterations": res.iterations, "wall": wall, "sim_s": n / fs,
@@ -584,7 +586,7 @@ def report(args):
     else:
         extra.append([f"piezo-stepper walking experiment `{st['config']}`, recording included",
                       f"{st['ratio']:,.0f}x real time",
-                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])}"])
+                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of 3)"])
     an, why = bench_analysis(2 ** 12 if args.quick else 2 ** 14)
     if why:
         extra.append(["WVD / DWT", "-", why])
