@@ -67,6 +67,16 @@ grid:
   controller.filter.half_width: [3, 4, 5, 6]
 seeds: [0, 1, 2, 3]
 """,
+    # Also for scale: the paper's C4 experiment (wavelet LTV Q-filter projection ILC, the
+    # costliest law, ~0.3 s per point), omega_h over four values.
+    "feng-c4": """\
+name: bench16-feng-c4
+description: 16 points, wavelet LTV Q-filter projection ILC (C4) on the simulated Feng 2017 rig
+base: {root}/configs/feng2017-c4.yaml
+grid:
+  controller.omega_h_hz: [220, 240, 250, 260]
+seeds: [0, 1, 2, 3]
+""",
 }
 
 
@@ -156,7 +166,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
-    ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long")
+    ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long, feng-c4")
     ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
     args = ap.parse_args()
     print(f"machine speed: a fixed Python loop takes {_loop_time():.3f} s")
