@@ -40,7 +40,8 @@ def main(n=2048, lf=511, lt=205):
     try:
         from tftb.processing import smoothed_pseudo_wigner_ville
     except ImportError:  # pragma: no cover
-        print("tftb is not installed (pip install tftb); nothing to compare against")
+        print("tftb is not installed (pip install --no-deps tftb: its metadata asks for numpy < 2, which "
+              "would replace this environment's numpy); nothing to compare against")
         return 1
     rng = np.random.default_rng(0)
     k = np.arange(n)
