@@ -74,7 +74,11 @@ scalars = st.one_of(
 junk = st.recursive(scalars, lambda inner: st.one_of(
     st.lists(inner, max_size=4),
     st.dictionaries(st.text(min_size=1, max_size=6), inner, max_size=3)), max_leaves=8)
-key_names = st.one_of(st.from_regex(r"[a-z_]{1,12}", fullmatch=True), st.text(min_size=1, max_size=8))
+# Key names that survive the YAML round trip: PyYAML writes the line breaks NEL, LS and PS
+# raw inside quotes and reads them back folded into spaces, so such a key is not the key
+# the file then holds.
+_yaml_text = st.text(alphabet=st.characters(blacklist_characters="\x85\u2028\u2029"), min_size=1, max_size=8)
+key_names = st.one_of(st.from_regex(r"[a-z_]{1,12}", fullmatch=True), _yaml_text)
 
 
 def _get(doc, path):
