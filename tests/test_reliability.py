@@ -25,6 +25,10 @@ from ilcrun.store import RunWriter, complete_iterations, iteration_dir
 from conftest import CONFIGS, ROOT
 
 CONFIG = CONFIGS / "lee2008-scilc-bsn.yaml"
+# A run that goes on until the test stops it. Lee's SCILC error creeps up over ~1300
+# iterations until the rise-over-best watchdog stops it (about 2 s here), so a slow host
+# could see "diverged" before the test's signal: that rule is off for these runs.
+ENDLESS = ("iterations=100000", "watchdog.rise_over_best=null")
 ARRAYS = ("t", "r", "r_um", "u", "u_ff", "y", "e")
 
 
@@ -235,7 +239,7 @@ def test_resume_writes_nothing_but_iterations_into_the_run(tmp_path, reference):
 
 def test_one_ctrl_c_finishes_the_iteration(tmp_path):
     out = tmp_path / "c1.h5"
-    proc = _start(out, "iterations=100000")
+    proc = _start(out, *ENDLESS)
     assert _wait_files(proc, out, 3)
     proc.send_signal(signal.SIGINT)
     stdout, err = proc.communicate(timeout=120)
@@ -276,7 +280,7 @@ def test_inspect_and_open_run_on_a_live_run(tmp_path, cli):
     import json
 
     out = tmp_path / "live.h5"
-    proc = _start(out, "iterations=100000")
+    proc = _start(out, *ENDLESS)
     try:
         assert _wait_files(proc, out, 4)
         run = open_run(out)
