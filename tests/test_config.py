@@ -92,6 +92,20 @@ def test_cli_missing_file(tmp_path, cli):
     assert code == 2 and "file not found" in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_run_file_or_binary_given_as_config_is_named_as_such(tmp_path, cli):
+    import h5py
+
+    run = tmp_path / "r.h5"
+    h5py.File(run, "w").close()
+    code, out, err = cli("validate", run)
+    assert code == 2 and "is an HDF5 run file, not a YAML file" in err and "inspect" in err
+    assert len(err.strip().splitlines()) == 1
+    binary = tmp_path / "b.yaml"
+    binary.write_bytes(b"rig: \xff\xfe")
+    code, out, err = cli("experiment", binary)
+    assert code == 2 and "not UTF-8 text" in err and "byte 5" in err and len(err.strip().splitlines()) == 1
+
+
 def test_set_error_names_the_override(tmp_path):
     with pytest.raises(ConfigError, match=r"--set iterations=-1"):
         load_config(write(tmp_path, BASE), ["iterations=-1"])

@@ -72,6 +72,14 @@ def parse_yaml(text: str, source: str) -> tuple[object, dict]:
         raise ConfigError(f"malformed YAML: {exc}".splitlines()[0], where=source) from None
 
 
+def _is_hdf5(p: Path) -> bool:
+    try:
+        with open(p, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
+
+
 def read_yaml(path) -> tuple[object, dict, str]:
     """Read a YAML file; return (value, lines, source-name). Missing/unreadable files raise ConfigError."""
     p = Path(path)
@@ -81,7 +89,12 @@ def read_yaml(path) -> tuple[object, dict, str]:
         raise ConfigError(f"file not found: {p}") from None
     except IsADirectoryError:
         raise ConfigError(f"expected a YAML file, got a directory: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        if _is_hdf5(p):
+            raise ConfigError(f"{p} is an HDF5 run file, not a YAML file "
+                              f"('ilcrun inspect {p} --config' prints the config it ran)") from None
+        raise ConfigError(f"cannot read {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
         raise ConfigError(f"cannot read {p}: {exc}") from None
     value, lines = parse_yaml(text, str(path))
     return value, lines, str(path)
