@@ -14,6 +14,10 @@ reaped, so their CPU time is missing there. Other load on the machine (the load
 average is printed before each run) takes cores away from --jobs 2 and lowers the ratio;
 on a virtual machine, so does the host ("steal": the share of CPU time the hypervisor
 gave to others during the run). A first, uncounted run fills the kernel cache.
+Before and after each sweep's runs, the machine's parallel capacity is measured: how
+much faster two processes of a fixed Python loop finish at once than one after the
+other (2.00x on two free cores; less where the host shares them), the ceiling of the
+--jobs 2 speed-up beside it.
 
 --timeline runs every sweep with ILCRUN_TIMELINE (see ilcrun/sweep/_timeline.py) and
 prints its events in seconds from the start of the process, with each process's CPU
@@ -110,6 +114,25 @@ def _loop_time() -> float:
     return best
 
 
+_LOOP = "s = 0\nfor i in range(3_000_000):\n    s += i\n"
+
+
+def _parallel_capacity(rounds: int = 7) -> float:
+    """How much two cores give here: 2 x (one loop process alone) / (two at once), median of rounds.
+
+    2.00 on two free cores. A virtual machine whose host also runs other guests gives
+    less, and varies: it is the ceiling of any --jobs 2 speed-up measured beside it.
+    """
+    def wall(n):
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-S", "-c", _LOOP]) for _ in range(n)]
+        for p in procs:
+            p.wait()
+        return time.perf_counter() - t0
+
+    return statistics.median(2 * wall(1) / wall(2) for _ in range(rounds))
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -184,6 +207,7 @@ def bench(name, args):
         print(f"{spec.stem}:")
         times: dict = {"jobs 1": []} | {f"jobs 2 ({m})": [] for m in methods}
         run(spec, tmp / "warm-up", 1, None)   # not counted: fills the kernel cache of a new install
+        capacity = [_parallel_capacity()]
         k = 0
         for _ in range(args.repeat):
             for label in times:
@@ -198,12 +222,15 @@ def bench(name, args):
                 times[label].append(dt)
                 print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f}, "
                       f"steal {100 * steal:.0f} %)", flush=True)
+        capacity.append(_parallel_capacity())
         base = statistics.median(times["jobs 1"])
         print(f"\n{spec.stem}: 16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
               f"median of {args.repeat}:")
         for label, ts in times.items():
             med = statistics.median(ts)
             print(f"  {label:20s} {med:6.2f} s   speed-up {base / med:4.2f}x")
+        print(f"  parallel capacity before / after: {capacity[0]:.2f}x / {capacity[1]:.2f}x "
+              f"(two loop processes at once against one alone; 2.00x on two free cores)")
 
 
 if __name__ == "__main__":
