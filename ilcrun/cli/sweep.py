@@ -104,7 +104,8 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     end()
     if not quiet:
         click.echo("\n".join(_table(result.rows, list(points[0].params) if points else [])))
-    click.echo(f"summary  {result.summary_csv}  {result.summary_json}")
+    # as given (run_sweep works on the resolved folder, which workers elsewhere need)
+    click.echo(f"summary  {out_dir / result.summary_csv.name}  {out_dir / result.summary_json.name}")
     counts: dict = {}
     for r in result.rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
