@@ -115,3 +115,88 @@ def test_readme_test_command_is_what_ci_runs():
     assert shown, "the README's test command block is missing"
     assert shown.group(1) in ci
 
+
+
+# -- the YAML the README shows ------------------------------------------------------------------
+
+def _yaml_block(first_line: str) -> str:
+    body = [b for _, b in _blocks("yaml") if b.startswith(first_line)]
+    assert len(body) == 1, f"README: no single yaml block starting with {first_line!r}"
+    return body[0]
+
+
+def _leaves(x, path=()):
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _leaves(v, path + (k,))
+    else:
+        yield path, x
+
+
+def _shown_values_are_defaults(tmp_path, raw: dict, section: str | None = None, skip=()):
+    """``raw`` loads; each key (of ``section``) left out either is required or defaults to the value shown."""
+    import copy
+
+    import yaml
+
+    from ilcrun import load_config
+    from ilcrun.errors import ConfigError
+
+    def load(d):
+        p = tmp_path / "c.yaml"
+        p.write_text(yaml.safe_dump(d))
+        return load_config(p)
+
+    load(raw)
+    checked = 0
+    for path, shown in (_leaves(raw[section], (section,)) if section else _leaves(raw)):
+        if path in skip:
+            continue
+        r = copy.deepcopy(raw)
+        parent = r
+        for k in path[:-1]:
+            parent = parent[k]
+        del parent[path[-1]]
+        try:
+            cfg = load(r)
+        except ConfigError as exc:
+            assert "required key is missing" in str(exc) or "give exactly one of" in str(exc), (path, exc)
+            continue
+        for k in path:
+            cfg = cfg[k]
+        assert cfg == shown, f"README shows {'.'.join(path)}: {shown!r}, its default is {cfg!r}"
+        checked += 1
+    return checked
+
+
+def test_config_keys_shown_are_valid_and_their_defaults(tmp_path):
+    import yaml
+
+    raw = yaml.safe_load(_yaml_block("name: my-experiment"))
+    assert _shown_values_are_defaults(tmp_path, raw, skip={("name",)}) >= 15
+
+
+def test_feng_and_drive_keys_shown_are_valid_and_their_defaults(tmp_path):
+    import yaml
+
+    feng = yaml.safe_load((ROOT / "configs" / "feng2017-c4.yaml").read_text())
+    feng["controller"] = yaml.safe_load(_yaml_block("controller:\n  law: wavelet_projection_ilc"))["controller"]
+    assert _shown_values_are_defaults(tmp_path, feng, "controller") >= 14
+    stepper = yaml.safe_load((ROOT / "configs" / "aarnoudse2019-walking-basis.yaml").read_text())
+    stepper["drive"] = yaml.safe_load(_yaml_block("drive:"))["drive"]
+    assert _shown_values_are_defaults(tmp_path, stepper, "drive") >= 3
+
+
+def test_sweep_spec_and_model_shown_load(tmp_path):
+    from ilcrun.design import load_model
+    from ilcrun.sweep import expand, load_sweep
+
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "lee2008-scilc-bsn.yaml").symlink_to(ROOT / "configs" / "lee2008-scilc-bsn.yaml")
+    spec = tmp_path / "sweeps" / "s.yaml"
+    spec.write_text(_yaml_block("name: scilc-gain-robustness"))
+    assert len(expand(load_sweep(spec))) == 4 * 5 * 3      # grid x zip x seeds
+    model = tmp_path / "m.yaml"
+    model.write_text(_yaml_block("name: lee2008-12bit-arx-oe-3-1"))
+    m = load_model(model)
+    assert m.fs_hz == 1000.0 and len(m.b) == 4
