@@ -200,3 +200,32 @@ def test_sweep_spec_and_model_shown_load(tmp_path):
     model.write_text(_yaml_block("name: lee2008-12bit-arx-oe-3-1"))
     m = load_model(model)
     assert m.fs_hz == 1000.0 and len(m.b) == 4
+
+
+def test_run_file_layout_shown_is_what_a_run_holds(lee_runs):
+    import h5py
+
+    layout = [b for _, b in _blocks("text") if b.startswith("NAME.h5 ")]
+    assert len(layout) == 1
+    text = " ".join(layout[0].split())
+
+    def names(start, end):
+        part = text.split(start, 1)[1].split(end, 1)[0]
+        part = re.sub(r"\[[^]]*\]|\([^)]*\)", " ", part)         # units and remarks
+        out = set()
+        for word in re.findall(r"[\w.]+(?:\{[\w,]+\})?", part):
+            m = re.fullmatch(r"([\w.]+)\{([\w,]+)\}", word)
+            out |= {m.group(1) + x for x in m.group(2).split(",")} if m else {word}
+        return out
+
+    path = lee_runs["lee2008-scilc-bsn"]
+    with h5py.File(path, "r") as f:
+        assert names("NAME.h5 index", "config") - {"attrs", "replaced", "atomically", "index"} == set(f.attrs)
+        assert {"config", "rig", "summary", "iterations"} == set(f)
+        assert names("summary/", "then the extra") == set(f["summary"])
+    with h5py.File(path.parent / (path.name + ".d") / "00003.h5", "r") as f:
+        shown = names("one iteration", "each dataset")
+        assert shown == {k for k in f if isinstance(f[k], h5py.Dataset)}
+        assert all("units" in f[k].attrs for k in shown)
+        assert names("attrs iteration", "extra metrics") | {"iteration"} == set(f.attrs)
+        assert "state" in f
