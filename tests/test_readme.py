@@ -229,3 +229,20 @@ def test_run_file_layout_shown_is_what_a_run_holds(lee_runs):
         assert all("units" in f[k].attrs for k in shown)
         assert names("attrs iteration", "extra metrics") | {"iteration"} == set(f.attrs)
         assert "state" in f
+
+
+def test_analyze_usage_shown_lists_real_options(cli):
+    usage = [b for _, b in _blocks("sh") if b.startswith("ilcrun analyze RUN")]
+    assert len(usage) == 1
+    lines = usage[0].replace("\n                       [", " [").splitlines()
+    seen = 0
+    for ln in lines:
+        words = ln.split("#")[0].split()
+        sub = [words[3]] if len(words) > 3 and words[3] in ("wvd", "dwt") else []
+        # a subcommand's --help needs no run file
+        code, out, err = cli("analyze", *sub, "--help")
+        assert code == 0, err
+        for flag in set(re.findall(r"(?<![\w-])--[a-z][a-z-]*", ln)):
+            assert re.search(rf"(?<![\w-]){re.escape(flag)}\b", out), f"README: 'ilcrun analyze {' '.join(sub)}' {flag}"
+            seen += 1
+    assert seen >= 15

@@ -119,6 +119,9 @@ class _AnalyzeGroup(click.Group):
     """
 
     def parse_args(self, ctx, args):
+        wants_help = any(a in ("--help", "-h") for a in args)
+        if args and args[0] in self.commands and wants_help:
+            args = ["RUN", *args]                # 'analyze wvd --help': the subcommand's help
         idx = next((i for i, a in enumerate(args)
                     if i > 0 and a in self.commands and args[i - 1] not in _VALUE_OPTIONS), None)
         head, tail = (list(args), []) if idx is None else (list(args[:idx]), list(args[idx:]))
@@ -127,6 +130,8 @@ class _AnalyzeGroup(click.Group):
         if rest or getattr(ctx, "_protected_args", None) or (not hasattr(ctx, "_protected_args") and ctx.protected_args):
             extra = (getattr(ctx, "_protected_args", None) or []) + list(rest)
             ctx.fail(f"unexpected argument {extra[0]!r}; subcommands are: {', '.join(self.commands)}")
+        # the subcommand's --help needs no run file: the group's callback skips opening it
+        ctx.meta["ilcrun.analyze.help"] = wants_help and bool(tail)
         if tail:
             if hasattr(ctx, "_protected_args"):
                 ctx._protected_args = tail[:1]
@@ -162,6 +167,8 @@ def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scal
     """
     from ilcrun.reader import open_run
 
+    if ctx.meta.get("ilcrun.analyze.help"):
+        return 0
     r = open_run(run)
     ctx.obj = {"run": r, "out_dir": out_dir, "no_figure": bool(no_figure)}
     if ctx.invoked_subcommand is not None:
