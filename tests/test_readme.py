@@ -8,8 +8,11 @@ option the command table lists appears in that command's ``--help``.
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
+import subprocess
+import sys
 
 import pytest
 
@@ -65,10 +68,15 @@ def test_every_example_command_is_checked():
 
 
 @pytest.mark.parametrize("line,body", COMMAND_BLOCKS, ids=[f"README:{ln}" for ln, _ in COMMAND_BLOCKS])
-def test_example_output_is_what_the_command_prints(line, body, workdir, cli):
+def test_example_output_is_what_the_command_prints(line, body, workdir):
+    # A process of its own, as the user's: the command's one-BLAS-thread setting (see
+    # ilcrun/_blas.py) cannot take hold in a test process that has numpy loaded already.
     command, *shown = body.rstrip("\n").split("\n")
     args = shlex.split(command)[2:]
-    code, out, err = cli(*args)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-m", "ilcrun", *args], cwd=workdir, env=env,
+                          capture_output=True, text=True)
+    code, out, err = proc.returncode, proc.stdout, proc.stderr
     assert code == 0, f"README:{line}: {command} -> exit {code}: {err}"
     got = _without_wall_column(out.rstrip("\n").split("\n"))
     shown = _without_wall_column(shown)
