@@ -7,6 +7,7 @@ versions raise :class:`ilcrun.errors.RunFileError` (exit code 2 on the CLI).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -115,10 +116,22 @@ class Run:
         return Iteration(i, *(arr.get(k, empty) for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")),
                          metrics=metrics, state=state, channels=channels)
 
-    def damaged(self) -> list[tuple[int, str]]:
-        """(index, reason) of every listed iteration whose file is missing or cannot be read."""
+    def damaged(self, read: bool = True) -> list[tuple[int, str]]:
+        """(index, reason) of every listed iteration whose file is missing or cannot be read.
+
+        ``read=True`` reads every file whole. ``read=False`` checks each file's HDF5
+        signature and that its length is the end-of-file address its superblock
+        records: that finds missing, truncated, extended and foreign files (what a
+        crash, a full disk or a copy gone wrong leave) in microseconds per file, but
+        not damage inside a file of the right length.
+        """
         out = []
         for i in range(len(self.iterations)):
+            if not read:
+                why = _file_problem(iteration_dir(self.path) / f"{i:05d}.h5")
+                if why:
+                    out.append((i, f"iteration {i} of {self.path} cannot be read: {why}"))
+                continue
             try:
                 self._read_iteration(i)
             except RunFileError as exc:
@@ -127,6 +140,42 @@ class Run:
 
     def __repr__(self):
         return f"<Run {self.path} status={self.status} iterations={len(self.iterations)}>"
+
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def _file_problem(p: Path) -> str | None:
+    """Why ``p`` is not a whole HDF5 file (None if it looks whole): the superblock's
+    end-of-file address (HDF5 file format spec, sec. II.A, superblock versions 0-3)
+    against the file's length."""
+    import struct
+
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(64)
+            size = os.fstat(fh.fileno()).st_size
+    except FileNotFoundError:
+        return f"{p.name} is missing"
+    except OSError as exc:
+        return f"{p.name}: {exc.strerror or exc}"
+    if head[:8] != _HDF5_SIGNATURE:
+        return f"{p.name} is not an HDF5 file"
+    version = head[8] if len(head) > 8 else -1
+    if version in (0, 1):
+        width, at = head[13], 24 + 4 * version      # size of offsets; base address follows the fixed fields
+    elif version in (2, 3):
+        width, at = head[9], 12
+    else:
+        return f"{p.name}: unknown HDF5 superblock version {version}"
+    fmt = {4: "<I", 8: "<Q"}.get(width)
+    if fmt is None or len(head) < at + 3 * width:
+        return f"{p.name} is truncated ({size} bytes)"
+    base = struct.unpack_from(fmt, head, at)[0]
+    eof = struct.unpack_from(fmt, head, at + 2 * width)[0]   # base, (free space | extension), end of file
+    if base + eof != size:
+        return f"{p.name} is {size} bytes, its superblock says {base + eof}" + (" (truncated)" if size < base + eof else "")
+    return None
 
 
 def _py(v):

@@ -362,6 +362,36 @@ def test_truncated_or_missing_iteration_file(tmp_path, small, cli):
     assert code == 2 and "iteration 3" in err and len(err.strip().splitlines()) == 1
 
 
+def test_structural_check_of_iteration_files(tmp_path, small):
+    """damaged(read=False) (what inspect uses) flags what a whole read flags for truncation,
+    appended bytes and foreign files, and passes whole files of both writers."""
+    from ilcrun.reader import _file_problem
+
+    assert open_run(small).damaged(read=False) == [] == open_run(small).damaged()
+    big = tmp_path / "big.h5"                     # h5py's own layout (files > 4 MB skip the image)
+    with h5py.File(big, "w") as f:
+        f["e"] = np.zeros(600_000)
+    assert _file_problem(big) is None
+    src = iteration_dir(small) / "00002.h5"
+    size = src.stat().st_size
+    rnd = random.Random(6)
+    for j, cut in enumerate(sorted(set(rnd.sample(range(size), 40)) | set(range(0, 64, 7)) | {size - 1})):
+        p = _copy_run(small, tmp_path / f"s{j}.h5")
+        with open(iteration_dir(p) / "00002.h5", "r+b") as fh:
+            fh.truncate(cut)
+        quick = open_run(p).damaged(read=False)
+        assert [i for i, _ in quick] == [i for i, _ in open_run(p).damaged()] == [2], cut
+        assert "00002.h5" in quick[0][1]
+        shutil.rmtree(iteration_dir(p))
+        p.unlink()
+    p = _copy_run(small, tmp_path / "longer.h5")
+    with open(iteration_dir(p) / "00001.h5", "ab") as fh:
+        fh.write(b"\0" * 10)
+    (iteration_dir(p) / "00003.h5").write_bytes(os.urandom(4096))
+    (iteration_dir(p) / "00004.h5").unlink()
+    assert [i for i, _ in open_run(p).damaged(read=False)] == [1, 3, 4]
+
+
 def test_foreign_unknown_version_and_garbage_exit_2(tmp_path, small, cli):
     foreign = tmp_path / "foreign.h5"
     with h5py.File(foreign, "w") as f:

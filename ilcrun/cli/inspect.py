@@ -16,15 +16,16 @@ def inspect_cmd(run, as_json, show_config):
     """Show what the run file RUN holds: status, metadata, per-iteration RMS and MAX.
 
     Works on a run that is still being written (it shows the iterations completed so far).
-    Iteration files that are missing or damaged are reported in one line and the exit
-    code is 2.
+    Every iteration file is checked for its presence, HDF5 signature and length (what
+    a crash, a full disk or a bad copy leave); missing or damaged ones are reported in
+    one line and the exit code is 2. `ilcrun analyze` reads every file whole.
     """
     from ilcrun.errors import RunFileError
     from ilcrun.reader import open_run
 
     r = open_run(run)
     s = r.summary
-    damaged = r.damaged()
+    damaged = r.damaged(read=False)     # structural: microseconds per file, not a read of each
     if as_json:
         out = {"path": str(r.path), "status": r.status,
                "attrs": {k: v for k, v in r.attrs.items()},
