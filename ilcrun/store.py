@@ -71,7 +71,7 @@ from pathlib import Path
 import numpy as np
 
 from ilcrun._h5image import ImageWriter, Plan
-from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+from ilcrun.errors import EnvironmentProblem, IlcrunError
 
 FORMAT = "ilcrun-run"
 #: When a run's committed files are flushed to disk (``fsync``): after every commit, once at

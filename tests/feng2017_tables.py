@@ -11,7 +11,6 @@ from ilcrun._blas import one_blas_thread
 one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
 
 import h5py  # noqa: E402
-import numpy as np  # noqa: E402
 
 from ilcrun import load_config, open_run, run_experiment  # noqa: E402
 from ilcrun.analysis.hf_peaks import envelope_peaks, match_offsets  # noqa: E402

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import CONFIGS
 
-from ilcrun import dwt_locations, dwt_report, open_run, rms_convergence, wvd_report
+from ilcrun import dwt_locations, dwt_report, rms_convergence, wvd_report
 
 
 def _not_blank(path):

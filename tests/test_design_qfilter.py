@@ -5,7 +5,6 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from ilcrun.design import (FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_PLANT, ltv_condition, qfilter_condition,
                            zero_phase_butter_response)

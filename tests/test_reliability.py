@@ -12,14 +12,13 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
 from ilcrun import load_config, open_run, resume_experiment, run_experiment
-from ilcrun.errors import EnvironmentProblem, RunFileError
+from ilcrun.errors import RunFileError
 from ilcrun.store import RunWriter, complete_iterations, iteration_dir
 
 from conftest import CONFIGS, ROOT

@@ -3,7 +3,6 @@ import numpy as np
 import pytest
 
 from ilcrun import load_config, open_run, run_experiment
-from ilcrun.drivers.profile import load_profile
 
 from conftest import CONFIGS
 

@@ -16,7 +16,6 @@ are in DAC volts per sensor volt (Lee: L = K = -5 = 1/g with g = -1/5, sec. 7.1.
 
 from __future__ import annotations
 
-import numpy as np
 
 from ilcrun.config.schema import Field, Section, Tagged
 from ilcrun.controllers.base import LearningLaw, Record, Task, advance, fit_length

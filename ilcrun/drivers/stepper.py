@@ -91,7 +91,7 @@ choice, not a thesis number. Negative walking: RMS(e) 2.0e-7, trend 7.4e-8
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
