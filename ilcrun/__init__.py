@@ -19,6 +19,7 @@ _LAZY = {
     "wvd_report": "ilcrun.analysis.run:wvd_report",
     "dwt_report": "ilcrun.analysis.run:dwt_report",
     "dwt_locations": "ilcrun.analysis.run:dwt_locations",
+    "sweep_convergence": "ilcrun.analysis.run:sweep_convergence",
 }
 
 __all__ = ["__version__", *_LAZY]

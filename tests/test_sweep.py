@@ -312,3 +312,46 @@ def test_dask_missing_is_a_clear_environment_error(tmp_path, monkeypatch, cli):
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     code, _, err = cli("sweep", spec(tmp_path, SMALL), "--out", tmp_path / "o", "--dask", "tcp://127.0.0.1:1")
     assert code == 3 and 'pip install "ilcrun[dask]"' in err and len(err.strip().splitlines()) == 1
+
+
+# -- analyze on a sweep folder --------------------------------------------------------------------
+
+def test_analyze_a_sweep_folder(tmp_path, cli):
+    from ilcrun.analysis.run import sweep_convergence
+
+    text = SMALL.replace("final_rms_pct < 100", "final_rms_pct < 0.285")     # point 2 ends at 0.29 %
+    out = tmp_path / "o"
+    res = run_sweep(load_sweep(spec(tmp_path, text)), out, jobs=1, check=True)
+    conv = sweep_convergence(out)
+    assert [r["index"] for r in conv["rows"]] == [0, 1, 2, 3] and conv["name"] == "small"
+    for r, want in zip(conv["rows"], res.rows):
+        assert r["rms_pct_series"] == pytest.approx(want["rms_pct_series"]) and len(r["rms_pct_series"]) == 7
+        assert r["final_rms_pct"] == pytest.approx(want["final_rms_pct"])
+    failed = {row["index"] for row, _ in res.failures}
+    assert failed == {2}
+    assert {r["index"] for r in conv["rows"] if r["check_failed"]} == failed
+    code, stdout, err = cli("analyze", out)
+    assert code == 0, err
+    fig = out / "analysis" / "sweep.png"
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote    {fig}" in stdout
+    assert json.loads((out / "analysis" / "sweep.json").read_text())["rows"][2]["status"] == res.rows[2]["status"]
+    assert len([ln for ln in stdout.splitlines() if ln.strip()[:1].isdigit()]) == 4
+    # A point whose run file is gone stays in the table, without a curve.
+    gone = out / res.rows[1]["run"]
+    gone.unlink()
+    conv = sweep_convergence(out)
+    assert conv["rows"][1]["rms_pct_series"] == [] and conv["rows"][1]["status"] == res.rows[1]["status"]
+    code, _, err = cli("analyze", out, "--figure", tmp_path / "s.svg")
+    assert code == 0 and (tmp_path / "s.svg").exists(), err
+
+
+def test_analyze_refuses_what_a_sweep_folder_cannot_give(tmp_path, cli):
+    out = tmp_path / "o"
+    run_sweep(load_sweep(spec(tmp_path, SMALL)), out, jobs=1)
+    for args, needle in [((out, "wvd"), "works on one run file"), ((out, "--csv"), "--csv is for one run"),
+                         ((tmp_path,), "not a sweep folder")]:
+        code, _, err = cli("analyze", *args)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
+    (out / "summary.json").write_text("{")
+    code, _, err = cli("analyze", out)
+    assert code == 2 and "summary.json cannot be read" in err

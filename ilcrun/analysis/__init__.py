@@ -5,7 +5,7 @@ Pure functions (arrays in, arrays out).  Plotting lives in
 package does not import matplotlib.
 """
 
-from ilcrun.analysis.run import dwt_locations, dwt_report, rms_convergence, wvd_report
+from ilcrun.analysis.run import dwt_locations, dwt_report, rms_convergence, sweep_convergence, wvd_report
 from ilcrun.analysis.tfr import (
     analytic_signal,
     energy_bands,
@@ -38,4 +38,5 @@ __all__ = [
     "wvd_report",
     "dwt_report",
     "dwt_locations",
+    "sweep_convergence",
 ]

@@ -13,6 +13,8 @@ them and draws the figures.  Nothing here writes to the run file.
   Fig. 4 and 5).
 * :func:`dwt_locations` - the high-frequency locations over several
   iterations (Feng Fig. 15).
+* :func:`sweep_convergence` - every point of a sweep folder: its RMS error per
+  iteration, final RMS and MAX, status and ``--check`` verdict.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_freq
 from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
-__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations"]
+__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence"]
 
 DEFAULT_MAX_TIMES = 1024
 DEFAULT_N_FREQ = 1024
@@ -265,3 +267,50 @@ def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> 
     return {"name": run.name, "fs_hz": fs, "wavelet": wavelet, "depth": int(depth), "level": level_used,
             "count": count, "iterations": np.asarray(its), "reference_id": np.asarray(rids),
             "locations": locs, "locations_s": locs_s, "curve_n": curve_n, "curves": curves}
+
+
+SWEEP_ROW_KEYS = ("index", "name", "params", "status", "check", "run", "iterations", "converged_at",
+                  "noise_floor_pct", "initial_rms_pct", "best_rms_pct", "final_rms_pct", "final_max_pct")
+
+
+def sweep_convergence(sweep_dir) -> dict:
+    """The points of a sweep folder (what ``ilcrun sweep --out DIR`` wrote) side by side.
+
+    Reads ``DIR/summary.json`` and, for each point, the RMS error per iteration
+    from its run file's summary. Returns ``{name, spec, parameters, checks,
+    rows}``; each row has :data:`SWEEP_ROW_KEYS` (``check``: "pass", "FAIL: why"
+    or None without ``--check``) and ``rms_pct_series`` (% of stroke per iteration,
+    empty for a point without a run file) and ``check_failed``. Nothing is written.
+    """
+    import json
+
+    from ilcrun.errors import RunFileError
+    from ilcrun.reader import open_run
+
+    d = os.fspath(sweep_dir)
+    summary = os.path.join(d, "summary.json")
+    if not os.path.isdir(d):
+        raise RunFileError(f"no sweep folder at {d}")
+    try:
+        with open(summary, encoding="utf-8") as fh:
+            data = json.load(fh)
+        rows_in = data["rows"]
+    except FileNotFoundError:
+        raise RunFileError(f"{d} is a folder without summary.json: not a sweep folder "
+                           f"(ilcrun sweep --out writes one)") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RunFileError(f"{summary} cannot be read: {exc}") from None
+    rows = []
+    for r in rows_in:
+        row = {k: r.get(k) for k in SWEEP_ROW_KEYS}
+        series: list = []
+        if r.get("run"):
+            try:
+                series = [float(x) for x in open_run(os.path.join(d, r["run"])).summary["rms_pct"]]
+            except RunFileError:
+                series = []          # a point never run, or its file is gone: the summary row still counts
+        row["rms_pct_series"] = series
+        row["check_failed"] = str(row["check"] or "").startswith("FAIL")
+        rows.append(row)
+    return {"name": data.get("sweep"), "spec": data.get("spec"), "parameters": data.get("parameters", []),
+            "checks": data.get("checks", []), "rows": rows}

@@ -1,5 +1,6 @@
 """Figures of a run's analysis: convergence (Lee et al. 2008, Fig. 12) and
-high-frequency locations over iterations (Feng et al. 2017, Fig. 15).
+high-frequency locations over iterations (Feng et al. 2017, Fig. 15); and of a
+sweep: every point's convergence and its final error.
 
 Like :mod:`ilcrun.analysis.plots`: Agg canvas without pyplot, format from the
 extension of ``path``; each function returns the path written.
@@ -11,7 +12,7 @@ import numpy as np
 
 from ilcrun.analysis.plots import _figure, _save
 
-__all__ = ["plot_convergence", "plot_locations"]
+__all__ = ["plot_convergence", "plot_locations", "plot_sweep"]
 
 
 def plot_convergence(conv, path, log=False, title=None):
@@ -90,3 +91,69 @@ def _cmap(n):
 
     cm = colormaps["viridis"]
     return [cm(x) for x in np.linspace(0.0, 0.9, max(n, 1))]
+
+
+_STATUS_COLORS = {"converged": "C2", "completed": "C0", "diverged": "C3", "aborted": "C1",
+                  "failed": "0.4", "interrupted": "0.4", "not run": "0.7"}
+
+
+def plot_sweep(conv, path, title=None):
+    """A sweep at a glance: (a) the RMS error (% of stroke, log scale) vs iteration of
+    every point, (b) each point's final RMS and MAX error, coloured by its status.
+
+    ``conv`` is the output of :func:`~ilcrun.analysis.run.sweep_convergence`. Points
+    that failed a ``--check`` assertion are dashed in (a) and ringed in (b); the
+    legend names the points up to 12 of them.
+    """
+    from matplotlib import colormaps
+
+    rows = list(conv["rows"])
+    fig = _figure((11, 4.5))
+    ax, bx = fig.subplots(1, 2, width_ratios=[3, 2])
+    cmap = colormaps["viridis"]
+    floors = {round(r["noise_floor_pct"], 12) for r in rows if r.get("noise_floor_pct")}
+    for k, r in enumerate(rows):
+        y = np.asarray(r.get("rms_pct_series") or [], float)
+        if not y.size:
+            continue
+        ax.plot(np.arange(y.size), y, lw=1.0, color=cmap(k / max(1, len(rows) - 1)),
+                ls="--" if r.get("check_failed") else "-",
+                label=f"#{r['index']} {r['name']}" if len(rows) <= 12 else None)
+    if len(floors) == 1:
+        nf = floors.pop()
+        ax.axhline(nf, color="k", ls=":", lw=1.0, label=f"noise floor {nf:.3g} %")
+        bx.axhline(nf, color="k", ls=":", lw=1.0)
+    ax.set_yscale("log")
+    ax.set(xlabel="iteration", ylabel="RMS error [% of stroke]", title="(a) convergence of every point")
+    ax.grid(True, alpha=0.3, which="both")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper right", ncol=1 if len(rows) <= 6 else 2)
+    if len(rows) > 12:                           # too many for a legend: the colour is the point #
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        fig.colorbar(ScalarMappable(Normalize(0, len(rows) - 1), cmap), ax=ax, label="point #", pad=0.01)
+    idx = np.array([r["index"] for r in rows])
+    bad = [i for i, r in enumerate(rows) if r.get("check_failed")]
+    values = []
+    for key, marker, label in (("final_rms_pct", "o", "final RMS"), ("final_max_pct", "^", "final MAX")):
+        v = np.array([np.nan if r.get(key) is None else r[key] for r in rows], float)
+        values.append(v)
+        bx.scatter(idx, v, c=[_STATUS_COLORS.get(r["status"], "0.4") for r in rows], marker=marker, s=22,
+                   label=label, zorder=3)
+        if bad:
+            bx.scatter(idx[bad], v[bad], facecolors="none", edgecolors="C3", s=90, lw=1.2, zorder=4,
+                       label="fails a check" if key == "final_rms_pct" else None)
+    for status in sorted({r["status"] for r in rows}):
+        bx.scatter([], [], c=_STATUS_COLORS.get(status, "0.4"), marker="s", s=22, label=status)
+    v = np.concatenate(values) if values else np.zeros(0)
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size and v.max() > 20 * v.min():
+        bx.set_yscale("log")
+    bx.set(xlabel="point #", ylabel="error [% of stroke]", title="(b) final error of every point")
+    if 0 < idx.size <= 30:
+        bx.set_xticks(idx)
+    bx.grid(True, alpha=0.3, which="both")
+    bx.legend(fontsize=7, loc="best")
+    fig.suptitle(title or f"sweep {conv.get('name') or ''}: {len(rows)} points")
+    return _save(fig, path)

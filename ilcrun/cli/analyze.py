@@ -142,7 +142,7 @@ class _AnalyzeGroup(click.Group):
 
 
 @click.group("analyze", cls=_AnalyzeGroup, invoke_without_command=True, subcommand_metavar="[wvd|dwt] [OPTIONS]")
-@click.argument("run", metavar="RUN", type=click.Path(dir_okay=False))
+@click.argument("run", metavar="RUN", type=click.Path())
 @_figure_options
 @click.option("--csv", "as_csv", is_flag=True, help="Print the per-iteration table as CSV.")
 @click.option("--log", "log_scale", is_flag=True, help="Logarithmic RMS axis in the convergence plot.")
@@ -164,11 +164,23 @@ def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scal
     Options of `analyze` itself go before the subcommand. Works on a run that
     is still being written (the iterations completed so far) and on stopped
     runs. The run file is only read.
+
+    RUN may also be a sweep folder (what `ilcrun sweep --out DIR` wrote): a
+    table of its points and one figure of them all, every point's RMS error
+    vs iteration and its final RMS and MAX, points that failed a `--check`
+    dashed (default figure DIR/analysis/sweep.png).
     """
     from ilcrun.reader import open_run
 
     if ctx.meta.get("ilcrun.analyze.help"):
         return 0
+    if Path(run).is_dir():
+        if ctx.invoked_subcommand is not None:
+            raise IlcrunError(f"{run} is a sweep folder; 'analyze ... {ctx.invoked_subcommand}' works on one run "
+                              f"file (e.g. {Path(run) / 'runs'}/NAME.h5)")
+        if as_csv or log_scale:
+            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for one run; {run} is a sweep folder")
+        return _analyze_sweep(Path(run), as_json, out, figure, out_dir, no_figure)
     r = open_run(run)
     ctx.obj = {"run": r, "out_dir": out_dir, "no_figure": bool(no_figure)}
     if ctx.invoked_subcommand is not None:
@@ -200,6 +212,44 @@ def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scal
         _emit(_convergence_table(conv), out)
     outs.report(not (as_json or as_csv) or out is not None)
     return 0
+
+
+class _SweepOutputs(_Outputs):
+    def __init__(self, sweep_dir, out_dir, no_figure):
+        self.out_dir = Path(out_dir) if out_dir else sweep_dir / "analysis"
+        self.no_figure = no_figure
+        self.written = []
+
+
+def _analyze_sweep(sweep_dir, as_json, out, figure, out_dir, no_figure):
+    from ilcrun.analysis.run import sweep_convergence
+
+    _check_figure_path(figure)
+    conv = sweep_convergence(sweep_dir)
+    outs = _SweepOutputs(sweep_dir, out_dir, bool(no_figure))
+    if conv["rows"]:
+        from ilcrun.analysis.run_plots import plot_sweep
+
+        outs.write(outs.path(figure, "sweep"), lambda p: plot_sweep(conv, p), conv)
+    if as_json:
+        _emit(json.dumps(jsonable(dict(conv, figures=[str(p) for p in outs.written])), indent=2), out)
+    else:
+        head = f"{'#':>4}  {'status':10s} {'check':5s} {'initial %':>9s} {'best %':>8s} {'final %':>8s} " \
+               f"{'MAX %':>8s} {'conv@':>5s} {'iters':>5s}  name"
+        lines = [f"sweep {conv['name']}: {len(conv['rows'])} points", head]
+        for r in conv["rows"]:
+            lines.append(f"{r['index']:4d}  {r['status']:10s} {('FAIL' if r['check_failed'] else r.get('check') or '-'):5s} "
+                         f"{_pct(r.get('initial_rms_pct')):>9s} {_pct(r.get('best_rms_pct')):>8s} "
+                         f"{_pct(r.get('final_rms_pct')):>8s} {_pct(r.get('final_max_pct')):>8s} "
+                         f"{'-' if r.get('converged_at') is None else r['converged_at']:>5} "
+                         f"{'-' if r.get('iterations') is None else r['iterations']:>5}  {r['name']}")
+        _emit("\n".join(lines), out)
+    outs.report(not as_json or out is not None)
+    return 0
+
+
+def _pct(v):
+    return "-" if v is None else f"{v:.3f}"
 
 
 def _csv_value(v):

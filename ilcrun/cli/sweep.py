@@ -65,11 +65,13 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     finished point. Running the same sweep again skips points already complete and
     re-runs failed, aborted or interrupted ones. One Ctrl-C starts no new point and
     lets the running ones stop after their current iteration; a second stops at once.
+    `ilcrun analyze OUT` then draws every point's convergence in one figure.
 
     \b
     Examples:
       ilcrun sweep scilc-gain-robustness --jobs 2 --check
       ilcrun sweep my-sweep.yaml --out runs/sweeps/b --dask tcp://10.0.0.5:8786
+      ilcrun analyze runs/sweeps/scilc-gain-robustness
     """
     from ilcrun.sweep._timeline import mark
 
