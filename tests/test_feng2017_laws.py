@@ -109,6 +109,30 @@ def test_fir_basis_columns_are_shifts():
     np.testing.assert_array_equal(fir_basis(r, 1, lead=3)[:, 0], [2, 3, 4, 5, 5, 5])
 
 
+def test_fir_basis_is_the_clipped_shift_definition_for_any_size_and_lead():
+    rng = np.random.default_rng(3)
+    for N, n, lead in [(1, 1, 0), (1, 4, 9), (7, 10, 5), (50, 10, 0), (50, 3, 60), (13, 5, -2), (200, 11, 5)]:
+        r = rng.standard_normal(N)
+        k = np.arange(N)
+        want = np.stack([r[np.clip(k - j + lead, 0, N - 1)] for j in range(1, n + 1)], axis=1)
+        got = fir_basis(r, n, lead)
+        assert got.flags.c_contiguous and got.shape == (N, n)
+        np.testing.assert_array_equal(got, want)
+    assert fir_basis(np.zeros(0), 4).shape == (0, 4)
+
+
+def test_ltv_levels_equal_numpy_unique():
+    from ilcrun.filters.ltv import _levels
+
+    rng = np.random.default_rng(4)
+    for prof in [np.full(9, 120.0), np.repeat(rng.integers(100, 250, 40).astype(float), rng.integers(1, 30, 40)),
+                 rng.integers(100, 103, 500).astype(float)]:
+        levels, inverse = _levels(prof)
+        want_levels, want_inverse = np.unique(prof, return_inverse=True)
+        np.testing.assert_array_equal(levels, want_levels)
+        np.testing.assert_array_equal(inverse, want_inverse)
+
+
 def test_bandwidth_profile_eq20_and_smoothing():
     om = bandwidth_profile(200, [50, 120], 100.0, 250.0, 20)
     assert np.all(om[40:61] == 250) and np.all(om[110:131] == 250)

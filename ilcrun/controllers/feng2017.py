@@ -127,9 +127,15 @@ def fir_basis(r, n: int, lead: int = 0) -> np.ndarray:
     """
     r = np.asarray(r, float)
     N = r.size
-    k = np.arange(N)
-    cols = [r[np.clip(k - j + lead, 0, N - 1)] for j in range(1, n + 1)]
-    return np.stack(cols, axis=1)
+    # r extended by max(n - lead, 0) samples of r(0) before and max(lead - 1, 0) of
+    # r(N-1) after: row k of psi is a reversed window of n samples of it (no gathers).
+    before, after = max(n - lead, 0), max(lead - 1, 0)
+    if N == 0:
+        return np.zeros((0, n))
+    ext = np.concatenate([np.full(before, r[0]), r, np.full(after, r[-1])])
+    first = before - n + lead                           # ext index of r(k - n + lead) at k = 0
+    win = np.lib.stride_tricks.sliding_window_view(ext[first:first + N + n - 1], n)
+    return np.ascontiguousarray(win[:, ::-1])
 
 
 def project(model: SPModel, u_target, r_i, r_next, n: int, lead: int, rcond: float | None = None):

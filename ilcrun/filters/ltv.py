@@ -79,8 +79,20 @@ def _prepare(n: int, cutoff_hz_profile, fs_hz: float, order: int, window, resolu
         raise ValueError("window must be at least 3 samples")
     if window % 2 == 0:
         window += 1
-    levels, inverse = np.unique(prof, return_inverse=True)
+    levels, inverse = _levels(prof)
     return prof, window, levels, inverse
+
+
+def _levels(prof: np.ndarray):
+    """``np.unique(prof, return_inverse=True)`` for a piecewise-constant profile.
+
+    Sorting all N samples (0.2 s at N = 1e6) is not needed: the distinct values are
+    those at the starts of constant runs, and each sample's index among them is a
+    binary search over those few values.
+    """
+    starts = np.flatnonzero(prof[1:] != prof[:-1]) + 1
+    levels = np.unique(np.concatenate([prof[:1], prof[starts]]))
+    return levels, np.searchsorted(levels, prof)
 
 
 def _groups(n, levels, inverse, half):
