@@ -20,6 +20,7 @@ _LAZY = {
     "dwt_report": "ilcrun.analysis.run:dwt_report",
     "dwt_locations": "ilcrun.analysis.run:dwt_locations",
     "sweep_convergence": "ilcrun.analysis.run:sweep_convergence",
+    "compare_runs": "ilcrun.analysis.run:compare_runs",
 }
 
 __all__ = ["__version__", *_LAZY]

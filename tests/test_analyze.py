@@ -207,3 +207,30 @@ def test_bad_run_files_and_arguments(tmp_path, lee_runs, cli):
         code, out, err = cli("analyze", *args)
         assert code == 2, (args, err)
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_compare_runs_like_lee_fig12(lee_runs, schedule_run, cli, tmp_path):
+    from ilcrun.analysis.run import compare_runs
+
+    scilc, cite = lee_runs["lee2008-scilc-bsn"], lee_runs["lee2008-cite-bsn"]
+    before = _snapshot(scilc)
+    conv = compare_runs([scilc, cite, schedule_run])
+    assert [r["name"] for r in conv["rows"]][:2] == ["lee2008-scilc-bsn", "lee2008-cite-bsn"]
+    assert [r["run"] for r in conv["rows"]] == [str(p) for p in (scilc, cite, schedule_run)]
+    assert [r["index"] for r in conv["rows"]] == [0, 1, 2]
+    for r, path in zip(conv["rows"], (scilc, cite, schedule_run)):
+        want = rms_convergence(path)
+        assert r["rms_pct_series"] == pytest.approx(list(want["rms_pct"]))
+        assert r["status"] == want["status"] and r["final_rms_pct"] == pytest.approx(want["rms_pct"][-1])
+    assert conv["rows"][1]["status"] == "diverged"
+    assert conv["reference_changes"] == [3, 5]                 # the schedule run's changes
+    code, out, err = cli("analyze", scilc, cite, "--out-dir", tmp_path)
+    assert code == 0, err
+    assert "2 runs" in out and "diverged" in out and f"wrote    {tmp_path / 'compare.png'}" in out
+    _not_blank(tmp_path / "compare.png")
+    assert json.loads((tmp_path / "compare.json").read_text())["rows"][0]["name"] == "lee2008-scilc-bsn"
+    assert _snapshot(scilc) == before                          # read only
+    for args, needle in [((scilc, cite, "wvd"), "works on one run"), ((scilc, cite, "--csv"), "--csv is for one"),
+                         ((scilc, tmp_path), "is a folder")]:
+        code, _, err = cli("analyze", *args)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)

@@ -5,7 +5,8 @@ Pure functions (arrays in, arrays out).  Plotting lives in
 package does not import matplotlib.
 """
 
-from ilcrun.analysis.run import dwt_locations, dwt_report, rms_convergence, sweep_convergence, wvd_report
+from ilcrun.analysis.run import (compare_runs, dwt_locations, dwt_report, rms_convergence, sweep_convergence,
+                                 wvd_report)
 from ilcrun.analysis.tfr import (
     analytic_signal,
     energy_bands,
@@ -39,4 +40,5 @@ __all__ = [
     "dwt_report",
     "dwt_locations",
     "sweep_convergence",
+    "compare_runs",
 ]

@@ -15,6 +15,7 @@ them and draws the figures.  Nothing here writes to the run file.
   iterations (Feng Fig. 15).
 * :func:`sweep_convergence` - every point of a sweep folder: its RMS error per
   iteration, final RMS and MAX, status and ``--check`` verdict.
+* :func:`compare_runs` - the same for runs side by side (Lee Fig. 12a-c, Feng Fig. 13).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_freq
 from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
-__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence"]
+__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs"]
 
 DEFAULT_MAX_TIMES = 1024
 DEFAULT_N_FREQ = 1024
@@ -314,3 +315,27 @@ def sweep_convergence(sweep_dir) -> dict:
         rows.append(row)
     return {"name": data.get("sweep"), "spec": data.get("spec"), "parameters": data.get("parameters", []),
             "checks": data.get("checks", []), "rows": rows}
+
+
+def compare_runs(runs) -> dict:
+    """Runs side by side, like Lee et al. (2008) Fig. 12a-c or Feng et al. (2017) Fig. 13.
+
+    ``runs``: paths or :class:`ilcrun.reader.Run` objects. Returns the structure of
+    :func:`sweep_convergence` (``rows`` in the given order, ``index`` 0, 1, ...,
+    ``name`` the run's name) plus ``reference_changes``: the iterations where any of
+    the runs' schedules changed the reference or the drive frequency.
+    """
+    from ilcrun.sweep.execute import row_from_run
+
+    rows, changes = [], set()
+    for k, run in enumerate(runs):
+        run = _open(run)
+        conv = rms_convergence(run)
+        row = {key: None for key in SWEEP_ROW_KEYS}
+        row.update({key: v for key, v in row_from_run(run.path).items() if key in SWEEP_ROW_KEYS})
+        row.update(index=k, name=run.name, params={}, run=str(run.path), check_failed=False,
+                   rms_pct_series=[float(x) for x in conv["rms_pct"]])
+        rows.append(row)
+        changes |= {int(i) for i in conv["reference_changes"]} | {int(i) for i in conv["frequency_changes"]}
+    return {"name": None, "spec": None, "parameters": [], "checks": [], "rows": rows,
+            "reference_changes": sorted(changes)}

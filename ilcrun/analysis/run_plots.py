@@ -101,13 +101,16 @@ def plot_sweep(conv, path, title=None):
     """A sweep at a glance: (a) the RMS error (% of stroke, log scale) vs iteration of
     every point, (b) each point's final RMS and MAX error, coloured by its status.
 
-    ``conv`` is the output of :func:`~ilcrun.analysis.run.sweep_convergence`. Points
+    ``conv`` is the output of :func:`~ilcrun.analysis.run.sweep_convergence` or
+    :func:`~ilcrun.analysis.run.compare_runs` (then the points are runs, and a dotted
+    mark stands before each iteration where a schedule changed the reference). Points
     that failed a ``--check`` assertion are dashed in (a) and ringed in (b); the
     legend names the points up to 12 of them.
     """
     from matplotlib import colormaps
 
     rows = list(conv["rows"])
+    what = "point" if conv.get("name") else "run"
     fig = _figure((11, 4.5))
     ax, bx = fig.subplots(1, 2, width_ratios=[3, 2])
     cmap = colormaps["viridis"]
@@ -123,16 +126,18 @@ def plot_sweep(conv, path, title=None):
         nf = floors.pop()
         ax.axhline(nf, color="k", ls=":", lw=1.0, label=f"noise floor {nf:.3g} %")
         bx.axhline(nf, color="k", ls=":", lw=1.0)
+    for j, i in enumerate(conv.get("reference_changes") or []):
+        ax.axvline(i - 0.5, color="C3", ls=":", lw=1.0, label="schedule change" if j == 0 else None)
     ax.set_yscale("log")
-    ax.set(xlabel="iteration", ylabel="RMS error [% of stroke]", title="(a) convergence of every point")
+    ax.set(xlabel="iteration", ylabel="RMS error [% of stroke]", title=f"(a) convergence of every {what}")
     ax.grid(True, alpha=0.3, which="both")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="upper right", ncol=1 if len(rows) <= 6 else 2)
-    if len(rows) > 12:                           # too many for a legend: the colour is the point #
+    if len(rows) > 12:                           # too many for a legend: the colour is the number
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
 
-        fig.colorbar(ScalarMappable(Normalize(0, len(rows) - 1), cmap), ax=ax, label="point #", pad=0.01)
+        fig.colorbar(ScalarMappable(Normalize(0, len(rows) - 1), cmap), ax=ax, label=f"{what} #", pad=0.01)
     idx = np.array([r["index"] for r in rows])
     bad = [i for i, r in enumerate(rows) if r.get("check_failed")]
     values = []
@@ -150,10 +155,16 @@ def plot_sweep(conv, path, title=None):
     v = v[np.isfinite(v) & (v > 0)]
     if v.size and v.max() > 20 * v.min():
         bx.set_yscale("log")
-    bx.set(xlabel="point #", ylabel="error [% of stroke]", title="(b) final error of every point")
-    if 0 < idx.size <= 30:
+    bx.set(xlabel=f"{what} #", ylabel="error [% of stroke]", title=f"(b) final error of every {what}")
+    if what == "run" and 0 < idx.size <= 12:
+        bx.set_xticks(idx, [r["name"] for r in rows], rotation=25, ha="right", fontsize=8)
+    elif 0 < idx.size <= 30:
         bx.set_xticks(idx)
+    if what == "run" and 0 < idx.size <= 12:
+        bx.set_xlabel("run")
     bx.grid(True, alpha=0.3, which="both")
     bx.legend(fontsize=7, loc="best")
-    fig.suptitle(title or f"sweep {conv.get('name') or ''}: {len(rows)} points")
+    if title is None:
+        title = f"sweep {conv['name']}: {len(rows)} points" if conv.get("name") else f"{len(rows)} runs"
+    fig.suptitle(title)
     return _save(fig, path)

@@ -142,12 +142,12 @@ class _AnalyzeGroup(click.Group):
 
 
 @click.group("analyze", cls=_AnalyzeGroup, invoke_without_command=True, subcommand_metavar="[wvd|dwt] [OPTIONS]")
-@click.argument("run", metavar="RUN", type=click.Path())
+@click.argument("runs", metavar="RUN", type=click.Path(), nargs=-1, required=True)
 @_figure_options
 @click.option("--csv", "as_csv", is_flag=True, help="Print the per-iteration table as CSV.")
 @click.option("--log", "log_scale", is_flag=True, help="Logarithmic RMS axis in the convergence plot.")
 @click.pass_context
-def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scale):
+def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_scale):
     """Analyse the tracking errors recorded in RUN.
 
     Without a subcommand: per-iteration RMS and MAX (sensor V, um, % of
@@ -168,12 +168,27 @@ def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scal
     RUN may also be a sweep folder (what `ilcrun sweep --out DIR` wrote): a
     table of its points and one figure of them all, every point's RMS error
     vs iteration and its final RMS and MAX, points that failed a `--check`
-    dashed (default figure DIR/analysis/sweep.png).
+    dashed (default figure DIR/analysis/sweep.png). Several RUNs are
+    compared the same way, like Lee 2008 Fig. 12 or Feng 2017 Fig. 13
+    (default figure FIRST-RUN-stem.analysis/compare.png):
+
+    \b
+      ilcrun analyze runs/c1.h5 runs/c2.h5 runs/c3.h5 runs/c4.h5
     """
     from ilcrun.reader import open_run
 
     if ctx.meta.get("ilcrun.analyze.help"):
         return 0
+    if len(runs) > 1:
+        if ctx.invoked_subcommand is not None:
+            raise IlcrunError(f"'analyze ... {ctx.invoked_subcommand}' works on one run; {len(runs)} were given")
+        if as_csv or log_scale:
+            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for one run; {len(runs)} were given")
+        folders = [r for r in runs if Path(r).is_dir()]
+        if folders:
+            raise IlcrunError(f"{folders[0]} is a folder: compare run files, or analyze one sweep folder alone")
+        return _analyze_many(runs, as_json, out, figure, out_dir, no_figure)
+    run = runs[0]
     if Path(run).is_dir():
         if ctx.invoked_subcommand is not None:
             raise IlcrunError(f"{run} is a sweep folder; 'analyze ... {ctx.invoked_subcommand}' works on one run "
@@ -214,9 +229,9 @@ def analyze(ctx, run, as_json, out, figure, out_dir, no_figure, as_csv, log_scal
     return 0
 
 
-class _SweepOutputs(_Outputs):
-    def __init__(self, sweep_dir, out_dir, no_figure):
-        self.out_dir = Path(out_dir) if out_dir else sweep_dir / "analysis"
+class _FolderOutputs(_Outputs):
+    def __init__(self, out_dir, no_figure):
+        self.out_dir = Path(out_dir)
         self.no_figure = no_figure
         self.written = []
 
@@ -226,17 +241,35 @@ def _analyze_sweep(sweep_dir, as_json, out, figure, out_dir, no_figure):
 
     _check_figure_path(figure)
     conv = sweep_convergence(sweep_dir)
-    outs = _SweepOutputs(sweep_dir, out_dir, bool(no_figure))
+    outs = _FolderOutputs(out_dir or sweep_dir / "analysis", bool(no_figure))
+    return _points_report(conv, outs, outs.path(figure, "sweep"), as_json, out,
+                          f"sweep {conv['name']}: {len(conv['rows'])} points")
+
+
+def _analyze_many(runs, as_json, out, figure, out_dir, no_figure):
+    from ilcrun.analysis.run import compare_runs
+    from ilcrun.reader import open_run
+
+    _check_figure_path(figure)
+    opened = [open_run(r) for r in runs]
+    conv = compare_runs(opened)
+    first = opened[0].path
+    outs = _FolderOutputs(out_dir or first.with_name(first.stem + ".analysis"), bool(no_figure))
+    return _points_report(conv, outs, outs.path(figure, "compare"), as_json, out, f"{len(runs)} runs")
+
+
+def _points_report(conv, outs, fig_path, as_json, out, heading):
+    """The table and figure of several runs (a sweep's points, or runs compared)."""
     if conv["rows"]:
         from ilcrun.analysis.run_plots import plot_sweep
 
-        outs.write(outs.path(figure, "sweep"), lambda p: plot_sweep(conv, p), conv)
+        outs.write(fig_path, lambda p: plot_sweep(conv, p), conv)
     if as_json:
         _emit(json.dumps(jsonable(dict(conv, figures=[str(p) for p in outs.written])), indent=2), out)
     else:
         head = f"{'#':>4}  {'status':10s} {'check':5s} {'initial %':>9s} {'best %':>8s} {'final %':>8s} " \
                f"{'MAX %':>8s} {'conv@':>5s} {'iters':>5s}  name"
-        lines = [f"sweep {conv['name']}: {len(conv['rows'])} points", head]
+        lines = [heading, head]
         for r in conv["rows"]:
             lines.append(f"{r['index']:4d}  {r['status']:10s} {('FAIL' if r['check_failed'] else r.get('check') or '-'):5s} "
                          f"{_pct(r.get('initial_rms_pct')):>9s} {_pct(r.get('best_rms_pct')):>8s} "
