@@ -1,4 +1,4 @@
-"""Print the Feng 2017 comparison (Tables I-II, Fig. 10, Fig. 12 locations) from fresh runs.
+"""Print the Feng 2017 comparison (Tables I-II, Fig. 10, Fig. 12 locations) from fresh runs, and draw Fig. 13.
 
     python tests/feng2017_tables.py [OUTDIR]
 """
@@ -42,3 +42,9 @@ with h5py.File(runs["c4"].path) as f:
         loc = f[f"iterations/{i:05d}/state/hf_locations"][:]
         ref = envelope_peaks(runs["c4"].iterations[i].e, 2500.0)
         print(f"C4 iteration {i}: DWT {loc.tolist()}  envelope peaks {ref.tolist()}  offsets {match_offsets(loc, ref).tolist()}")
+from ilcrun.analysis.run import compare_runs  # noqa: E402
+from ilcrun.analysis.run_plots import plot_sweep  # noqa: E402
+
+fig = plot_sweep(compare_runs([runs[c] for c in ("c1", "c2", "c3", "c4")]), out / "fig13.png",
+                 title="Feng 2017 Fig. 13 on the simulated rig: RMS error of C1-C4 over the reference changes")
+print(f"wrote {fig}")
