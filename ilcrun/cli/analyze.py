@@ -55,9 +55,10 @@ def _check_figure_path(path):
 class _Outputs:
     """Where the figures of one invocation go, and writing them with their numbers."""
 
-    def __init__(self, run, out_dir, no_figure):
-        self.run = run
-        self.out_dir = Path(out_dir) if out_dir else run.path.with_name(run.path.stem + ".analysis")
+    def __init__(self, run_path, out_dir, no_figure):
+        """Figures go to ``out_dir``, else ``RUN-stem.analysis/`` beside ``run_path``."""
+        run_path = Path(run_path)
+        self.out_dir = Path(out_dir) if out_dir else run_path.with_name(run_path.stem + ".analysis")
         self.no_figure = no_figure
         self.written = []
 
@@ -206,7 +207,7 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
     from ilcrun.analysis.run import rms_convergence
 
     conv = rms_convergence(r)
-    outs = _Outputs(r, out_dir, bool(no_figure))
+    outs = _Outputs(r.path, out_dir, bool(no_figure))
     if len(conv["iteration"]):
         from ilcrun.analysis.run_plots import plot_convergence
 
@@ -229,19 +230,12 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
     return 0
 
 
-class _FolderOutputs(_Outputs):
-    def __init__(self, out_dir, no_figure):
-        self.out_dir = Path(out_dir)
-        self.no_figure = no_figure
-        self.written = []
-
-
 def _analyze_sweep(sweep_dir, as_json, out, figure, out_dir, no_figure):
     from ilcrun.analysis.run import sweep_convergence
 
     _check_figure_path(figure)
     conv = sweep_convergence(sweep_dir)
-    outs = _FolderOutputs(out_dir or sweep_dir / "analysis", bool(no_figure))
+    outs = _Outputs(sweep_dir, out_dir or sweep_dir / "analysis", bool(no_figure))
     return _points_report(conv, outs, outs.path(figure, "sweep"), as_json, out,
                           f"sweep {conv['name']}: {len(conv['rows'])} points")
 
@@ -253,8 +247,7 @@ def _analyze_many(runs, as_json, out, figure, out_dir, no_figure):
     _check_figure_path(figure)
     opened = [open_run(r) for r in runs]
     conv = compare_runs(opened)
-    first = opened[0].path
-    outs = _FolderOutputs(out_dir or first.with_name(first.stem + ".analysis"), bool(no_figure))
+    outs = _Outputs(opened[0].path, out_dir, bool(no_figure))
     return _points_report(conv, outs, outs.path(figure, "compare"), as_json, out, f"{len(runs)} runs")
 
 
@@ -271,7 +264,8 @@ def _points_report(conv, outs, fig_path, as_json, out, heading):
                f"{'MAX %':>8s} {'conv@':>5s} {'iters':>5s}  name"
         lines = [heading, head]
         for r in conv["rows"]:
-            lines.append(f"{r['index']:4d}  {r['status']:10s} {('FAIL' if r['check_failed'] else r.get('check') or '-'):5s} "
+            check = "FAIL" if r["check_failed"] else (r.get("check") or "-")
+            lines.append(f"{r['index']:4d}  {r['status']:10s} {check:5s} "
                          f"{_pct(r.get('initial_rms_pct')):>9s} {_pct(r.get('best_rms_pct')):>8s} "
                          f"{_pct(r.get('final_rms_pct')):>8s} {_pct(r.get('final_max_pct')):>8s} "
                          f"{'-' if r.get('converged_at') is None else r['converged_at']:>5} "
@@ -388,7 +382,7 @@ def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, t
                                          "n_freq", "max_times", "time_window", "freq_window", "threshold",
                                          "remove_mean", "bands", "t_s", "f_hz", "if_hz", "eds")}
     arrays = {key: rep[key] for key in ("tfr", "t_s", "f_hz", "times", "if_hz", "eds", "t", "e_v")}
-    outs = _Outputs(run, out_dir, no_figure)
+    outs = _Outputs(run.path, out_dir, no_figure)
 
     def draw(p):
         from ilcrun.analysis.plots import plot_wvd
@@ -471,7 +465,7 @@ def dwt_cmd(ctx, iteration, spec, level, depth, count, wavelet, as_json, out, fi
     _check_figure_path(figure)
     if spec is not None and iteration is not None:
         raise IlcrunError("--iteration and --iterations exclude each other")
-    outs = _Outputs(run, out_dir, no_figure)
+    outs = _Outputs(run.path, out_dir, no_figure)
     if spec is not None:
         _dwt_many(run, parse_iterations(spec, len(run.iterations)), level, depth, count, wavelet, as_json, out,
                   figure, outs)
