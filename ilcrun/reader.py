@@ -174,7 +174,8 @@ def _file_problem(p: Path) -> str | None:
     base = struct.unpack_from(fmt, head, at)[0]
     eof = struct.unpack_from(fmt, head, at + 2 * width)[0]   # base, (free space | extension), end of file
     if base + eof != size:
-        return f"{p.name} is {size} bytes, its superblock says {base + eof}" + (" (truncated)" if size < base + eof else "")
+        cut = " (truncated)" if size < base + eof else ""
+        return f"{p.name} is {size} bytes, its superblock says {base + eof}{cut}"
     return None
 
 
