@@ -130,7 +130,7 @@ class Run:
             if not read:
                 why = _file_problem(iteration_dir(self.path) / f"{i:05d}.h5")
                 if why:
-                    out.append((i, f"iteration {i} of {self.path} cannot be read: {why}"))
+                    out.append((i, f"iteration {i} of {self.path} is damaged: {why}"))
                 continue
             try:
                 self._read_iteration(i)
@@ -147,14 +147,21 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 def _file_problem(p: Path) -> str | None:
     """Why ``p`` is not a whole HDF5 file (None if it looks whole): the superblock's
-    end-of-file address (HDF5 file format spec, sec. II.A, superblock versions 0-3)
-    against the file's length."""
+    end-of-file address against the file's length (HDF5 file format spec, sec. II.A:
+    the superblock at byte 0, 512, 1024, 2048, ... after a user block; versions 0-3).
+    """
     import struct
 
     try:
         with open(p, "rb") as fh:
-            head = fh.read(64)
             size = os.fstat(fh.fileno()).st_size
+            at = 0
+            while True:
+                fh.seek(at)
+                head = fh.read(64)
+                if head[:8] == _HDF5_SIGNATURE or at >= size:
+                    break
+                at = 512 if at == 0 else 2 * at
     except FileNotFoundError:
         return f"{p.name} is missing"
     except OSError as exc:
@@ -163,19 +170,19 @@ def _file_problem(p: Path) -> str | None:
         return f"{p.name} is not an HDF5 file"
     version = head[8] if len(head) > 8 else -1
     if version in (0, 1):
-        width, at = head[13], 24 + 4 * version      # size of offsets; base address follows the fixed fields
+        width, field = head[13], 24 + 4 * version   # size of offsets; base address after the fixed fields
     elif version in (2, 3):
-        width, at = head[9], 12
+        width, field = head[9], 12
     else:
         return f"{p.name}: unknown HDF5 superblock version {version}"
-    fmt = {4: "<I", 8: "<Q"}.get(width)
-    if fmt is None or len(head) < at + 3 * width:
+    fmt = {2: "<H", 4: "<I", 8: "<Q"}.get(width)
+    if fmt is None:
+        return f"{p.name}: unsupported HDF5 size of offsets {width}"
+    if len(head) < field + 3 * width:
         return f"{p.name} is truncated ({size} bytes)"
-    base = struct.unpack_from(fmt, head, at)[0]
-    eof = struct.unpack_from(fmt, head, at + 2 * width)[0]   # base, (free space | extension), end of file
-    if base + eof != size:
-        cut = " (truncated)" if size < base + eof else ""
-        return f"{p.name} is {size} bytes, its superblock says {base + eof}{cut}"
+    eof = struct.unpack_from(fmt, head, field + 2 * width)[0]   # base, (free space | extension), end of file
+    if eof != size:
+        return f"{p.name} is {size} bytes, its superblock says {eof}" + (" (truncated)" if size < eof else "")
     return None
 
 

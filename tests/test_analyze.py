@@ -234,3 +234,11 @@ def test_compare_runs_like_lee_fig12(lee_runs, schedule_run, cli, tmp_path):
                          ((scilc, tmp_path), "is a folder")]:
         code, _, err = cli("analyze", *args)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
+
+
+def test_subcommand_help_needs_no_run_file(cli):
+    for args in (("wvd", "--help"), ("--json", "wvd", "--help"), ("nosuch.h5", "dwt", "-h"),
+                 ("--no-figure", "--out-dir", "x", "dwt", "--help")):
+        code, out, err = cli("analyze", *args)
+        sub = "wvd" if "wvd" in args else "dwt"
+        assert code == 0 and out.startswith(f"Usage: ilcrun analyze RUN {sub}"), (args, out, err)

@@ -113,7 +113,7 @@ def test_command_table_options_are_in_the_commands_help(cli):
         code, out, err = cli(*words, "--help")
         assert code == 0, (words, err)
         for flag in sorted(set(re.findall(r"(?<![\w-])(--[a-z][a-z-]*|-[A-Za-z])\b", row))):
-            assert re.search(rf"(?<![\w-]){re.escape(flag)}\b", out), \
+            assert re.search(rf"(?<![\w-]){re.escape(flag)}(?![\w-])", out), \
                 f"README command table: 'ilcrun {' '.join(words)}' lists {flag}, its --help does not"
 
 
@@ -251,6 +251,6 @@ def test_analyze_usage_shown_lists_real_options(cli):
         code, out, err = cli("analyze", *sub, "--help")
         assert code == 0, err
         for flag in set(re.findall(r"(?<![\w-])--[a-z][a-z-]*", ln)):
-            assert re.search(rf"(?<![\w-]){re.escape(flag)}\b", out), f"README: 'ilcrun analyze {' '.join(sub)}' {flag}"
+            assert re.search(rf"(?<![\w-]){re.escape(flag)}(?![\w-])", out), f"README: 'ilcrun analyze {' '.join(sub)}' {flag}"
             seen += 1
     assert seen >= 15

@@ -371,6 +371,15 @@ def test_structural_check_of_iteration_files(tmp_path, small):
     with h5py.File(big, "w") as f:
         f["e"] = np.zeros(600_000)
     assert _file_problem(big) is None
+    for libver in ("earliest", "latest"):         # superblock versions 0 and 3, after user blocks too
+        for ub in (0, 512, 4096):
+            other = tmp_path / f"{libver}{ub}.h5"
+            with h5py.File(other, "w", libver=libver, userblock_size=ub) as f:
+                f["e"] = np.arange(100.0)
+            assert _file_problem(other) is None, (libver, ub)
+            with open(other, "r+b") as fh:
+                fh.truncate(other.stat().st_size - 10)
+            assert "truncated" in _file_problem(other), (libver, ub)
     src = iteration_dir(small) / "00002.h5"
     size = src.stat().st_size
     rnd = random.Random(6)

@@ -352,6 +352,11 @@ def test_analyze_refuses_what_a_sweep_folder_cannot_give(tmp_path, cli):
                          ((tmp_path,), "not a sweep folder")]:
         code, _, err = cli("analyze", *args)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
-    (out / "summary.json").write_text("{")
-    code, _, err = cli("analyze", out)
-    assert code == 2 and "summary.json cannot be read" in err
+    for text in ("{", "[1, 2]", '{"rows": 5}', '{"rows": [1]}'):
+        (out / "summary.json").write_text(text)
+        code, _, err = cli("analyze", out)
+        assert code == 2 and "summary.json cannot be read" in err and len(err.strip().splitlines()) == 1, text
+    # rows of the wrong types are shown as far as they go, never a traceback
+    (out / "summary.json").write_text('{"rows": [{"run": 3, "final_rms_pct": "x", "iterations": "7"}, {}]}')
+    code, stdout, err = cli("analyze", out)
+    assert code == 0 and "point 1" in stdout, err

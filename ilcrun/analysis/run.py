@@ -295,17 +295,26 @@ def sweep_convergence(sweep_dir) -> dict:
     try:
         with open(summary, encoding="utf-8") as fh:
             data = json.load(fh)
-        rows_in = data["rows"]
+        rows_in = data.get("rows") if isinstance(data, dict) else None
     except FileNotFoundError:
         raise RunFileError(f"{d} is a folder without summary.json: not a sweep folder "
                            f"(ilcrun sweep --out writes one)") from None
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise RunFileError(f"{summary} cannot be read: {exc}") from None
+    if not isinstance(rows_in, list) or not all(isinstance(r, dict) for r in rows_in):
+        raise RunFileError(f"{summary} cannot be read: 'rows' is not a list of point rows")
     rows = []
-    for r in rows_in:
-        row = {k: r.get(k) for k in SWEEP_ROW_KEYS}
+    for k, r in enumerate(rows_in):
+        row = {key: r.get(key) for key in SWEEP_ROW_KEYS}
+        row["index"] = r["index"] if isinstance(r.get("index"), int) else k
+        row["name"] = str(r.get("name") or f"point {row['index']}")
+        row["status"] = str(r.get("status") or "unknown")
+        for key in ("noise_floor_pct", "initial_rms_pct", "best_rms_pct", "final_rms_pct", "final_max_pct"):
+            row[key] = _float_or_none(row[key])
+        for key in ("iterations", "converged_at"):
+            row[key] = row[key] if isinstance(row[key], int) and not isinstance(row[key], bool) else None
         series: list = []
-        if r.get("run"):
+        if isinstance(r.get("run"), str) and r["run"]:
             try:
                 series = [float(x) for x in open_run(os.path.join(d, r["run"])).summary["rms_pct"]]
             except RunFileError:

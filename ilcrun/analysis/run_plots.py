@@ -105,7 +105,8 @@ def plot_sweep(conv, path, title=None):
     :func:`~ilcrun.analysis.run.compare_runs` (then the points are runs, and a dotted
     mark stands before each iteration where a schedule changed the reference). Points
     that failed a ``--check`` assertion are dashed in (a) and ringed in (b); the
-    legend names the points up to 12 of them.
+    legend names the points up to 12 of them. The rigs' noise floors are dotted
+    lines (up to three distinct ones; runs of more rigs get none).
     """
     from matplotlib import colormaps
 
@@ -114,7 +115,7 @@ def plot_sweep(conv, path, title=None):
     fig = _figure((11, 4.5))
     ax, bx = fig.subplots(1, 2, width_ratios=[3, 2])
     cmap = colormaps["viridis"]
-    floors = {round(r["noise_floor_pct"], 12) for r in rows if r.get("noise_floor_pct")}
+    floors = sorted({round(r["noise_floor_pct"], 12) for r in rows if r.get("noise_floor_pct")})
     for k, r in enumerate(rows):
         y = np.asarray(r.get("rms_pct_series") or [], float)
         if not y.size:
@@ -122,8 +123,7 @@ def plot_sweep(conv, path, title=None):
         ax.plot(np.arange(y.size), y, lw=1.0, color=cmap(k / max(1, len(rows) - 1)),
                 ls="--" if r.get("check_failed") else "-",
                 label=f"#{r['index']} {r['name']}" if len(rows) <= 12 else None)
-    if len(floors) == 1:
-        nf = floors.pop()
+    for nf in floors if len(floors) <= 3 else []:    # runs on different rigs: each rig's floor
         ax.axhline(nf, color="k", ls=":", lw=1.0, label=f"noise floor {nf:.3g} %")
         bx.axhline(nf, color="k", ls=":", lw=1.0)
     for j, i in enumerate(conv.get("reference_changes") or []):

@@ -121,8 +121,11 @@ class _AnalyzeGroup(click.Group):
 
     def parse_args(self, ctx, args):
         wants_help = any(a in ("--help", "-h") for a in args)
-        if args and args[0] in self.commands and wants_help:
-            args = ["RUN", *args]                # 'analyze wvd --help': the subcommand's help
+        sub = next((i for i, a in enumerate(args) if a in self.commands and (i == 0 or args[i - 1] not in _VALUE_OPTIONS)),
+                   None)
+        if wants_help and sub is not None and not any(
+                not a.startswith("-") and (i == 0 or args[i - 1] not in _VALUE_OPTIONS) for i, a in enumerate(args[:sub])):
+            args = [*args[:sub], "RUN", *args[sub:]]   # 'analyze [--json] wvd --help': the subcommand's help
         idx = next((i for i, a in enumerate(args)
                     if i > 0 and a in self.commands and args[i - 1] not in _VALUE_OPTIONS), None)
         head, tail = (list(args), []) if idx is None else (list(args[:idx]), list(args[idx:]))
