@@ -84,9 +84,13 @@ def test_example_output_is_what_the_command_prints(line, body, workdir):
 
 
 def test_python_snippets_run(workdir, cli):
-    # The analysis snippet reads runs/lee.h5, which the quick start's command writes.
-    code, _, err = cli("experiment", "configs/lee2008-scilc-bsn.yaml", "--out", "runs/lee.h5", "-q")
-    assert code == 0, err
+    # The analysis snippet reads runs/lee.h5 (the quick start's command writes it), a CITE
+    # run and a sweep folder.
+    for want, args in ((0, ("experiment", "configs/lee2008-scilc-bsn.yaml", "--out", "runs/lee.h5", "-q")),
+                       (1, ("experiment", "configs/lee2008-cite-bsn.yaml", "--out", "runs/cite.h5", "-q")),  # diverges
+                       (0, ("sweep", "scilc-gain-robustness", "--out", "runs/sweeps/gains", "-q"))):
+        code, _, err = cli(*args)
+        assert code == want, (args, err)
     snippets = _blocks("python")
     assert len(snippets) >= 3
     for line, body in snippets:
