@@ -29,7 +29,7 @@ COMMANDS = {
     "inspect": ("ilcrun.cli.inspect:inspect_cmd", "Show what a run file holds."),
     "design": ("ilcrun.cli.design:design", "Design learning filters: BSN half width, Q-filter conditions."),
     "identify": ("ilcrun.cli.design:identify_cmd", "Identify a rig's model from one recorded excitation run."),
-    "analyze": ("ilcrun.cli.analyze:analyze", "Convergence, WVD and DWT of a run's errors; runs or a sweep side by side."),
+    "analyze": ("ilcrun.cli.analyze:analyze", "Convergence, WVD and DWT of errors; compare runs, sweep points."),
     "sweep": ("ilcrun.cli.sweep:sweep", "Run a sweep spec: one run per point, a summary table."),
 }
 
