@@ -20,10 +20,11 @@ What makes this sound:
   other attribute values are part of the layout (an iteration's ``outcome`` text
   differs only at the end of a run, which then gets a layout of its own);
 * a sentinel must occur exactly once in the image, outside the data regions;
-* files with much array data (``IMAGE_MAX_BYTES``) are left to h5py, whose per-object
-  cost is small beside writing the data; h5py also stores a large array that repeats
-  an earlier one as a second name of it and a constant one as a fill value, with no
-  storage (:meth:`Plan.fill`), so those bytes are not written at all;
+* a large array that repeats an earlier one is stored as a second name of it, and a
+  constant one as a fill value with no storage (:meth:`Plan.compact_pattern`), so those
+  bytes are not written at all; which arrays do so is part of the layout, the fill
+  values are numbers the image carries like attribute values (HDF5 writes a fill value
+  twice, in its old and new header messages: every copy is put in place);
 * the first file written from an image is read back with h5py and compared with
   what was asked, value by value; any difference (another HDF5 version laying out
   files differently, say) retires the image and the layout is written by h5py
@@ -41,9 +42,6 @@ _NUMERIC = "iuf"
 #: Arrays of at least this size are stored once when they repeat an earlier array of the
 #: file, and without storage when they hold one value (see :meth:`Plan.fill`).
 COMPACT_MIN_BYTES = 64 << 10
-#: Layouts with more array data than this are always written by h5py: there the data, not
-#: the objects, sets the cost, and an image would cost more to make than it saves.
-IMAGE_MAX_BYTES = 4 << 20
 
 
 class Plan:
@@ -53,18 +51,50 @@ class Plan:
     root group.
     """
 
-    __slots__ = ("groups", "datasets", "attrs")
+    __slots__ = ("groups", "datasets", "attrs", "_pattern")
 
     def __init__(self):
         self.groups: list[str] = []
         self.datasets: list[tuple[str, np.ndarray]] = []
         self.attrs: list[tuple[str, str, object]] = []
+        self._pattern = None
 
     def dataset(self, path: str, data, dtype=None):
         self.datasets.append((path, np.ascontiguousarray(data, dtype=dtype)))
+        self._pattern = None
 
     def attr(self, obj: str, name: str, value):
         self.attrs.append((obj, name, value))
+        self._pattern = None
+
+    def compact_pattern(self) -> list:
+        """How each dataset is stored when written compactly: ``None`` (its own storage),
+        ``("link", j)`` (a second name of dataset ``j``: a large array equal to that earlier
+        one, with the same attributes) or ``"fill"`` (a large array of one value: a fill
+        value, no storage). Arrays below ``COMPACT_MIN_BYTES`` always have their own storage."""
+        if self._pattern is None:
+            pattern, stored = [], []
+            for path, a in self.datasets:
+                kind = None
+                if a.nbytes >= COMPACT_MIN_BYTES:
+                    same = next((j for j in stored if _same(a, self.datasets[j][1])
+                                 and self._attrs_of(self.datasets[j][0]) == self._attrs_of(path)), None)
+                    if same is not None:
+                        kind = ("link", same)
+                    elif _constant(a):
+                        kind = "fill"
+                if kind is None:
+                    stored.append(len(pattern))
+                pattern.append(kind)
+            self._pattern = pattern
+        return self._pattern
+
+    def slot_bytes(self, slot) -> bytes:
+        """The bytes of a number an image carries: attribute ``k`` (an int) or the fill value of
+        dataset ``d`` (``("fill", d)``)."""
+        if isinstance(slot, tuple):
+            return self.datasets[slot[1]][1].reshape(-1)[:1].tobytes()
+        return _attr_array(self.attrs[slot][2]).tobytes()
 
     # -- the layout ------------------------------------------------------------------------------
     def numeric_slots(self) -> list[int]:
@@ -73,14 +103,11 @@ class Plan:
 
     def layout_key(self):
         """Hashable description of everything but the numbers, or None when no image can be used."""
-        ds, ds_arrays = [], []
-        for path, a in self.datasets:
+        ds = []
+        for (path, a), kind in zip(self.datasets, self.compact_pattern()):
             if a.dtype.kind not in "iufb" or a.dtype.byteorder == ">":
                 return None
-            if a.nbytes >= COMPACT_MIN_BYTES and (_constant(a) or any(_same(a, b) for _, b in ds_arrays)):
-                return None              # written compactly by h5py instead
-            ds_arrays.append((path, a))
-            ds.append((path, a.dtype.str, a.shape))
+            ds.append((path, a.dtype.str, a.shape, kind))
         at = []
         for obj, name, v in self.attrs:
             arr = _attr_array(v)
@@ -93,33 +120,30 @@ class Plan:
         return (tuple(self.groups), tuple(ds), tuple(at))
 
     def fill(self, f, values=None, compact=False):
-        """Create everything in the open h5py file ``f``; ``values`` replaces attribute values by index.
+        """Create everything in the open h5py file ``f``; ``values`` replaces numbers by slot
+        (:meth:`slot_bytes`: attribute index, or ``("fill", d)`` for a fill value).
 
-        ``compact`` stores large arrays (``COMPACT_MIN_BYTES``) that hold one value throughout as
-        a dataset with that fill value and no storage, and a large array equal to an earlier one
-        with the same attributes as a second name (hard link) of it: readers see the same data.
+        ``compact`` stores the datasets as :meth:`compact_pattern` says: a large array
+        (``COMPACT_MIN_BYTES``) that holds one value throughout as a dataset with that fill
+        value and no storage, a large array equal to an earlier one with the same attributes
+        as a second name (hard link) of it. Readers see the same data either way.
         """
         from ilcrun.store import _set_attr
 
+        values = values or {}
         for g in self.groups:
             f.create_group(g)
-        stored = []                      # (path, array) of datasets with storage of their own
-        for path, a in self.datasets:
-            if compact and a.nbytes >= COMPACT_MIN_BYTES:
-                same = next((p for p, b in stored if _same(a, b) and self._attrs_of(p) == self._attrs_of(path)),
-                            None)
-                if same is not None:
-                    f[path] = f[same]
-                    continue
-                if _constant(a):
-                    f.create_dataset(path, shape=a.shape, dtype=a.dtype, fillvalue=a.flat[0], track_times=False)
-                    continue
-            f.create_dataset(path, data=a, track_times=False)
-            stored.append((path, a))
+        pattern = self.compact_pattern() if compact else [None] * len(self.datasets)
+        for d, ((path, a), kind) in enumerate(zip(self.datasets, pattern)):
+            if kind == "fill":
+                fv = values.get(("fill", d), a.flat[0])
+                f.create_dataset(path, shape=a.shape, dtype=a.dtype, fillvalue=fv, track_times=False)
+            elif kind is not None:
+                f[path] = f[self.datasets[kind[1]][0]]
+            else:
+                f.create_dataset(path, data=a, track_times=False)
         for k, (obj, name, v) in enumerate(self.attrs):
-            if values is not None and k in values:
-                v = values[k]
-            _set_attr(f[obj] if obj else f, name, v)
+            _set_attr(f[obj] if obj else f, name, values.get(k, v))
 
 
     def _attrs_of(self, path):
@@ -133,7 +157,9 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 def _constant(a: np.ndarray) -> bool:
     v = _bits(a)
-    return v.size > 1 and bool(np.all(v == v[0]))
+    if v.size < 2 or v[-1] != v[0] or v[v.size // 2] != v[0] or v[1] != v[0]:
+        return False        # the usual answer, without a pass over the array
+    return bool(np.all(v == v[0]))
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -160,9 +186,9 @@ class Image:
     def __init__(self, data: bytes, regions: list, slots: list):
         #: [(offset, nbytes, dataset index)] of the arrays, sorted by offset
         self.regions = regions
-        #: [(offset, nbytes, attribute index)] of the numeric attribute values
+        #: [(offset, nbytes, slot)] of the numbers (:meth:`Plan.slot_bytes`), sorted by offset
         self.slots = slots
-        self.data = data
+        self.size = len(data)          # the arrays' bytes are not kept: only the gaps between them
         self.checked = False
         # the bytes between the arrays, and which slots fall into which of them
         self.gaps, self.gap_slots = [], []
@@ -181,7 +207,7 @@ class Image:
             if gslots:
                 gap = bytearray(gap)
                 for off, n, k in gslots:
-                    gap[off:off + n] = _attr_array(plan.attrs[k][2]).tobytes()
+                    gap[off:off + n] = plan.slot_bytes(k)
             vecs.append(gap)
             if g < len(self.regions):
                 _, n, d = self.regions[g]
@@ -220,13 +246,15 @@ def build_image(path, plan: Plan) -> Image | None:
     import h5py
 
     rng = np.random.default_rng(0x11C)
-    slots = plan.numeric_slots()
-    sentinels = {k: _sentinel(_attr_array(plan.attrs[k][2]).dtype, rng) for k in slots}
+    pattern = plan.compact_pattern()
+    sentinels = {k: _sentinel(_attr_array(plan.attrs[k][2]).dtype, rng) for k in plan.numeric_slots()}
+    sentinels.update({("fill", d): _sentinel(a.dtype, rng)
+                      for d, ((_, a), kind) in enumerate(zip(plan.datasets, pattern)) if kind == "fill"})
     with h5py.File(path, "w", libver="earliest") as f:
-        plan.fill(f, sentinels)
+        plan.fill(f, sentinels, compact=True)
         regions = []
-        for d, (p, a) in enumerate(plan.datasets):
-            if a.nbytes == 0:
+        for d, ((p, a), kind) in enumerate(zip(plan.datasets, pattern)):
+            if a.nbytes == 0 or kind is not None:
                 continue
             off = f[p].id.get_offset()
             if off is None:
@@ -238,19 +266,29 @@ def build_image(path, plan: Plan) -> Image | None:
     ends = [o + n for o, n, _ in regions]
     if any(e > o for e, (o, _, _) in zip(ends, regions[1:])) or (ends and ends[-1] > len(data)):
         return None
-    # sentinels are looked for outside the arrays only
-    masked = bytearray(data)
-    for o, n, _ in regions:
-        masked[o:o + n] = bytes(n)
+    # sentinels are looked for outside the arrays only: in the bytes between them
+    gaps, start = [], 0
+    for o, n, _ in regions + [(len(data), 0, None)]:
+        gaps.append((start, data[start:o]))
+        start = o + n
     found = []
     for k, s in sentinels.items():
         b = s.tobytes()
-        at = masked.find(b)
-        if at < 0 or masked.find(b, at + 1) >= 0:
+        at = [g0 + i for g0, gap in gaps for i in _find_all(gap, b)]
+        # an attribute value is stored once; a fill value in each of its header messages
+        if not at or (len(at) > 1 and not isinstance(k, tuple)):
             return None
-        found.append((at, len(b), k))
+        found += [(a, len(b), k) for a in at]
     found.sort()
     return Image(bytes(data), regions, found)
+
+
+def _find_all(data: bytes, b: bytes) -> list:
+    out, at = [], data.find(b)
+    while at >= 0:
+        out.append(at)
+        at = data.find(b, at + 1)
+    return out
 
 
 def matches(path, plan: Plan) -> bool:
@@ -290,7 +328,7 @@ class ImageWriter:
         self._seen: OrderedDict = OrderedDict()   # layouts written once, by h5py
 
     def write(self, path, plan: Plan):
-        key = plan.layout_key() if sum(a.nbytes for _, a in plan.datasets) <= IMAGE_MAX_BYTES else None
+        key = plan.layout_key()
         if key is None or key in self._refused:
             self._write_h5py(path, plan)
             return

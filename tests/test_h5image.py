@@ -104,8 +104,8 @@ def test_an_image_that_does_not_read_back_is_retired(tmp_path, monkeypatch):
 
     def shifted_build(path, plan):
         img = real_build(path, plan)
-        img.slots = [(o + 1, n, k) for o, n, k in img.slots]   # every number one byte off
-        return _h5image.Image(img.data, img.regions, img.slots)
+        data = open(path, "rb").read()                            # the scratch file of the image
+        return _h5image.Image(data, img.regions, [(o + 1, n, k) for o, n, k in img.slots])  # numbers one byte off
 
     monkeypatch.setattr(_h5image, "build_image", shifted_build)
     plans = [_plan(rng, k=k) for k in range(4)]
@@ -136,37 +136,71 @@ def test_short_writes_are_completed(tmp_path, monkeypatch, n):
         assert _contents(tmp_path / f"s{k}.h5") == _contents(tmp_path / f"r{k}.h5")
 
 
-def test_large_files_are_left_to_h5py(tmp_path, monkeypatch):
-    monkeypatch.setattr(_h5image, "IMAGE_MAX_BYTES", 1000)
-    rng = np.random.default_rng(8)
-    w = ImageWriter()
-    for k in range(3):
-        w.write(tmp_path / f"l{k}.h5", _plan(rng, k=k))
-    assert not w._images and not w._seen
-
-
-def test_repeated_and_constant_large_arrays_are_stored_once(tmp_path):
-    rng = np.random.default_rng(9)
-    n = 20_000                                        # 160 kB per array
+def _compact_plan(rng, n, drive_hz=5.0, k=0):
     u = rng.standard_normal(n)
     p = Plan()
     p.dataset("u", u, dtype=float)
     p.dataset("u_ff", u.copy(), dtype=float)          # equal, same attributes: one dataset, two names
     p.dataset("y", u.copy(), dtype=float)             # equal but other units: stored on its own
-    p.dataset("drive_hz", np.full(n, 5.0))            # constant: a fill value, no storage
+    p.dataset("drive_hz", np.full(n, drive_hz))       # constant: a fill value, no storage
     p.dataset("zeros", np.zeros(n))
     p.dataset("signed", np.r_[np.zeros(n - 1), -0.0])  # -0.0 is not 0.0
-    for k, unit in (("u", "V"), ("u_ff", "V"), ("y", "counts")):
-        p.attr(k, "units", unit)
-    w = ImageWriter()
-    for k in range(3):
-        w.write(tmp_path / f"c{k}.h5", p)
-    assert not w._images                               # such files are never imaged
-    with h5py.File(tmp_path / "c2.h5") as f:
+    for name, unit in (("u", "V"), ("u_ff", "V"), ("y", "counts")):
+        p.attr(name, "units", unit)
+    p.attr("", "iteration", k)
+    return p
+
+
+def _check_compact(path, p, n):
+    with h5py.File(path) as f:
         assert f["u"].id == f["u_ff"].id and f["y"].id != f["u"].id
         assert f["y"].attrs["units"] == "counts" and f["u_ff"].attrs["units"] == "V"
         for name, a in p.datasets:
             assert f[name][()].tobytes() == a.tobytes()
         assert f["drive_hz"].id.get_storage_size() == 0 and f["zeros"].id.get_storage_size() == 0
         assert f["signed"].id.get_storage_size() == 8 * n
-    assert (tmp_path / "c2.h5").stat().st_size < 4 * 8 * n
+    assert path.stat().st_size < 4 * 8 * n
+
+
+def test_repeated_and_constant_large_arrays_are_stored_once(tmp_path):
+    rng = np.random.default_rng(9)
+    n = 20_000                                        # 160 kB per array
+    w = ImageWriter()
+    for k, hz in enumerate([5.0, 5.0, 7.5, -2.0, 7.5]):   # the fill value is a number of the image
+        p = _compact_plan(rng, n, hz, k)
+        w.write(tmp_path / f"c{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"r{k}.h5", p)
+        _check_compact(tmp_path / f"c{k}.h5", p, n)
+        assert _contents(tmp_path / f"c{k}.h5") == _contents(tmp_path / f"r{k}.h5")
+        assert (tmp_path / f"c{k}.h5").stat().st_size == (tmp_path / f"r{k}.h5").stat().st_size
+    assert len(w._images) == 1 and not w._refused and next(iter(w._images.values())).checked
+
+
+def test_which_arrays_repeat_is_part_of_the_layout(tmp_path):
+    rng = np.random.default_rng(10)
+    n = 20_000
+    w = ImageWriter()
+    plans = [_compact_plan(rng, n, k=k) for k in range(6)]
+    plans[4].datasets[3] = ("drive_hz", np.linspace(1.0, 2.0, n))   # no longer constant: stored
+    plans[5].datasets[1] = ("u_ff", plans[5].datasets[1][1] + 1.0)  # no longer a repeat of u
+    for k, p in enumerate(plans):
+        w.write(tmp_path / f"p{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"r{k}.h5", p)
+        assert _contents(tmp_path / f"p{k}.h5") == _contents(tmp_path / f"r{k}.h5")
+    with h5py.File(tmp_path / "p4.h5") as f:
+        assert f["drive_hz"].id.get_storage_size() == 8 * n
+    with h5py.File(tmp_path / "p5.h5") as f:
+        assert f["u"].id != f["u_ff"].id
+    assert not w._refused
+
+
+def test_large_iteration_files_are_written_from_their_image(tmp_path):
+    rng = np.random.default_rng(11)
+    w = ImageWriter()
+    for k in range(4):
+        p = _plan(rng, n=300_000, k=k)                 # 7.2 MB of arrays
+        w.write(tmp_path / f"b{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"r{k}.h5", p)
+        assert _contents(tmp_path / f"b{k}.h5") == _contents(tmp_path / f"r{k}.h5")
+    img = next(iter(w._images.values()))
+    assert img.checked and sum(len(g) for g in img.gaps) < 20_000   # the arrays' bytes are not kept
