@@ -232,7 +232,8 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: 
     sync : {"auto", "iteration", "end", "none"}
         When the committed files are flushed to disk (:data:`ilcrun.store.SYNC_MODES`).
         Every commit is atomic in any mode, so a killed process loses at most the iteration
-        in flight; the mode decides what a power loss can take. "auto": "iteration" on
+        in flight (with "end" and "none" also the one before it, whose file is written by a
+        thread while the next iteration runs); the mode decides what a power loss can take. "auto": "iteration" on
         hardware (nothing committed is lost), "none" on simulated rigs (their runs repeat
         exactly from the config; flushing is left to the OS).
     """

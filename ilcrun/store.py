@@ -37,7 +37,8 @@ Crash safety (a run killed at any moment stays readable):
   to the OS;
 * iteration files of one layout (all but the first and the last, as a rule) are
   written from a byte image of that layout (:mod:`ilcrun._h5image`): the same
-  HDF5 objects h5py would create, for a fraction of the cost;
+  HDF5 objects h5py would create, for a fraction of the cost, large arrays included
+  (one ``writev`` from the arrays themselves);
 * iteration i is committed by its own file ``NAME.h5.d/0000i.h5``; the index
   that lists it follows at the end of the run, at a status change, and at most
   once every ``INDEX_INTERVAL_S`` seconds while the run goes on (rebuilding it
@@ -49,7 +50,9 @@ Crash safety (a run killed at any moment stays readable):
   for the next iteration (``state/``) and the run's outcome after it (attrs
   ``outcome`` and ``outcome_reason``); noise of iteration i comes from
   ``(seed, i)``, the schedule from i. So at most the iteration in flight is lost
-  and a resumed run equals an uninterrupted one;
+  (with ``sync`` "end" or "none" also the one before it: its file is written by a
+  thread while the next iteration runs, see :meth:`RunWriter.wait`) and a resumed
+  run equals an uninterrupted one;
 * while a run is written its folder holds a ``lock`` file flock-ed by the writer;
   a reader that finds status ``running`` and no live lock reports the run as
   ``interrupted``. The index is never opened for writing in place, so readers
@@ -77,6 +80,10 @@ FORMAT = "ilcrun-run"
 #: When a run's committed files are flushed to disk (``fsync``): after every commit, once at
 #: the end of the run, or never (left to the OS). See :meth:`RunWriter.create`.
 SYNC_MODES = ("iteration", "end", "none")
+#: Without per-iteration flushes, iteration files with at least this many bytes of arrays are
+#: committed by a thread while the next iteration runs; smaller ones cost less to write than
+#: handing them over (measured: 500-sample iterations ran slower with the thread).
+BACKGROUND_MIN_BYTES = 1 << 20
 #: While a run goes on, its index is rewritten at most this often (seconds).
 INDEX_INTERVAL_S = 1.0
 FORMAT_VERSION = 1
@@ -233,13 +240,16 @@ class RunWriter:
         self._unsynced: list[Path] = []       # files written since the last flush (sync "end")
         self._index_written = -float("inf")   # time.monotonic() of the last index write
         self._images = ImageWriter()          # iteration files of one layout, from a byte image
+        self._committer = None                # the thread that commits iteration files (sync end, none)
+        self._pending = None                  # (future, iteration, path) of the commit in progress
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
     def create(cls, path, meta, config_text, rig_text, *, force=False, sync="iteration") -> "RunWriter":
         """Start a run file; ``sync`` says when committed files are flushed to disk
         (:data:`SYNC_MODES`). Every commit is atomic whatever ``sync`` is: a killed process
-        loses at most the iteration in flight. ``sync`` only decides what a power loss or an
+        loses at most the iteration in flight (with "end" or "none" also the one before it,
+        committed by a thread while the next runs: :meth:`wait`). ``sync`` only decides what a power loss or an
         OS crash can take: with "iteration" nothing committed; with "end" an unfinished run's
         last iterations (the final index follows a flush of all the run's files); with
         "none" anything the OS had not yet written back (a few seconds' worth).
@@ -301,6 +311,13 @@ class RunWriter:
         self._lock_fh.flush()
 
     def close(self):
+        try:
+            self.wait()
+        except Exception:   # already reported by the caller's error path; the lock goes regardless
+            pass
+        if self._committer is not None:
+            self._committer.shutdown(wait=True)
+            self._committer = None
         if self._lock_fh is not None:
             fcntl.flock(self._lock_fh, fcntl.LOCK_UN)
             self._lock_fh.close()
@@ -333,10 +350,48 @@ class RunWriter:
         plan.attr("", "outcome", outcome[0])
         plan.attr("", "outcome_reason", outcome[1])
         final = self.dir / f"{_iter_name(i)}.h5"
-        _atomic_write(final, lambda tmp: self._images.write(tmp, plan), sync=self.sync == "iteration")
+        sync = self.sync == "iteration"
+
+        def commit():
+            _atomic_write(final, lambda tmp: self._images.write(tmp, plan), sync=sync)
+
+        if sync or sum(a.nbytes for _, a in plan.datasets) < BACKGROUND_MIN_BYTES:
+            self.wait()
+            commit()
+        else:
+            # Committed by a thread while the next iteration runs: the file's data are copied
+            # into the page cache there (the GIL is released while writev and h5py write).
+            # Waiting for the previous commit first keeps one in progress at most, in order.
+            self.wait()
+            if self._committer is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._committer = ThreadPoolExecutor(1, thread_name_prefix="ilcrun-commit")
+            self._pending = (self._committer.submit(commit), i, final)
         if self.sync == "end":
             self._unsynced.append(final)
         self.rows = [r for r in self.rows if r["iteration"] < i] + [{"iteration": i, **metrics}]
+
+    def wait(self):
+        """Wait until the iteration file being committed in the background is in place.
+
+        Its error (a full disk, say) is raised here, and that iteration leaves the rows the
+        index lists. Every index write waits first, so an index never lists an iteration
+        whose file is not committed; the loop waits at every iteration for the one before.
+        """
+        if self._pending is None:
+            return
+        fut, i, final = self._pending
+        try:
+            fut.result()
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                raise               # still being committed: the next wait() finds it
+            self._pending = None
+            self.rows = [r for r in self.rows if r["iteration"] != i]
+            self._unsynced = [p for p in self._unsynced if p != final]
+            raise
+        self._pending = None
 
     def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
         import h5py
@@ -344,6 +399,7 @@ class RunWriter:
         interim = status == "running" and not ended and bool(self.rows)
         if interim and time.monotonic() - self._index_written < self.index_interval_s:
             return                      # readers find the newer iteration files themselves
+        self.wait()
         self.meta["status"] = status
         self.meta["stop_reason"] = stop_reason
         self.meta["updated_utc"] = _utc_now()

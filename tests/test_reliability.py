@@ -37,8 +37,8 @@ def _env():
     return env
 
 
-def _start(out, *sets, env=None):
-    args = [sys.executable, "-m", "ilcrun", "experiment", str(CONFIG), "--out", str(out), "-q"]
+def _start(out, *sets, env=None, options=()):
+    args = [sys.executable, "-m", "ilcrun", "experiment", str(CONFIG), "--out", str(out), "-q", *options]
     for s in sets:
         args += ["--set", s]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -178,6 +178,35 @@ def test_killed_between_iteration_file_and_index(tmp_path, reference, monkeypatc
         assert_same_run(out, reference)
 
 
+def test_background_commits_index_only_committed_files(tmp_path, reference, monkeypatch):
+    """Without per-iteration flushes iteration files are committed by a thread while the next
+    iteration runs (slowed down here); every index written lists committed files only."""
+    from ilcrun import _h5image
+
+    real_write, real_index = _h5image.ImageWriter.write, RunWriter.write_index
+    seen = []
+
+    def slow_write(self, path, plan):
+        time.sleep(0.02)
+        return real_write(self, path, plan)
+
+    def write_index(self, status, *a, **kw):
+        real_index(self, status, *a, **kw)
+        with h5py.File(self.path) as f:
+            listed = sorted(int(k) for k in f["iterations"])
+        seen.append(listed)
+        assert set(listed) <= set(complete_iterations(self.path)), (listed, status)
+
+    monkeypatch.setattr("ilcrun.store.INDEX_INTERVAL_S", 0.0)
+    monkeypatch.setattr(_h5image.ImageWriter, "write", slow_write)
+    monkeypatch.setattr(RunWriter, "write_index", write_index)
+    out = tmp_path / "bg.h5"
+    res = run_experiment(load_config(CONFIG, ["iterations=30"]), out, sync="none")
+    monkeypatch.undo()
+    assert res.iterations == 31 and seen[-1] == list(range(31)) and len(seen) >= 30
+    assert_same_run(out, reference)
+
+
 def test_resume_after_first_ctrl_c_in_process(tmp_path, reference):
     cfg = load_config(CONFIG, ["iterations=30"])
 
@@ -254,8 +283,12 @@ def test_one_ctrl_c_finishes_the_iteration(tmp_path):
 def test_second_ctrl_c_stops_at_once(tmp_path, cli):
     out = tmp_path / "c2.h5"
     # a trial of 100000 samples in the plain-Python kernel (about 1 s): both Ctrl-C land in it
-    # (a compiled kernel would defer the signal handler to the end of the trial)
-    proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"ILCRUN_JIT": "never"})
+    # (a compiled kernel would defer the signal handler to the end of the trial). Each file is
+    # committed before the next trial ('--sync iteration'), so iteration 0's file on disk means
+    # iteration 1 has just begun; committed in the background, the file could appear late in
+    # iteration 1 (that trial, pure Python, holds the GIL).
+    proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"ILCRUN_JIT": "never"},
+                  options=("--sync", "iteration"))
     assert _wait_files(proc, out, 1)
     time.sleep(0.1)                      # into iteration 1 (not while iteration 0 is committed)
     proc.send_signal(signal.SIGINT)

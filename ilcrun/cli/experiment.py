@@ -62,7 +62,8 @@ def _summary_lines(run) -> list[str]:
               help="When the run's files are flushed to disk: after every iteration (nothing committed is "
                    "lost on a power cut), once at the end, or left to the OS. auto: 'iteration' on hardware, "
                    "'none' on simulated rigs (their runs repeat exactly). A killed process loses at most the "
-                   "iteration in flight in every mode.")
+                   "iteration in flight; with end or none also the one before it, whose file is written "
+                   "while the next iteration runs.")
 def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     """Run the experiment CONFIG and record every iteration in one run file.
 
