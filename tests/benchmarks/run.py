@@ -385,6 +385,24 @@ def bench_recording(cases, runs):
                 wall, acc = best
                 size = (Path(d) / "r.h5").stat().st_size + sum(
                     p.stat().st_size for p in (Path(d) / "r.h5.d").iterdir() if p.is_file())
+                # The same runs with the iteration files not written (the index still is): what
+                # recording costs the wall time, whatever thread writes the files.
+                real_write = store._atomic_write
+
+                def no_iteration_files(final, write, **kw):
+                    if final.parent.name.endswith(".h5.d"):
+                        return None
+                    return real_write(final, write, **kw)
+
+                store._atomic_write = no_iteration_files
+                try:
+                    bare = float("inf")
+                    for k in range(runs):
+                        t0 = time.perf_counter()
+                        run_experiment(cfg, Path(d) / "bare.h5", sync=sync, force=True)
+                        bare = min(bare, time.perf_counter() - t0)
+                finally:
+                    store._atomic_write = real_write
         finally:
             store.os.fsync = real_fsync
             restore()
@@ -403,7 +421,7 @@ def bench_recording(cases, runs):
         procs.sort()
         p_wall, p_rec = procs[len(procs) // 2]
         rows.append({"case": label, "sync": sync, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
-                     "share": acc["rec"] / wall, "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6,
+                     "share": acc["rec"] / wall, "bare": bare, "cost": max(0.0, 1 - bare / wall), "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6,
                      "p_wall": p_wall, "p_rec": p_rec, "p_share": p_rec / p_wall})
     return rows
 
@@ -566,10 +584,14 @@ def report(args):
     parts.append("**Recording**: time in `RunWriter.write_iteration` + `write_index`, against the wall time of "
                  "`run_experiment` in process (warm, after two runs; fastest of 3) and of a whole `ilcrun experiment` "
                  "process (median of 3). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
-                 "the OS); `iteration` fsyncs every committed file.")
-    parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "of which fsync",
-                        "whole process: wall", "recording", "share", "run size"],
+                 "the OS); `iteration` fsyncs every committed file. With `none`, iteration files of 1 MB of arrays or "
+                 "more are written by a thread while the next iteration runs, so *recording* is the time the loop "
+                 "spends on them; *without files* is the same run with no iteration file written (fastest of 3), and "
+                 "*cost* = 1 - without files / wall, what recording costs the wall time whichever thread writes.")
+    parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "without files", "cost",
+                        "of which fsync", "whole process: wall", "recording", "share", "run size"],
                        [[r["case"], r["sync"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
+                         fmt_s(r["bare"]), f"{100 * r['cost']:.0f} %",
                          f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", fmt_s(r["p_wall"]), fmt_s(r["p_rec"]),
                          f"{100 * r['p_share']:.0f} %", f"{r['mb']:.1f} MB"] for r in recs]))
 
