@@ -20,6 +20,17 @@ one ran never changes a result. ``ILCRUN_JIT=always`` compiles from the first ca
 writable, or saving fails, the kernel is compiled without a cache - every process
 then pays the compile time, results are the same. Without numba at all (not a
 supported install, but possible) the pure-Python function runs, with a warning.
+
+Ahead of time: a kernel declared with ``aot=`` argument types is also compiled when
+the package is built (``ilcrun/_aot_build.py``, numba.pycc, into the extension
+module ``ilcrun._aot``, which needs neither numba nor a compiler to run). Where that
+module is present, a call whose arguments have exactly one declared set of types
+(dtype, dimensions, C order; checked on every call, since the compiled module does
+not check) runs it: no numba import, no Python budget. Any other call takes the
+path above. The three paths give the same numbers bit for bit (tested).
+``ILCRUN_AOT=never`` leaves the module unused. Argument type codes: ``f8``, ``i8``
+(scalars), ``f8[::1]``, ``i8[::1]``, ``b1[::1]`` (C-ordered 1-D arrays),
+``f8[:, ::1]`` (C-ordered 2-D).
 """
 
 from __future__ import annotations
@@ -28,17 +39,110 @@ import functools
 import os
 import warnings
 
+import numpy as np
+
 PYTHON_BUDGET = 50_000  # samples per kernel and process run as plain Python before compiling
+
+#: every kernel made by :func:`compiled`, in definition order (the build compiles those with ``aot``)
+KERNELS: list = []
+_AOT_MODULE = None          # the ahead-of-time module, False when absent or not to be used
+
+_ARRAY_CODES = {"f8[::1]": (np.dtype(np.float64), 1), "i8[::1]": (np.dtype(np.int64), 1),
+                "b1[::1]": (np.dtype(np.bool_), 1), "f8[:, ::1]": (np.dtype(np.float64), 2)}
+_SCALAR_CODES = ("f8", "i8")
+
+
+def aot_module():
+    """The ahead-of-time compiled kernels (module ``ilcrun._aot``), or None."""
+    global _AOT_MODULE
+    if _AOT_MODULE is None:
+        _AOT_MODULE = False
+        if os.environ.get("ILCRUN_AOT", "auto") != "never" and os.environ.get("ILCRUN_JIT", "auto") != "never":
+            try:
+                from ilcrun import _aot
+
+                _AOT_MODULE = _aot
+            except ImportError:
+                pass
+    return _AOT_MODULE or None
+
+
+def aot_name(fn, k: int) -> str:
+    """The name of variant ``k`` of kernel ``fn`` in the ahead-of-time module."""
+    return f"{fn.__name__}__{k}"
+
+
+def _matches(codes, args) -> bool:
+    if len(codes) != len(args):
+        return False
+    for code, a in zip(codes, args):
+        spec = _ARRAY_CODES.get(code)
+        if spec is not None:
+            if not (isinstance(a, np.ndarray) and a.dtype == spec[0] and a.ndim == spec[1]
+                    and a.flags.c_contiguous):
+                return False
+        elif code == "f8":
+            if isinstance(a, (bool, np.bool_)) or not isinstance(a, (float, int, np.floating, np.integer)):
+                return False
+        elif code == "i8":
+            if isinstance(a, (bool, np.bool_)) or not isinstance(a, (int, np.integer)):
+                return False
+        else:
+            return False
+    return True
 
 
 class _Lazy:
-    def __init__(self, fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python"):
+    def __init__(self, fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python", aot=()):
         self.py_func = fn
         self._options = {"nogil": True, "error_model": error_model}
         self._impl = None
         self._size_arg = size_arg
         self._budget = python_budget
+        for codes in aot:
+            unknown = [c for c in codes if c not in _ARRAY_CODES and c not in _SCALAR_CODES]
+            if unknown:
+                raise ValueError(f"{fn.__name__}: unknown ahead-of-time argument types {unknown}")
+        #: the argument types of the ahead-of-time variants
+        self.aot_signatures = [tuple(codes) for codes in aot]
+        self._aot_funcs = None
         functools.update_wrapper(self, fn)
+        KERNELS.append(self)
+
+    def aot_variants(self) -> list:
+        """``[(argument type codes, compiled function)]`` present in the ahead-of-time module."""
+        if self._aot_funcs is None:
+            m = aot_module()
+            found = []
+            for k, codes in enumerate(self.aot_signatures):
+                f = getattr(m, aot_name(self.py_func, k), None) if m is not None else None
+                if f is not None:
+                    found.append((codes, f))
+            self._aot_funcs = found
+        return self._aot_funcs
+
+    def aot_function(self, *args):
+        """The ahead-of-time variant a call with ``args`` runs, or None (then: the JIT)."""
+        for codes, f in self.aot_variants():
+            if _matches(codes, args):
+                return f
+        return None
+
+    @property
+    def jit(self):
+        """The numba JIT dispatcher, whatever else is present (for comparisons)."""
+        if self._impl is None:
+            self._impl = self._build()
+        return self._impl
+
+    def _dispatch(self, *args):
+        """The ahead-of-time variant whose types the arguments have, else the JIT-compiled kernel."""
+        for codes, f in self._aot_funcs:
+            if _matches(codes, args):
+                return f(*args)
+        if self._impl is None:
+            self._impl = self._build()
+        return self._impl(*args)
 
     def _use_python(self, args) -> bool:
         return self.wants_python(len(args[self._size_arg]))
@@ -51,7 +155,7 @@ class _Lazy:
         mode = os.environ.get("ILCRUN_JIT", "auto")
         if mode == "never":
             return True
-        if self._impl is not None or mode == "always":
+        if self._impl is not None or mode == "always" or self.aot_variants():
             return False
         if n <= self._budget:
             self._budget -= n
@@ -72,7 +176,10 @@ class _Lazy:
 
     @property
     def impl(self):
-        """The compiled dispatcher (or the Python function when numba is missing)."""
+        """The compiled kernel: ahead of time where the arguments fit, else the JIT dispatcher
+        (or the Python function when numba is missing)."""
+        if self.aot_variants():
+            return self._dispatch
         if self._impl is None:
             self._impl = self._build()
         return self._impl
@@ -80,6 +187,8 @@ class _Lazy:
     def __call__(self, *args):
         if self._use_python(args):
             return self.py_func(*args)
+        if self._aot_funcs:
+            return self._dispatch(*args)
         impl = self.impl
         try:
             return impl(*args)
@@ -93,12 +202,15 @@ class _Lazy:
             return self._impl(*args)
 
 
-def compiled(fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python"):
+def compiled(fn, size_arg=0, python_budget=PYTHON_BUDGET, error_model="python", aot=()):
     """A lazily numba-compiled version of ``fn`` (``.py_func`` is ``fn``); see the module notes.
+
+    ``aot``: argument type codes of the variants compiled ahead of time, e.g.
+    ``[("f8[::1]", "f8", "f8")]``.
 
     ``error_model="numpy"`` lets a float division by zero give inf/nan, as numpy does,
     instead of raising; without the zero check numba can vectorise loops that divide.
     Only for kernels whose divisors cannot be zero (or whose Python reference works on
     numpy floats), so that both paths still give the same numbers.
     """
-    return _Lazy(fn, size_arg, python_budget, error_model)
+    return _Lazy(fn, size_arg, python_budget, error_model, aot)

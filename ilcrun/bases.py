@@ -82,7 +82,8 @@ def rbf_matrix_kernel(a, centres, eta, code, out):
     return out
 
 
-rbf_matrix_jit = compiled(rbf_matrix_kernel, error_model="numpy")  # 1 + t^2 >= 1: no division by zero
+rbf_matrix_jit = compiled(rbf_matrix_kernel, error_model="numpy",  # 1 + t^2 >= 1: no division by zero
+                          aot=[("f8[::1]", "f8[::1]", "f8", "i8", "f8[:, ::1]")])
 
 
 def rbf_combination_kernel(a, centres, eta, code, theta, out):
@@ -108,7 +109,8 @@ def rbf_combination_kernel(a, centres, eta, code, theta, out):
     return out
 
 
-rbf_combination_jit = compiled(rbf_combination_kernel, error_model="numpy")
+rbf_combination_jit = compiled(rbf_combination_kernel, error_model="numpy",
+                               aot=[("f8[::1]", "f8[::1]", "f8", "i8", "f8[::1]", "f8[::1]")])
 
 
 @dataclass(frozen=True)

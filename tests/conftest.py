@@ -46,3 +46,41 @@ def lee_runs(tmp_path_factory):
         res = run_experiment(cfg, d / f"{name}.h5")
         out[name] = res.path
     return out
+
+
+@pytest.fixture(scope="session")
+def aot_module(tmp_path_factory):
+    """The kernels compiled ahead of time as the package build does (``ilcrun._aot``): the
+    module beside the sources when an in-place build made one, else compiled here."""
+    import importlib.util
+
+    from ilcrun import _aot_build, _jit
+
+    for m in _aot_build.KERNEL_MODULES:
+        __import__(m)
+    saved = _jit._AOT_MODULE
+    _jit._AOT_MODULE = None
+    found = _jit.aot_module()
+    _jit._AOT_MODULE = saved
+    if found is not None:
+        return found
+    path = _aot_build.compile_kernels(str(tmp_path_factory.mktemp("aot")))
+    spec = importlib.util.spec_from_file_location("ilcrun._aot", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(params=["jit", "aot"])
+def kernel_path(request):
+    """Run a test with the kernels JIT-compiled by numba, then with the ahead-of-time module."""
+    from ilcrun import _jit
+
+    def use(module):
+        _jit._AOT_MODULE = module
+        for k in _jit.KERNELS:
+            k._aot_funcs = None
+
+    use(request.getfixturevalue("aot_module") if request.param == "aot" else False)
+    yield request.param
+    use(None)

@@ -64,19 +64,20 @@ def test_bad_basis_parameters_raise():
 
 
 @pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric"])
-def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind):
+def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind, kernel_path):
     from ilcrun.bases import rbf_kernel, rbf_matrix_jit
 
     b = RBFBasis(kind, 30, 1.3)
     a = np.random.default_rng(3).uniform(-1.0, 8.0, 5000)
     ref = rbf_kernel(kind, np.abs(a[:, None] - b.centres[None, :]), 1.3)
-    got = rbf_matrix_jit.impl(a, b.centres, 1.3, {"multiquadric": 1, "inverse_quadratic": 3}[kind],
-                              np.empty((a.size, 30)))
+    args = (a, b.centres, 1.3, {"multiquadric": 1, "inverse_quadratic": 3}[kind], np.empty((a.size, 30)))
+    assert kernel_path == "jit" or rbf_matrix_jit.aot_function(*args) is not None
+    got = rbf_matrix_jit.impl(*args)
     assert np.array_equal(got, ref)
 
 
 @pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric", "gaussian"])
-def test_combine_equals_matrix_times_theta(kind, monkeypatch):
+def test_combine_equals_matrix_times_theta(kind, monkeypatch, kernel_path):
     from ilcrun.bases import rbf_combination_jit
 
     b = RBFBasis(kind, 30, 1.0)
@@ -86,6 +87,7 @@ def test_combine_equals_matrix_times_theta(kind, monkeypatch):
     assert np.allclose(b.combine(a, theta), ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
     if kind != "gaussian":
         code = {"multiquadric": 1, "inverse_quadratic": 3}[kind]
+        assert kernel_path == "jit" or rbf_combination_jit.aot_function(a, b.centres, 1.0, code, theta, np.empty(a.size))
         got = rbf_combination_jit.impl(a, b.centres, 1.0, code, theta, np.empty(a.size))
         assert np.allclose(got, ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
         monkeypatch.setenv("ILCRUN_JIT", "never")

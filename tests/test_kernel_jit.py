@@ -49,8 +49,13 @@ def _run(fn, chain, cb, ca, u, r, noise):
     return y, uo, tuple(int(c) for c in counts)
 
 
+def _ran_compiled(lazy, kernel_path, *args):
+    """In the ahead-of-time run, the call with ``args`` takes the compiled module, not the JIT."""
+    return kernel_path == "jit" or lazy.aot_function(*args) is not None
+
+
 @pytest.mark.parametrize("case", ["lee-p", "feng", "feng-hyst-slew", "lee-unstable-saturating"])
-def test_closed_loop_compiled_equals_python(case):
+def test_closed_loop_compiled_equals_python(case, kernel_path):
     if case == "lee-p":
         chain, cb, ca, amp = _lee_chain(), [-5.0], [1.0], 2.0
     elif case == "feng":
@@ -62,6 +67,8 @@ def test_closed_loop_compiled_equals_python(case):
     u, r, noise = _inputs(3000, amp)
     y_py, u_py, c_py = _run(K.closed_loop_kernel, chain, cb, ca, u, r, noise)
     y_nb, u_nb, c_nb = _run(K.closed_loop_jit.impl, chain, cb, ca, u, r, noise)
+    z = np.zeros(3)
+    assert _ran_compiled(K.closed_loop_jit, kernel_path, *([z] * 11))
     assert K.closed_loop_jit.py_func is K.closed_loop_kernel
     assert K.closed_loop_jit.impl is not K.closed_loop_kernel  # really compiled
     assert np.array_equal(y_py, y_nb) and np.array_equal(u_py, u_nb)
@@ -70,8 +77,10 @@ def test_closed_loop_compiled_equals_python(case):
         assert c_py[0] > 0 and c_py[1] > 0
 
 
-def test_bouc_wen_and_slew_compiled_equal_python():
+def test_bouc_wen_and_slew_compiled_equal_python(kernel_path):
     u, _, _ = _inputs(5000, 3.0, seed=1)
+    assert _ran_compiled(K.bouc_wen_jit, kernel_path, u, 0.9, 0.4, 0.3, u)
+    assert _ran_compiled(K.slew_limit_jit, kernel_path, u, 0.1, 0.05)
     h_py = np.empty_like(u)
     K.bouc_wen_kernel(u, 0.9, 0.4, 0.3, h_py)
     h_nb = np.empty_like(u)
@@ -106,7 +115,7 @@ def test_uncacheable_location_still_runs(tmp_path):
             "assert np.array_equal(h, ref)\n"
             "assert type(K.bouc_wen_jit.impl._cache).__name__ == 'NullCache'\n"
             "print('ok')\n")
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ILCRUN_JIT="always")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ILCRUN_JIT="always", ILCRUN_AOT="never")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr
     assert "ok" in out.stdout
@@ -116,8 +125,9 @@ def test_uncacheable_location_still_runs(tmp_path):
 def test_cache_reused_from_a_non_editable_install(tmp_path):
     """Installed with pip (not editable), a second process loads the compiled kernel from the cache."""
     target = tmp_path / "site"
+    # the JIT's cache is the subject: built without the ahead-of-time module
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(ROOT)],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, env=dict(os.environ, ILCRUN_AOT="never"))
     if r.returncode != 0:
         pytest.skip(f"pip could not build the package here: {r.stderr.strip().splitlines()[-1:]}")
     code = ("import numpy as np, ilcrun\n"
@@ -125,7 +135,7 @@ def test_cache_reused_from_a_non_editable_install(tmp_path):
             "from ilcrun.drivers import kernel as K\n"
             "K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
             "print('hits', sum(K.bouc_wen_jit.impl.stats.cache_hits.values()))\n")
-    env = dict(os.environ, PYTHONPATH=str(target), ILCRUN_JIT="always")
+    env = dict(os.environ, PYTHONPATH=str(target), ILCRUN_JIT="always", ILCRUN_AOT="never")
     env.pop("NUMBA_CACHE_DIR", None)
     outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
             for _ in range(2)]
@@ -169,7 +179,7 @@ def test_small_jobs_run_python_then_the_compiled_kernel(monkeypatch):
     assert np.array_equal(out, np.full(8, 2.0))
 
 
-def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged():
+def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged(kernel_path):
     alpha, beta, gamma = 0.131, 2.0, 2.0            # the Feng 2017 rig's hysteresis
     t = np.arange(4000) / 2500.0
     fast = 2.0 * np.sin(2 * np.pi * 500.0 * t)      # 2 V at 500 Hz: (beta + gamma) |dv| up to 10
@@ -188,3 +198,61 @@ def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged():
         hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
         ref[n], vp = hp, v
     assert np.array_equal(h, ref)
+
+
+def _iteration_arrays(path):
+    import h5py
+
+    out = {}
+    with h5py.File(path) as f:
+        for name in f["iterations"]:
+            f[f"iterations/{name}"].visititems(
+                lambda k, o: out.__setitem__(f"{name}/{k}", o[()].tobytes()) if hasattr(o, "dtype") else None)
+    return out
+
+
+@pytest.mark.parametrize("config, sets", [
+    ("lee2008-scilc-bsn", ["trajectory.cycles=600", "iterations=2"]),   # 60 000 samples: compiled
+    ("feng2017-c4", ["iterations=2"]),
+    ("aarnoudse2019-walking-basis", ["iterations=2"]),
+    ("aarnoudse2019-walking-grid", ["iterations=1"]),
+])
+def test_runs_on_the_ahead_of_time_kernels_equal_jit_runs(tmp_path, monkeypatch, aot_module, config, sets):
+    from ilcrun import _jit, load_config, run_experiment
+
+    monkeypatch.setenv("ILCRUN_JIT", "always")
+    cfg = load_config(ROOT / "configs" / f"{config}.yaml", sets)
+    got = {}
+    try:
+        for mode, module in (("jit", False), ("aot", aot_module)):
+            _jit._AOT_MODULE = module
+            for k in _jit.KERNELS:
+                k._aot_funcs = None
+            got[mode] = _iteration_arrays(run_experiment(cfg, tmp_path / f"{mode}.h5").path)
+            used = [k.py_func.__name__ for k in _jit.KERNELS if k._aot_funcs]
+            assert (mode == "jit") != bool(used)
+    finally:
+        _jit._AOT_MODULE = None
+        for k in _jit.KERNELS:
+            k._aot_funcs = None
+    assert got["jit"].keys() == got["aot"].keys() and len(got["jit"]) > 10
+    assert [k for k in got["jit"] if got["jit"][k] != got["aot"][k]] == []
+
+
+def test_a_run_on_the_ahead_of_time_kernels_never_imports_numba(tmp_path, aot_module):
+    code = ("import importlib.util, sys\n"
+            f"spec = importlib.util.spec_from_file_location('ilcrun._aot', {aot_module.__file__!r})\n"
+            "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); sys.modules['ilcrun._aot'] = m\n"
+            "from ilcrun.cli import main\n"
+            "for cfg, sets in (('lee2008-scilc-bsn', ['trajectory.cycles=600']), ('aarnoudse2019-walking-basis', [])):\n"
+            "    args = ['experiment', cfg, '--out', cfg + '.h5', '-q', '--set', 'iterations=1']\n"
+            "    try:\n"
+            "        main(args + [x for s in sets for x in ('--set', s)])\n"
+            "    except SystemExit as exc:\n"
+            "        assert exc.code in (0, None), exc.code\n"
+            "print('NUMBA', 'numba' in sys.modules)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("ILCRUN_JIT", None)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "NUMBA False" in out.stdout

@@ -158,7 +158,7 @@ def test_bad_inputs_raise():
         experiment_voltages(a, "running")
 
 
-def test_compiled_play_and_relay_equal_the_numpy_forms():
+def test_compiled_play_and_relay_equal_the_numpy_forms(kernel_path):
     from ilcrun.drivers.stepper import (contact_relay_jit, contact_relay_numpy, play_operator_jit,
                                         play_operator_scan)
 
@@ -166,14 +166,16 @@ def test_compiled_play_and_relay_equal_the_numpy_forms():
     x = np.cumsum(rng.normal(0.0, 5.0, 4001))
     r = np.array([8.0, 25.0, 60.0])
     p0 = x[0] - r
+    assert kernel_path == "jit" or play_operator_jit.aot_function(x, r, p0, np.empty((3, x.size))) is not None
     assert np.array_equal(play_operator_jit.impl(x, r, p0, np.empty((3, x.size))), play_operator_scan(x, r, p0))
     v = 100.0 * np.sin(np.arange(4001) / 50.0) + rng.normal(0.0, 3.0, 4001)
     for on, off in ((-9.5, -20.5), (-20.5, -9.5)):
+        assert kernel_path == "jit" or contact_relay_jit.aot_function(v, on, off, np.empty(v.size, dtype=bool))
         got = contact_relay_jit.impl(v, on, off, np.empty(v.size, dtype=bool))
         assert np.array_equal(got, contact_relay_numpy(v, on, off))
 
 
-def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle():
+def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle(kernel_path):
     from ilcrun.drivers.stepper import CHANNELS, periodic_interp_jit, periodic_interp_kernel, waveform_tables
 
     third = np.pi / 3.0
@@ -190,12 +192,13 @@ def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle():
     with np.errstate(invalid="ignore"):
         ref = [np.interp(np.mod(a, TWO_PI), x, f) for x, f in zip(xp, fp)]
         py = periodic_interp_kernel(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
+    assert kernel_path == "jit" or periodic_interp_jit.aot_function(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
     got = periodic_interp_jit.impl(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
     for t in range(len(CHANNELS)):
         assert np.array_equal(py[t], ref[t], equal_nan=True) and np.array_equal(got[t], ref[t], equal_nan=True)
 
 
-def test_compiled_angle_offsets_equal_the_numpy_wrap():
+def test_compiled_angle_offsets_equal_the_numpy_wrap(kernel_path):
     from ilcrun.drivers.stepper import _wrap_pm_pi, angle_offsets_jit, angle_offsets_kernel
 
     rng = np.random.default_rng(4)
@@ -205,11 +208,12 @@ def test_compiled_angle_offsets_equal_the_numpy_wrap():
     with np.errstate(invalid="ignore"):
         ref = np.array([_wrap_pm_pi(a - ck) for ck in c])
         py = angle_offsets_kernel(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+    assert kernel_path == "jit" or angle_offsets_jit.aot_function(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
     got = angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
     assert np.array_equal(py, ref, equal_nan=True) and np.array_equal(got, ref, equal_nan=True)
 
 
-def test_compiled_mover_position_equals_the_numpy_form():
+def test_compiled_mover_position_equals_the_numpy_form(kernel_path):
     from ilcrun.drivers.stepper import mover_position_jit, mover_position_kernel
 
     rng = np.random.default_rng(6)
@@ -222,5 +226,6 @@ def test_compiled_mover_position_equals_the_numpy_form():
     w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
     ref = np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
     py = mover_position_kernel(c1, c2, dh1, dh2, gain, d, np.empty(n))
+    assert kernel_path == "jit" or mover_position_jit.aot_function(c1, c2, dh1, dh2, gain, d, np.empty(n))
     got = mover_position_jit.impl(c1, c2, dh1, dh2, gain, d, np.empty(n))
     assert np.array_equal(py, ref) and np.array_equal(got, ref)

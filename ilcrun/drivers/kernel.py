@@ -247,9 +247,9 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     return clipped, saturated
 
 
-closed_loop_jit = compiled(closed_loop_kernel)
-slew_limit_jit = compiled(slew_limit_kernel)
-bouc_wen_jit = compiled(bouc_wen_kernel)
+closed_loop_jit = compiled(closed_loop_kernel, aot=[("f8[::1]",) * 11])
+slew_limit_jit = compiled(slew_limit_kernel, aot=[("f8[::1]", "f8", "f8")])
+bouc_wen_jit = compiled(bouc_wen_kernel, aot=[("f8[::1]", "f8", "f8", "f8", "f8[::1]")])
 
 
 def kernel_params(c: Chain) -> np.ndarray:

@@ -244,7 +244,8 @@ def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
     return out
 
 
-periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy")  # increasing knots: no zero division
+periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy",  # increasing knots: no zero division
+                               aot=[("f8[::1]", "f8", "f8[:, ::1]", "f8[:, ::1]", "i8[::1]", "f8[:, ::1]")])
 
 
 def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None, standard=None):
@@ -297,7 +298,7 @@ def play_operator_kernel(x, r, p0, out):
     return out
 
 
-play_operator_jit = compiled(play_operator_kernel)
+play_operator_jit = compiled(play_operator_kernel, aot=[("f8[::1]", "f8[::1]", "f8[::1]", "f8[:, ::1]")])
 
 
 def play_operator_scan(x, radii, p0):
@@ -349,7 +350,7 @@ def contact_relay_kernel(v, on_v, off_v, out):
     return out
 
 
-contact_relay_jit = compiled(contact_relay_kernel)
+contact_relay_jit = compiled(contact_relay_kernel, aot=[("f8[::1]", "f8", "f8", "b1[::1]")])
 
 
 def contact_relay_numpy(v, on_v: float, off_v: float):
@@ -413,7 +414,8 @@ def angle_offsets_kernel(a, centres, half_period, period, out):
     return out
 
 
-angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy")  # period > 0: no zero division
+angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy",  # period > 0: no zero division
+                             aot=[("f8[::1]", "f8[::1]", "f8", "f8", "f8[:, ::1]")])
 
 
 def mover_position(c1, c2, dh1, dh2, gain, d):
@@ -452,7 +454,7 @@ def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
     return out
 
 
-mover_position_jit = compiled(mover_position_kernel)
+mover_position_jit = compiled(mover_position_kernel, aot=[("b1[::1]", "b1[::1]") + ("f8[::1]",) * 5])
 
 
 class RecordCache:
