@@ -33,7 +33,7 @@ def _numba_type(code: str):
 
 
 def exports() -> list:
-    """``[(exported name, numba signature, python function)]`` of every ahead-of-time variant."""
+    """``[(exported name, numba signature, python function, error model)]`` of every variant."""
     import numba
 
     from ilcrun import _jit
@@ -44,28 +44,51 @@ def exports() -> list:
     for k in _jit.KERNELS:
         for i, codes in enumerate(k.aot_signatures):
             args = tuple(_numba_type(c) for c in codes)
-            disp = numba.njit(k.py_func)
+            disp = numba.njit(k.py_func, error_model=k._options["error_model"])
             disp.compile(args)                  # for the return type pycc wants spelled out
             ret = disp.overloads[args].signature.return_type
-            out.append((_jit.aot_name(k.py_func, i), ret(*args), k.py_func))
+            out.append((_jit.aot_name(k.py_func, i), ret(*args), k.py_func, k._options["error_model"]))
     return out
 
 
 def compile_kernels(output_dir: str, output_file: str | None = None) -> str:
     """Compile every variant into the extension module ``output_dir/output_file``; returns its path."""
+    import os
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")         # pycc's pending-deprecation notice
-        from numba.pycc import CC
+        from numba.pycc import CC, compiler
 
     cc = CC("_aot", source_module=__name__)     # __name__ is ilcrun._aot_build: the module is ilcrun._aot
     cc.output_dir = output_dir
     if output_file:
         cc.output_file = output_file
-    for name, sig, fn in exports():
+    models = {}
+    for name, sig, fn, error_model in exports():
         cc.export(name, sig)(fn)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cc.compile()
-    import os
+        models[fn] = error_model
+
+    # pycc compiles every function with the "python" error model; give each kernel its own, as
+    # the JIT does ("numpy" lets loops that divide vectorise: the RBF matrix takes half the time)
+    real = compiler.compile_extra
+    applied = []
+
+    def compile_extra(typingctx, targetctx, func, args, return_type, flags, *a, **kw):
+        flags = flags.copy()
+        flags.error_model = models.get(func, flags.error_model)
+        applied.append(func)
+        return real(typingctx, targetctx, func, args, return_type, flags, *a, **kw)
+
+    compiler.compile_extra = compile_extra
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cc.compile()
+    finally:
+        compiler.compile_extra = real
+    if not applied:   # another numba: the module is right, only its dividing loops are not vectorised
+        import sys
+
+        print("ilcrun: the kernels' error models could not be set for numba.pycc", file=sys.stderr)
 
     return os.path.join(cc.output_dir, cc.output_file)

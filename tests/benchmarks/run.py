@@ -459,24 +459,34 @@ def _bench_processes(runs):
         ts = [_proc_time(exe + args, env) for _ in range(max(runs, 5))]
         out.append((label, statistics.median(ts), min(ts), len(ts), ""))
     env.pop("ILCRUN_JIT", None)
+    env.pop("ILCRUN_AOT", None)
+    from ilcrun._jit import aot_module
+
     lee = str(ROOT / "configs" / "lee2008-scilc-bsn.yaml")
-    cases = [("ilcrun experiment configs/lee2008-scilc-bsn.yaml", [],
-              "51 iterations x 500 samples, recording included; small enough that the kernel runs as "
-              "Python (no numba)"),
+    cases = [("ilcrun experiment configs/lee2008-scilc-bsn.yaml", [], "51 iterations x 500 samples, recording included"),
              ("... --set trajectory.cycles=1000 --set iterations=5", ["--set", "trajectory.cycles=1000",
                                                                      "--set", "iterations=5"],
-              "6 iterations x 1e5 samples: compiled kernel")]
+              "6 iterations x 1e5 samples")]
+    jit = dict(env, ILCRUN_AOT="never")
     with tempfile.TemporaryDirectory(dir=ROOT) as d:
         for label, extra, note in cases:
             cmd = exe + ["experiment", lee, "--out", f"{d}/r.h5", "--force", "--quiet", *extra]
-            _proc_time(cmd, env)  # fills the numba cache
-            ts = [_proc_time(cmd, env) for _ in range(runs)]
-            out.append((f"{label} (warm cache)", statistics.median(ts), min(ts), len(ts), note))
+            if aot_module() is not None:
+                _proc_time(cmd, env)
+                ts = [_proc_time(cmd, env) for _ in range(runs)]
+                out.append((f"{label} (kernels compiled at install)", statistics.median(ts), min(ts), len(ts),
+                            note + "; no numba import"))
+            _proc_time(cmd, jit)  # fills the numba cache
+            ts = [_proc_time(cmd, jit) for _ in range(runs)]
+            out.append((f"{label} (`ILCRUN_AOT=never`, warm JIT cache)", statistics.median(ts), min(ts), len(ts),
+                        note + ("; small enough that the kernel runs as Python (no numba)" if not extra
+                                else "; numba loads the cached kernel")))
             cold = []
             for k in range(max(1, runs // 2)):
-                cold.append(_proc_time(cmd, dict(env, NUMBA_CACHE_DIR=f"{d}/numba-cold-{len(out)}-{k}")))
-            out.append((f"{label} (cold cache)", statistics.median(cold), min(cold), len(cold),
-                        "empty numba cache: includes compiling the kernel" if extra else "empty numba cache"))
+                cold.append(_proc_time(cmd, dict(jit, NUMBA_CACHE_DIR=f"{d}/numba-cold-{len(out)}-{k}")))
+            out.append((f"{label} (`ILCRUN_AOT=never`, cold JIT cache)", statistics.median(cold), min(cold),
+                        len(cold), "empty numba cache: includes compiling the kernel" if extra
+                        else "empty numba cache"))
     return out
 
 
