@@ -516,6 +516,51 @@ def bench_stepper():
             "ratio": n / fs / wall}, ""
 
 
+def bench_kernels(n):
+    """Each loop kernel on ``n`` samples: numba's JIT (compiled for this CPU) against the module
+    compiled at install (generic code for the CPU family); best of 9 calls each."""
+    from ilcrun import bases as B
+    from ilcrun.drivers import kernel as K
+    from ilcrun.drivers import stepper as S
+    from ilcrun.drivers.profile import load_profile
+
+    rng = np.random.default_rng(0)
+    a = np.cumsum(np.full(n, S.TWO_PI * 5 / 1e4))
+    xp, fp = S.waveform_tables(S.StepperParams())
+    n_knots = np.array([x.size for x in xp])
+    XP, FP = np.zeros((4, 6)), np.zeros((4, 6))
+    for t, (x, f) in enumerate(zip(xp, fp)):
+        XP[t, :x.size], FP[t, :f.size] = x, f
+    c = np.array(list(S.contact_events().values()))
+    x = np.cumsum(rng.normal(0, 5, n))
+    r = np.array([8.0, 25.0, 60.0])
+    chain = K.Chain.from_profile(load_profile(ROOT / "drivers" / "feng2017-p561-pci6289.yaml")[0])
+    m = max(len(FENG_CB), len(FENG_CA))
+    cb, ca = np.pad(np.array(FENG_CB), (0, m - len(FENG_CB))), np.pad(np.array(FENG_CA), (0, m - len(FENG_CA)))
+    u = np.sin(np.arange(n) / 50.0)
+    cent = np.linspace(0.0, 2 * np.pi, 30)
+    cases = [
+        ("closed_loop_kernel (Feng rig)", K.closed_loop_jit,
+         (u, 0.5 * u, 1e-4 * rng.standard_normal(n), chain.b, chain.a, cb, ca, K.kernel_params(chain), chain.hyst,
+          np.empty(n), np.empty(n))),
+        ("periodic_interp_kernel", S.periodic_interp_jit, (a, S.TWO_PI, XP, FP, n_knots, np.empty((4, n)))),
+        ("play_operator_kernel", S.play_operator_jit, (x, r, x[0] - r, np.empty((3, n)))),
+        ("contact_relay_kernel", S.contact_relay_jit, (100 * u, -9.5, -20.5, np.empty(n, dtype=bool))),
+        ("angle_offsets_kernel", S.angle_offsets_jit, (a, c, np.pi, S.TWO_PI, np.empty((c.size, n)))),
+        ("mover_position_kernel", S.mover_position_jit,
+         (rng.random(n) < 0.7, rng.random(n) < 0.6, *(rng.normal(size=n) for _ in range(4)), np.empty(n))),
+        ("rbf_matrix_kernel (30 functions)", B.rbf_matrix_jit, (a % (2 * np.pi), cent, 1.0, 3, np.empty((n, 30)))),
+        ("rbf_combination_kernel (30 functions)", B.rbf_combination_jit,
+         (a % (2 * np.pi), cent, 1.0, 3, rng.normal(size=30), np.empty(n))),
+    ]
+    rows = []
+    for name, lazy, args in cases:
+        aot = lazy.aot_function(*args)
+        jit = best_time(lambda: lazy.jit(*args), 9)
+        rows.append((name, jit, best_time(lambda: aot(*args), 9) if aot is not None else None))
+    return rows
+
+
 def bench_analysis(n):
     try:
         mod = importlib.import_module("ilcrun.analysis")
@@ -610,6 +655,14 @@ def report(args):
                  "`NUMBA_CACHE_DIR`)")
     parts.append(table(["command", "median", "best", "runs", "note"],
                        [[c, fmt_s(m), fmt_s(b), k, note] for c, m, b, k, note in procs]))
+
+    kern = bench_kernels(10 ** 4 if args.quick else 10 ** 5)
+    n_k = 10 ** 4 if args.quick else 10 ** 5
+    parts.append(f"**Kernels** ({n_k:.0e} samples; best of 9 calls): numba's JIT, compiled for this CPU, against "
+                 "the module compiled at install (`ilcrun._aot`, generic code for the CPU family)")
+    parts.append(table(["kernel", "JIT", "compiled at install", "install / JIT"],
+                       [[k, fmt_s(j), fmt_s(a) if a is not None else "not built",
+                         f"{a / j:.2f}" if a is not None else "-"] for k, j, a in kern]))
 
     extra = []
     st, why = bench_stepper()
