@@ -48,6 +48,10 @@ def exports() -> list:
             disp.compile(args)                  # for the return type pycc wants spelled out
             ret = disp.overloads[args].signature.return_type
             out.append((_jit.aot_name(k.py_func, i), ret(*args), k.py_func, k._options["error_model"]))
+        if k.aot_signatures:
+            # a function returning the fingerprint of the definition compiled here
+            fp = eval(f"lambda: {_jit.kernel_fingerprint(k.py_func)}")
+            out.append((f"{k.py_func.__name__}__fingerprint", numba.types.int64(), fp, "python"))
     return out
 
 

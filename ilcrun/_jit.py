@@ -27,7 +27,10 @@ module ``ilcrun._aot``, which needs neither numba nor a compiler to run). Where 
 module is present, a call whose arguments have exactly one declared set of types
 (dtype, dimensions, C order; checked on every call, since the compiled module does
 not check) runs it: no numba import, no Python budget. Any other call takes the
-path above. The three paths give the same numbers bit for bit (tested).
+path above, and so does every call of a kernel whose Python definition differs from
+the one the module was built from (:func:`kernel_fingerprint`; an edited source tree
+with an older in-place build). The three paths give the same numbers bit for bit
+(tested).
 ``ILCRUN_AOT=never`` leaves the module unused. Argument type codes: ``f8``, ``i8``
 (scalars), ``f8[::1]``, ``i8[::1]``, ``b1[::1]`` (C-ordered 1-D arrays),
 ``f8[:, ::1]`` (C-ordered 2-D).
@@ -72,6 +75,30 @@ def aot_name(fn, k: int) -> str:
     return f"{fn.__name__}__{k}"
 
 
+def kernel_fingerprint(fn) -> int:
+    """A signed 64-bit digest of ``fn``'s bytecode, names and constants.
+
+    The ahead-of-time module holds each kernel's fingerprint from when it was built
+    (``<name>__fingerprint()``); a kernel whose Python definition has changed since (an
+    edited source tree with an older in-place build) is not taken from the module.
+    """
+    import hashlib
+
+    h = hashlib.sha256()
+
+    def feed(code):
+        h.update(code.co_code)
+        h.update(repr((code.co_names, code.co_varnames, code.co_argcount)).encode())
+        for c in code.co_consts:
+            if hasattr(c, "co_code"):
+                feed(c)
+            else:
+                h.update(repr(c).encode())
+
+    feed(fn.__code__)
+    return int.from_bytes(h.digest()[:8], "little", signed=True)
+
+
 def _matches(codes, args) -> bool:
     if len(codes) != len(args):
         return False
@@ -114,6 +141,9 @@ class _Lazy:
         if self._aot_funcs is None:
             m = aot_module()
             found = []
+            built = getattr(m, f"{self.py_func.__name__}__fingerprint", None) if m is not None else None
+            if built is None or built() != kernel_fingerprint(self.py_func):
+                m = None                 # built from another definition of the kernel, or not at all
             for k, codes in enumerate(self.aot_signatures):
                 f = getattr(m, aot_name(self.py_func, k), None) if m is not None else None
                 if f is not None:

@@ -256,3 +256,27 @@ def test_a_run_on_the_ahead_of_time_kernels_never_imports_numba(tmp_path, aot_mo
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "NUMBA False" in out.stdout
+
+
+def test_a_changed_kernel_is_not_taken_from_an_older_build(aot_module):
+    """A kernel whose Python definition differs from the one compiled runs on the JIT instead."""
+    from ilcrun import _jit
+
+    def slew_limit_kernel(out, u0, step):      # the name of a compiled kernel, another body
+        for n in range(out.shape[0]):
+            out[n] = min(max(out[n], u0 - step), u0 + step)
+
+    saved = _jit._AOT_MODULE
+    changed = _jit.compiled(slew_limit_kernel, aot=[("f8[::1]", "f8", "f8")])
+    try:
+        _jit._AOT_MODULE = aot_module
+        K.slew_limit_jit._aot_funcs = None
+        assert K.slew_limit_jit.aot_variants() and changed.aot_variants() == []
+        x = np.linspace(-1.0, 1.0, 9)
+        out = x.copy()
+        changed(out, 0.0, 0.5)
+        assert np.array_equal(out, np.clip(x, -0.5, 0.5))
+    finally:
+        _jit.KERNELS.remove(changed)
+        _jit._AOT_MODULE = saved
+        K.slew_limit_jit._aot_funcs = None
