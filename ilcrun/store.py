@@ -249,8 +249,8 @@ class RunWriter:
         """Start a run file; ``sync`` says when committed files are flushed to disk
         (:data:`SYNC_MODES`). Every commit is atomic whatever ``sync`` is: a killed process
         loses at most the iteration in flight (with "end" or "none" also the one before it,
-        committed by a thread while the next runs: :meth:`wait`). ``sync`` only decides what a power loss or an
-        OS crash can take: with "iteration" nothing committed; with "end" an unfinished run's
+        committed by a thread while the next runs: :meth:`wait`). ``sync`` only decides what
+        a power loss or an OS crash can take: with "iteration" nothing committed; with "end" an unfinished run's
         last iterations (the final index follows a flush of all the run's files); with
         "none" anything the OS had not yet written back (a few seconds' worth).
         """
@@ -355,14 +355,12 @@ class RunWriter:
         def commit():
             _atomic_write(final, lambda tmp: self._images.write(tmp, plan), sync=sync)
 
+        self.wait()      # the previous iteration's file first: one commit in progress at most, in order
         if sync or sum(a.nbytes for _, a in plan.datasets) < BACKGROUND_MIN_BYTES:
-            self.wait()
             commit()
         else:
             # Committed by a thread while the next iteration runs: the file's data are copied
             # into the page cache there (the GIL is released while writev and h5py write).
-            # Waiting for the previous commit first keeps one in progress at most, in order.
-            self.wait()
             if self._committer is None:
                 from concurrent.futures import ThreadPoolExecutor
 
