@@ -64,6 +64,10 @@ def aot_module(tmp_path_factory):
     _jit._AOT_MODULE = saved
     if found is not None:
         return found
+    import shutil
+
+    if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
+        pytest.skip("no C compiler here: the kernels cannot be compiled ahead of time (the JIT runs them)")
     path = _aot_build.compile_kernels(str(tmp_path_factory.mktemp("aot")))
     spec = importlib.util.spec_from_file_location("ilcrun._aot", path)
     mod = importlib.util.module_from_spec(spec)
