@@ -25,20 +25,25 @@ What makes this sound:
   bytes are not written at all; which arrays do so is part of the layout, the fill
   values are numbers the image carries like attribute values (HDF5 writes a fill value
   twice, in its old and new header messages: every copy is put in place);
-* the first file written from an image is read back with h5py and compared with
-  what was asked, value by value; any difference (another HDF5 version laying out
-  files differently, say) retires the image and the layout is written by h5py
-  from then on. Every file is a normal HDF5 file either way.
+* an image is checked before it is trusted: it must give back, byte for byte, the
+  layout's first file (written by h5py) from that file's plan; for a large layout,
+  whose first file is not kept, the first file written from the image is read back
+  with h5py and compared with what was asked, value by value. Any difference
+  (another HDF5 version laying out files differently, say) retires the image and
+  the layout is written by h5py from then on. Every file is a normal HDF5 file
+  either way.
 """
 
 from __future__ import annotations
 
 import os
+import struct
 from collections import OrderedDict
 
 import numpy as np
 
 _NUMERIC = "iuf"
+_F8 = struct.Struct("<d")   # a Python float as an HDF5 little-endian double
 #: Arrays of at least this size are stored once when they repeat an earlier array of the
 #: file, and without storage when they hold one value (see :meth:`Plan.fill`).
 COMPACT_MIN_BYTES = 64 << 10
@@ -58,6 +63,14 @@ class Plan:
         self.datasets: list[tuple[str, np.ndarray]] = []
         self.attrs: list[tuple[str, str, object]] = []
         self._pattern = None
+
+    def copy(self) -> "Plan":
+        """A plan with copies of the arrays (so later changes to the caller's arrays do not reach it)."""
+        p = Plan()
+        p.groups = list(self.groups)
+        p.datasets = [(path, a.copy()) for path, a in self.datasets]
+        p.attrs = list(self.attrs)
+        return p
 
     def dataset(self, path: str, data, dtype=None):
         self.datasets.append((path, np.ascontiguousarray(data, dtype=dtype)))
@@ -94,7 +107,8 @@ class Plan:
         dataset ``d`` (``("fill", d)``)."""
         if isinstance(slot, tuple):
             return self.datasets[slot[1]][1].reshape(-1)[:1].tobytes()
-        return _attr_array(self.attrs[slot][2]).tobytes()
+        v = self.attrs[slot][2]
+        return _F8.pack(v) if type(v) is float else _attr_array(v).tobytes()
 
     # -- the layout ------------------------------------------------------------------------------
     def numeric_slots(self) -> list[int]:
@@ -110,6 +124,9 @@ class Plan:
             ds.append((path, a.dtype.str, a.shape, kind))
         at = []
         for obj, name, v in self.attrs:
+            if type(v) is float:
+                at.append((obj, name, "<f8"))
+                continue
             arr = _attr_array(v)
             if arr is not None:
                 at.append((obj, name, arr.dtype.str))
@@ -128,7 +145,7 @@ class Plan:
         value and no storage, a large array equal to an earlier one with the same attributes
         as a second name (hard link) of it. Readers see the same data either way.
         """
-        from ilcrun.store import _set_attr
+        from ilcrun.store import _new_dataset, _set_attr
 
         values = values or {}
         for g in self.groups:
@@ -141,7 +158,7 @@ class Plan:
             elif kind is not None:
                 f[path] = f[self.datasets[kind[1]][0]]
             else:
-                f.create_dataset(path, data=a, track_times=False)
+                _new_dataset(f, path, a)
         for k, (obj, name, v) in enumerate(self.attrs):
             _set_attr(f[obj] if obj else f, name, values.get(k, v))
 
@@ -174,6 +191,8 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 
 def _attr_array(v):
     """The numpy scalar an attribute value is stored as, when it is a plain number."""
+    if type(v) is float:                # most of them: the quick answer
+        return np.float64(v)
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
         return None
     a = np.asarray(v)
@@ -201,6 +220,15 @@ class Image:
 
     def write(self, path, plan: Plan):
         """Write ``plan``'s file (same layout as the image's) to ``path``."""
+        vecs = self.vectors(plan)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            _writev_all(fd, [v for v in vecs if len(v)])
+        finally:
+            os.close(fd)
+
+    def vectors(self, plan: Plan) -> list:
+        """The bytes of ``plan``'s file, in pieces: the gaps with the numbers in place, and the arrays."""
         vecs = []
         arrays = plan.datasets
         for g, (gap, gslots) in enumerate(zip(self.gaps, self.gap_slots)):
@@ -212,11 +240,7 @@ class Image:
             if g < len(self.regions):
                 _, n, d = self.regions[g]
                 vecs.append(memoryview(arrays[d][1]).cast("B"))
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
-        try:
-            _writev_all(fd, [v for v in vecs if len(v)])
-        finally:
-            os.close(fd)
+        return vecs
 
 
 def _writev_all(fd, vecs):
@@ -318,14 +342,23 @@ def matches(path, plan: Plan) -> bool:
 
 class ImageWriter:
     """Writes plans through images of their layouts: the first file of a layout by h5py, the
-    second makes the image, later ones are written from it (images of the last few layouts kept)."""
+    second makes the image, later ones are written from it (images of the last few layouts kept).
+
+    An image is checked once before it is trusted. For a small layout the first file is kept
+    as a reference: the image must give back its bytes exactly from its plan. A large one's
+    first file written from the image is read back with h5py instead (:func:`matches`).
+    """
+
+    #: layouts whose arrays take at most this many bytes keep their first file as the reference
+    REFERENCE_MAX_BYTES = 256 << 10
 
     def __init__(self, keep: int = 4):
         self._images: OrderedDict = OrderedDict()
         self._keep = keep
         #: layouts found not to image faithfully: always written by h5py
         self._refused: set = set()
-        self._seen: OrderedDict = OrderedDict()   # layouts written once, by h5py
+        #: layouts written once, by h5py: their (plan, file bytes) for a small layout, else None
+        self._seen: OrderedDict = OrderedDict()
 
     def write(self, path, plan: Plan):
         key = plan.layout_key()
@@ -336,10 +369,14 @@ class ImageWriter:
         if img is None and key not in self._seen:
             # a layout seen once may never come back (trial lengths that change every iteration):
             # plain h5py costs less than making an image
-            self._seen[key] = None
+            self._write_h5py(path, plan)
+            ref = None
+            if sum(a.nbytes for _, a in plan.datasets) <= self.REFERENCE_MAX_BYTES:
+                with open(path, "rb") as fh:
+                    ref = (plan.copy(), fh.read())
+            self._seen[key] = ref
             while len(self._seen) > 4 * self._keep:
                 self._seen.popitem(last=False)
-            self._write_h5py(path, plan)
             return
         if img is None:
             img = build_image(path, plan)
@@ -347,6 +384,14 @@ class ImageWriter:
                 self._refused.add(key)
                 self._write_h5py(path, plan)
                 return
+            ref = self._seen.pop(key, None)
+            if ref is not None:
+                # h5py's file of the first plan, rebuilt from the image: the same bytes or no image
+                if b"".join(img.vectors(ref[0])) != ref[1]:
+                    self._refused.add(key)
+                    self._write_h5py(path, plan)
+                    return
+                img.checked = True
             self._images[key] = img
             while len(self._images) > self._keep:
                 self._images.popitem(last=False)

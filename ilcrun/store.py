@@ -214,9 +214,37 @@ def _set_attr(obj, name: str, value):
         attr.close()
 
 
-def _write_state(group, state: dict):
-    for k, v in state.items():
-        group.create_dataset(k, data=np.asarray(v), track_times=False)
+_DCPL = []   # the dataset creation property list of _new_dataset (made on first use)
+
+
+def _new_dataset(parent, name: str, data):
+    """``parent.create_dataset(name, data=data)`` for a new dataset, with less work.
+
+    h5py's general path (keyword handling, filter and chunk checks, the high-level object)
+    costs about twice what HDF5 takes to create a small dataset; this one makes the same
+    calls h5py ends up making - contiguous storage, no timestamps, the same type and
+    dataspace - so the file's bytes are the same. Text becomes a scalar variable-length
+    UTF-8 string, as in h5py.
+    """
+    from h5py import h5d, h5p, h5s, h5t, string_dtype
+
+    a = np.array(data, dtype=string_dtype()) if isinstance(data, str) else np.asarray(data)
+    if a.dtype.kind not in "iufbO" or (a.dtype.kind == "O" and not isinstance(data, str)):
+        parent.create_dataset(name, data=a, track_times=False)
+        return
+    if not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a)
+    if not _DCPL:
+        dcpl = h5p.create(h5p.DATASET_CREATE)
+        dcpl.set_obj_track_times(False)
+        _DCPL.append(dcpl)
+    dset = h5d.create(parent.id, name.encode("utf-8"), h5t.py_create(a.dtype, logical=True),
+                      h5s.create_simple(a.shape), dcpl=_DCPL[0])
+    try:
+        if a.size:
+            dset.write(h5s.ALL, h5s.ALL, a)
+    finally:
+        dset.close()
 
 
 def read_state(group) -> dict:
@@ -368,7 +396,9 @@ class RunWriter:
             self._pending = (self._committer.submit(commit), i, final)
         if self.sync == "end":
             self._unsynced.append(final)
-        self.rows = [r for r in self.rows if r["iteration"] < i] + [{"iteration": i, **metrics}]
+        if self.rows and self.rows[-1]["iteration"] >= i:      # a resumed run writes over later rows
+            self.rows = [r for r in self.rows if r["iteration"] < i]
+        self.rows.append({"iteration": i, **metrics})
 
     def wait(self):
         """Wait until the iteration file being committed in the background is in place.
@@ -392,8 +422,6 @@ class RunWriter:
         self._pending = None
 
     def write_index(self, status: str, *, stop_reason: str = "", ended: bool = False):
-        import h5py
-
         interim = status == "running" and not ended and bool(self.rows)
         if interim and time.monotonic() - self._index_written < self.index_interval_s:
             return                      # readers find the newer iteration files themselves
@@ -415,19 +443,20 @@ class RunWriter:
                 elif v is not None:
                     _set_attr(f, k, v)
             _set_attr(f, "iterations_completed", len(self.rows))
-            f.create_dataset("config", data=self.config_text)
-            f.create_dataset("rig", data=self.rig_text)
+            _new_dataset(f, "config", self.config_text)
+            _new_dataset(f, "rig", self.rig_text)
             s = f.create_group("summary", track_order=True)
             for k in SUMMARY_KEYS:
                 dt = int if k in ("iteration", "clipped", "saturated", "reference_id") else float
-                s.create_dataset(k, data=np.array([r.get(k, 0) for r in self.rows], dtype=dt), track_times=False)
+                _new_dataset(s, k, np.array([r.get(k, 0) for r in self.rows], dtype=dt))
             for k in extra_metric_keys(self.rows):
-                s.create_dataset(k, data=np.array([r.get(k, np.nan) for r in self.rows], dtype=float),
-                                 track_times=False)
+                _new_dataset(s, k, np.array([r.get(k, np.nan) for r in self.rows], dtype=float))
             g = f.create_group("iterations", track_order=True)
+            links = g.id.links
             for r in self.rows:
                 name = _iter_name(r["iteration"])
-                g[name] = h5py.ExternalLink(f"{rel}/{name}.h5", "/")
+                # h5py.ExternalLink(f"{rel}/{name}.h5", "/"), made directly
+                links.create_external(name.encode(), f"{rel}/{name}.h5".encode(), b"/")
 
         # The iteration file's rename was made durable (folder flushed) before this rename, so
         # the index never links a file that a power loss could take away. A "running" index

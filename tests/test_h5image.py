@@ -97,9 +97,13 @@ def test_layouts_that_cannot_be_imaged_are_written_by_h5py(tmp_path):
     assert not w._images
 
 
-def test_an_image_that_does_not_read_back_is_retired(tmp_path, monkeypatch):
+@pytest.mark.parametrize("n", [300, 40_000])   # checked against the first file; read back (> 256 kB)
+def test_an_image_that_does_not_read_back_is_retired(tmp_path, monkeypatch, n):
     rng = np.random.default_rng(6)
     w = ImageWriter()
+    checks = []
+    real_matches = _h5image.matches
+    monkeypatch.setattr(_h5image, "matches", lambda path, plan: checks.append(path) or real_matches(path, plan))
     real_build = _h5image.build_image
 
     def shifted_build(path, plan):
@@ -108,12 +112,30 @@ def test_an_image_that_does_not_read_back_is_retired(tmp_path, monkeypatch):
         return _h5image.Image(data, img.regions, [(o + 1, n, k) for o, n, k in img.slots])  # numbers one byte off
 
     monkeypatch.setattr(_h5image, "build_image", shifted_build)
-    plans = [_plan(rng, k=k) for k in range(4)]
+    plans = [_plan(rng, n=n, k=k) for k in range(4)]
     for k, p in enumerate(plans):
         w.write(tmp_path / f"d{k}.h5", p)
         ImageWriter._write_h5py(tmp_path / f"ref{k}.h5", p)
         assert _contents(tmp_path / f"d{k}.h5") == _contents(tmp_path / f"ref{k}.h5")
     assert w._refused and not w._images
+    assert len(checks) == (n > 1000)
+
+
+def test_the_first_file_of_a_small_layout_checks_its_image(tmp_path, monkeypatch):
+    rng = np.random.default_rng(12)
+    w = ImageWriter()
+    monkeypatch.setattr(_h5image, "matches", lambda path, plan: pytest.fail("read back"))
+    plans = [_plan(rng, k=k) for k in range(4)]
+    for k, p in enumerate(plans):
+        w.write(tmp_path / f"s{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"ref{k}.h5", p)
+        for _, a in p.datasets:   # the caller reuses its buffers: the kept reference is a copy
+            a[...] = 0
+    img = next(iter(w._images.values()))
+    assert img.checked and not w._refused
+    for k in range(1, 4):
+        assert _contents(tmp_path / f"s{k}.h5") == _contents(tmp_path / f"ref{k}.h5")
+    assert (tmp_path / "s3.h5").read_bytes() == (tmp_path / "ref3.h5").read_bytes()
 
 
 @pytest.mark.parametrize("n", [1, 4096, 200_000])
@@ -204,3 +226,21 @@ def test_large_iteration_files_are_written_from_their_image(tmp_path):
         assert _contents(tmp_path / f"b{k}.h5") == _contents(tmp_path / f"r{k}.h5")
     img = next(iter(w._images.values()))
     assert img.checked and sum(len(g) for g in img.gaps) < 20_000   # the arrays' bytes are not kept
+
+
+def test_new_datasets_are_the_bytes_h5py_writes(tmp_path):
+    from ilcrun.store import _new_dataset
+
+    items = [("f", np.arange(5.0)), ("scalar", np.float64(2.5)), ("count", np.int64(3)),
+             ("mask", np.array([True, False])), ("empty", np.zeros(0)), ("text", "h\u00e9llo " * 300),
+             ("codes", np.arange(4, dtype=np.int16)), ("g/x", np.arange(3.0)), ("strided", np.ones((3, 4))[:, :2]),
+             ("f32", np.float32([1.5, 2.5]))]
+    for how in ("h5py", "new"):
+        with h5py.File(tmp_path / f"{how}.h5", "w", libver="earliest", track_order=True) as f:
+            f.create_group("g")
+            for name, a in items:
+                if how == "h5py":
+                    f.create_dataset(name, data=a, track_times=False)
+                else:
+                    _new_dataset(f, name, a)
+    assert (tmp_path / "h5py.h5").read_bytes() == (tmp_path / "new.h5").read_bytes()
