@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 import pywt
-from scipy import signal as _signal
+from ilcrun.filters import dsp as _signal   # hilbert, find_peaks as scipy.signal's, without its import
 
 __all__ = [
     "subband_ranges",

@@ -41,12 +41,8 @@ import numpy as np
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.errors import ConfigError
+from ilcrun.filters.dsp import lfilter
 
-def _lfilter(*args, **kw):
-    """scipy.signal.lfilter, imported on first use (scipy.signal is slow to import)."""
-    from scipy.signal import lfilter
-
-    return lfilter(*args, **kw)
 
 
 def zpoly_add(p, q):
@@ -96,7 +92,7 @@ class SPModel:
 
     def sp(self, x):
         """``S P x`` from rest (causal)."""
-        return _lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
+        return lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
 
     def dc_gain(self) -> float:
         return float(np.sum(self.pb) / np.sum(self.pa))
@@ -111,7 +107,7 @@ class SPModel:
         def apply(e):
             out = f.apply(e)
             if cb is not None:
-                out = out + _lfilter(cb, ca, e)
+                out = out + lfilter(cb, ca, e)
             return out
 
         return apply

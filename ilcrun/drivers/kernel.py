@@ -161,9 +161,9 @@ def open_loop(chain: Chain, u_ff, noise):
     v_amp = np.clip(v_raw, c.amp_lo, c.amp_hi)
     if c.hyst[0]:
         v_amp = v_amp - bouc_wen(v_amp, c.hyst[1], c.hyst[2], c.hyst[3])
-    from scipy import signal  # imported here: closed-loop-only runs never pay for scipy.signal
+    from ilcrun.filters.dsp import lfilter
 
-    x_um = signal.lfilter(c.b, c.a, v_amp)
+    x_um = lfilter(c.b, c.a, v_amp)
     v_s = c.sensor_offset + c.sensor_gain * x_um + noise
     y = quantize(v_s, c.adc_bits, c.adc_lo, c.adc_hi)
     sat = int(np.count_nonzero((v_raw != np.clip(v_raw, c.amp_lo, c.amp_hi)) | (v_s < c.adc_lo) | (v_s > c.adc_hi)))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilcrun.filters.dsp import butter_sos, sosfiltfilt
+
 
 def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
     """Low-pass ``x`` with a Butterworth filter run forward and backward.
@@ -23,9 +25,7 @@ def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
     """
     if not 0 < cutoff_hz < fs_hz / 2:
         raise ValueError(f"cutoff_hz must lie in (0, {fs_hz / 2:g}) Hz, got {cutoff_hz!r}")
-    from scipy import signal  # imported here: scipy.signal takes about a second to import
-
-    sos = signal.butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
+    sos = butter_sos(int(order), cutoff_hz, fs_hz)
     x = np.asarray(x, dtype=float)
     padlen = min(3 * (2 * len(sos) + 1), x.size - 1)
-    return signal.sosfiltfilt(sos, x, padlen=max(padlen, 0))
+    return sosfiltfilt(sos, x, padlen=max(padlen, 0))

@@ -35,16 +35,11 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _signal():
-    """scipy.signal, imported on first use (it is slow to import)."""
-    from scipy import signal
-
-    return signal
+from ilcrun.filters.dsp import butter_sos, sosfilt
 
 
 def _sos(cutoff_hz: float, fs_hz: float, order: int):
-    return _signal().butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
+    return butter_sos(int(order), cutoff_hz, fs_hz)
 
 
 def default_window(min_cutoff_hz: float, fs_hz: float, order: int = 4, rel_tol: float = 1e-10) -> int:
@@ -54,7 +49,7 @@ def default_window(min_cutoff_hz: float, fs_hz: float, order: int = 4, rel_tol: 
     while True:
         imp = np.zeros(n)
         imp[0] = 1.0
-        h = np.abs(_signal().sosfilt(sos, imp))
+        h = np.abs(sosfilt(sos, imp))
         big = np.flatnonzero(h > rel_tol * h.max())
         if big[-1] < n // 2 or n > 2**22:
             return 2 * int(big[-1] + 1) + 1
@@ -63,7 +58,7 @@ def default_window(min_cutoff_hz: float, fs_hz: float, order: int = 4, rel_tol: 
 
 def _fb(sos, x):
     """Forward-backward from rest: ``T^T T x``."""
-    return _signal().sosfilt(sos, _signal().sosfilt(sos, x)[::-1])[::-1]
+    return sosfilt(sos, sosfilt(sos, x)[::-1])[::-1]
 
 
 def _prepare(n: int, cutoff_hz_profile, fs_hz: float, order: int, window, resolution_hz: float):

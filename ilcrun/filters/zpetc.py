@@ -27,12 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilcrun.filters.dsp import lfilter
 
-def _signal():
-    """scipy.signal, imported on first use (it is slow to import)."""
-    from scipy import signal
 
-    return signal
 
 
 @dataclass(frozen=True)
@@ -95,7 +92,7 @@ class Zpetc:
         last ``preview`` samples of ``y`` lack their future input.
         """
         x = np.asarray(x, dtype=float)
-        v = _signal().lfilter(self.a, self.b_acc, x)
+        v = lfilter(self.a, self.b_acc, x)
         g = self._advance_taps()
         return np.correlate(np.concatenate([v, np.zeros(len(g) - 1)]), g, mode="valid")
 
@@ -107,8 +104,8 @@ class Zpetc:
         ``apply^T x = J T J (U^T x)`` with ``U^T`` the causal FIR of taps ``g``.
         """
         x = np.asarray(x, dtype=float)
-        w = _signal().lfilter(self._advance_taps(), [1.0], x)
-        return _signal().lfilter(self.a, self.b_acc, w[::-1])[::-1]
+        w = lfilter(self._advance_taps(), [1.0], x)
+        return lfilter(self.a, self.b_acc, w[::-1])[::-1]
 
     def to_dict(self) -> dict:
         return {

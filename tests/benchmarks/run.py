@@ -523,8 +523,10 @@ def bench_kernels(n):
     from ilcrun.drivers import kernel as K
     from ilcrun.drivers import stepper as S
     from ilcrun.drivers.profile import load_profile
+    from ilcrun.filters import dsp as D
 
     rng = np.random.default_rng(0)
+    sos = D.butter_sos(4, 120.0, 2500.0)
     a = np.cumsum(np.full(n, S.TWO_PI * 5 / 1e4))
     xp, fp = S.waveform_tables(S.StepperParams())
     n_knots = np.array([x.size for x in xp])
@@ -552,6 +554,8 @@ def bench_kernels(n):
         ("rbf_matrix_kernel (30 functions)", B.rbf_matrix_jit, (a % (2 * np.pi), cent, 1.0, 3, np.empty((n, 30)))),
         ("rbf_combination_kernel (30 functions)", B.rbf_combination_jit,
          (a % (2 * np.pi), cent, 1.0, 3, rng.normal(size=30), np.empty(n))),
+        ("lfilter_kernel (Feng plant)", D.lfilter_jit, (chain.b, chain.a, u, np.empty(n), np.zeros(chain.b.size - 1))),
+        ("sosfilt_kernel (4th-order Butterworth)", D.sosfilt_jit, (sos, u.copy(), np.zeros((sos.shape[0], 2)))),
     ]
     rows = []
     for name, lazy, args in cases:
