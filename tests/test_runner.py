@@ -96,3 +96,18 @@ def test_schedule_changes_reference(tmp_path):
     assert list(run.summary["reference_id"]) == [0, 0, 1, 1, 1]
     r0, r2 = run.iterations[0].r_um, run.iterations[2].r_um
     np.testing.assert_allclose(r2[10:], 0.5 * r0[:-10])
+
+
+def test_stored_config_text_is_pyyamls_safe_dump():
+    """The config text a run stores (and a sweep hashes) does not depend on libyaml being present."""
+    import yaml
+
+    from ilcrun.runner import _config_text
+
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        cfg = load_config(path)
+        public = {k: v for k, v in cfg.items() if not k.startswith("_")}
+        assert _config_text(cfg) == yaml.safe_dump(public, sort_keys=False), path.name
+    odd = {"text": "é \u2013 'quoted' \"double\": yes", "tiny": 4.68e-17, "inf": float("inf"), "nan": float("nan"),
+           "long": "x " * 200, "list": [1, 2.5, None, True], "nested": {"a": [{"b": -0.0}]}}
+    assert _config_text(odd) == yaml.safe_dump(odd, sort_keys=False)
