@@ -79,3 +79,15 @@ def test_find_peaks_is_scipys(rng):
                 if prominence is not None:
                     assert np.array_equal(props["prominences"], wprops["prominences"])
     assert dsp.find_peaks(np.array([0.0, 1.0, 1.0, 1.0, 0.0]))[0].tolist() == [2]     # a plateau by its middle
+
+
+@pytest.mark.parametrize("mode", ["nearest", "reflect", "mirror"])
+def test_gaussian_filter1d_is_scipy_ndimages_bit_for_bit(rng, mode):
+    from scipy.ndimage import gaussian_filter1d
+
+    for n in (60, 1000):
+        for sigma in (0.3, 1.0, 2.5, 7.3):
+            x = rng.standard_normal(n)
+            assert np.array_equal(dsp.gaussian_filter1d(x, sigma, mode=mode), gaussian_filter1d(x, sigma, mode=mode))
+    with pytest.raises(ValueError, match="mode"):
+        dsp.gaussian_filter1d(np.ones(9), 1.0, mode="wrap")

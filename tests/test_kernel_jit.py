@@ -253,7 +253,7 @@ def test_a_run_on_the_ahead_of_time_kernels_never_imports_numba_or_scipy_signal(
             "        main(args + [x for s in sets for x in ('--set', s)])\n"
             "    except SystemExit as exc:\n"
             "        assert exc.code in (0, None), exc.code\n"
-            "print('NUMBA', 'numba' in sys.modules, 'SIGNAL', 'scipy.signal' in sys.modules)\n")
+            "print('NUMBA', 'numba' in sys.modules, 'SIGNAL', 'scipy.signal' in sys.modules or 'scipy.ndimage' in sys.modules)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("ILCRUN_JIT", None)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)

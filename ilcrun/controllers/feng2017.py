@@ -41,7 +41,7 @@ import numpy as np
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.errors import ConfigError
-from ilcrun.filters.dsp import lfilter
+from ilcrun.filters.dsp import gaussian_filter1d, lfilter
 
 
 
@@ -159,8 +159,6 @@ def bandwidth_profile(n: int, locations, omega_l_hz: float, omega_h_hz: float, w
 def gaussian_smooth(x, cutoff_hz: float, fs_hz: float) -> np.ndarray:
     """Zero-phase Gaussian low-pass with -3 dB at ``cutoff_hz``: sigma = sqrt(ln 2) / (2 pi f_c)."""
     sigma = np.sqrt(np.log(2.0)) / (2 * np.pi * cutoff_hz) * fs_hz
-    from scipy.ndimage import gaussian_filter1d
-
     return gaussian_filter1d(np.asarray(x, float), sigma, mode="nearest")
 
 

@@ -1,9 +1,9 @@
 """The scipy.signal routines a run needs, without importing scipy.signal.
 
 Importing scipy.signal takes about half a second (it imports scipy.stats and much
-else), more than a whole Feng 2017 experiment computes. A run needs six of its
-routines, given here with scipy.signal's names, argument conventions and numbers
-(tests compare every one with scipy.signal):
+else), more than a whole Feng 2017 experiment computes, and scipy.ndimage a fifth of
+one. A run needs six routines of the one and one of the other, given here with their
+names, argument conventions and numbers (tests compare every one with scipy's):
 
 * :func:`lfilter` - direct form II transposed, ``a[0]`` normalised away, as
   ``scipy.signal.lfilter`` (1-D, no initial state); the same operations in the same
@@ -19,6 +19,7 @@ routines, given here with scipy.signal's names, argument conventions and numbers
   (``scipy.signal.butter(N, Wn, output="sos")``: the same poles, paired with zeros
   into sections as its ``zpk2sos`` does, nearest the unit circle last, the gain in
   the first; bit for bit);
+* :func:`gaussian_filter1d` - ``scipy.ndimage.gaussian_filter1d`` (order 0), bit for bit;
 * :func:`hilbert` - the analytic signal by the FFT (numpy's, equal to scipy's to rounding);
 * :func:`find_peaks` - local maxima (plateaus by their middle), thinned to a minimum
   distance by height, then kept by prominence, as ``scipy.signal.find_peaks`` with
@@ -217,6 +218,37 @@ def butter_sos(order: int, cutoff_hz: float, fs_hz: float) -> np.ndarray:
         sos[si, 3:] = np.real(np.poly([p1, p2]))
     sos[0, :3] *= k
     return sos
+
+
+# -- smoothing ------------------------------------------------------------------------------------
+_PAD_MODES = {"nearest": "edge", "reflect": "symmetric", "mirror": "reflect"}
+
+
+def gaussian_filter1d(x, sigma: float, mode: str = "reflect", truncate: float = 4.0):
+    """Gaussian smoothing of the 1-D record ``x`` (``scipy.ndimage.gaussian_filter1d``, order 0).
+
+    Weights ``exp(-k^2 / 2 sigma^2)``, ``|k| <= int(truncate sigma + 0.5)``, normalised to
+    sum 1; the ends extended by ``mode`` ("nearest": the end sample repeated, "reflect":
+    mirrored about the edge, "mirror": about the end sample). Summed as scipy.ndimage
+    sums a symmetric kernel (the outermost pair first), so the numbers are the same bit
+    for bit. (scipy.ndimage takes a fifth of a second to import.)
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1:
+        raise ValueError("x must be 1-D")
+    if mode not in _PAD_MODES:
+        raise ValueError(f"mode must be one of {', '.join(_PAD_MODES)}, not {mode!r}")
+    sd = float(sigma)
+    r = int(truncate * sd + 0.5)
+    k = np.arange(-r, r + 1)
+    w = np.exp(-0.5 / (sd * sd) * k ** 2)
+    w = w / w.sum()
+    n = x.size
+    xp = np.pad(x, r, mode=_PAD_MODES[mode])
+    out = xp[r:r + n] * w[r]
+    for j in range(r, 0, -1):
+        out += (xp[r - j:r - j + n] + xp[r + j:r + j + n]) * w[r - j]
+    return out
 
 
 # -- analysis -------------------------------------------------------------------------------------
