@@ -25,7 +25,7 @@ names, argument conventions and numbers (tests compare every one with scipy's):
   distance by height, then kept by prominence, as ``scipy.signal.find_peaks`` with
   ``distance`` and ``prominence``.
 
-The two filter loops are compiled kernels (:mod:`ilcrun._jit`).
+The filter and peak loops are compiled kernels (:mod:`ilcrun._jit`).
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def lfilter(b, a, x, axis=-1):
     if a[0] == 0:
         raise ValueError("a[0] must not be zero")
     if x.ndim != 1:
-        rows = np.moveaxis(x, axis, -1)
+        rows = np.ascontiguousarray(np.moveaxis(x, axis, -1))    # one copy, not one per row
         out = np.empty(rows.shape)
         for idx in np.ndindex(rows.shape[:-1]):
             out[idx] = lfilter(b, a, rows[idx])
@@ -268,57 +268,74 @@ def hilbert(x):
     return np.fft.ifft(xf)
 
 
-def _local_maxima(x):
-    """Indices of the local maxima of ``x``; a flat peak by its middle sample (rounded down)."""
-    peaks = []
-    i, i_max = 1, x.size - 1
+def local_maxima_kernel(x, out):
+    """Write the indices of the local maxima of ``x`` into ``out`` (a flat peak by its middle
+    sample, rounded down); returns how many."""
+    m = 0
+    i = 1
+    i_max = x.size - 1
     while i < i_max:
         if x[i - 1] < x[i]:
             ahead = i + 1
             while ahead < i_max and x[ahead] == x[i]:
                 ahead += 1
             if x[ahead] < x[i]:
-                peaks.append((i + ahead - 1) // 2)
+                out[m] = (i + ahead - 1) // 2
+                m += 1
                 i = ahead
         i += 1
-    return np.array(peaks, dtype=np.intp)
+    return m
 
 
-def _select_by_distance(peaks, priority, distance):
-    """Keep the highest peaks, dropping every lower one closer than ``distance`` samples."""
-    keep = np.ones(peaks.size, dtype=bool)
-    order = np.argsort(priority)
-    d = int(np.ceil(distance))
+def select_by_distance_kernel(peaks, order, distance, keep):
+    """Clear ``keep`` of every peak closer than ``distance`` samples to a higher one (``order``:
+    the peaks by ascending height, as ``np.argsort`` gives them)."""
     for i in range(peaks.size - 1, -1, -1):
         j = order[i]
         if not keep[j]:
             continue
         k = j - 1
-        while k >= 0 and peaks[j] - peaks[k] < d:
+        while k >= 0 and peaks[j] - peaks[k] < distance:
             keep[k] = False
             k -= 1
         k = j + 1
-        while k < peaks.size and peaks[k] - peaks[j] < d:
+        while k < peaks.size and peaks[k] - peaks[j] < distance:
             keep[k] = False
             k += 1
-    return keep
+
+
+def prominences_kernel(x, peaks, out):
+    """Each peak's height above the higher of the lowest samples on either side before a higher one."""
+    for n in range(peaks.size):
+        pk = peaks[n]
+        top = x[pk]
+        i = pk
+        left = top
+        while i >= 0 and x[i] <= top:
+            if x[i] < left:
+                left = x[i]
+            i -= 1
+        i = pk
+        right = top
+        while i < x.size and x[i] <= top:
+            if x[i] < right:
+                right = x[i]
+            i += 1
+        out[n] = top - max(left, right)
+
+
+local_maxima_jit = compiled(local_maxima_kernel, aot=[("f8[::1]", "i8[::1]")])
+select_by_distance_jit = compiled(select_by_distance_kernel, aot=[("i8[::1]", "i8[::1]", "i8", "b1[::1]")])
+prominences_jit = compiled(prominences_kernel, aot=[("f8[::1]", "i8[::1]", "f8[::1]")])
 
 
 def peak_prominences(x, peaks):
     """Prominence of each peak: its height above the higher of the lowest points on either side
     before a higher sample (``scipy.signal.peak_prominences`` without a window)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    peaks = np.ascontiguousarray(peaks, dtype=np.int64)
     out = np.empty(peaks.size)
-    for n, pk in enumerate(peaks):
-        top = x[pk]
-        i, left = pk, top
-        while i >= 0 and x[i] <= top:
-            left = min(left, x[i])
-            i -= 1
-        i, right = pk, top
-        while i < x.size and x[i] <= top:
-            right = min(right, x[i])
-            i += 1
-        out[n] = top - max(left, right)
+    prominences_jit(x, peaks, out)
     return out
 
 
@@ -329,15 +346,19 @@ def find_peaks(x, distance=None, prominence=None):
     apart, then (``prominence``) those of at least that prominence. Returns ``(peaks,
     properties)``, ``properties["prominences"]`` when ``prominence`` is given.
     """
-    x = np.asarray(x, dtype=float)
+    x = np.ascontiguousarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError("x must be 1-D")
-    peaks = _local_maxima(x)
+    found = np.empty(x.size // 2 + 1, dtype=np.int64)
+    peaks = found[:local_maxima_jit(x, found)].copy()
     props = {}
     if distance is not None:
         if distance < 1:
             raise ValueError("distance must be at least 1")
-        peaks = peaks[_select_by_distance(peaks, x[peaks], distance)]
+        keep = np.ones(peaks.size, dtype=bool)
+        order = np.ascontiguousarray(np.argsort(x[peaks]), dtype=np.int64)
+        select_by_distance_jit(peaks, order, int(np.ceil(distance)), keep)
+        peaks = peaks[keep]
     if prominence is not None:
         prom = peak_prominences(x, peaks)
         keep = prom >= prominence
