@@ -2,7 +2,10 @@
 
 Used by ``run.py`` to measure recording against the wall time of a whole process:
 
-    python tests/benchmarks/recording_probe.py CONFIG OUT [ilcrun experiment options ...]
+    python tests/benchmarks/recording_probe.py CONFIG OUT [--no-iteration-files] [ilcrun experiment options ...]
+
+``--no-iteration-files`` runs the same experiment without writing its iteration files
+(the index still is), for what recording costs a whole process.
 """
 
 import json
@@ -32,10 +35,27 @@ def time_recording(acc: dict):
     return lambda: [setattr(store.RunWriter, m, f) for m, f in saved.items()]
 
 
+def no_iteration_files():
+    """Leave every iteration file unwritten (the index still is): the same run without its files."""
+    from ilcrun import store
+
+    real = store._atomic_write
+
+    def write(final, fill, **kw):
+        if final.parent.name.endswith(".h5.d"):
+            return None
+        return real(final, fill, **kw)
+
+    store._atomic_write = write
+
+
 def main():
     cfg, out, *opts = sys.argv[1:]
     from ilcrun.cli import main as cli
 
+    if "--no-iteration-files" in opts:
+        opts.remove("--no-iteration-files")
+        no_iteration_files()
     acc = {"rec": 0.0}
     time_recording(acc)
     try:

@@ -349,7 +349,7 @@ def bench_recording(cases, runs):
     """Time in RunWriter.write_iteration + write_index against the wall time of the experiment:
     in process (warm, after two runs; the fastest of ``runs``) and of a whole ``ilcrun
     experiment`` process (median of ``runs``)."""
-    from recording_probe import time_recording
+    from recording_probe import no_iteration_files, time_recording
 
     from ilcrun import load_config, run_experiment, store
 
@@ -388,13 +388,7 @@ def bench_recording(cases, runs):
                 # The same runs with the iteration files not written (the index still is): what
                 # recording costs the wall time, whatever thread writes the files.
                 real_write = store._atomic_write
-
-                def no_iteration_files(final, write, **kw):
-                    if final.parent.name.endswith(".h5.d"):
-                        return None
-                    return real_write(final, write, **kw)
-
-                store._atomic_write = no_iteration_files
+                no_iteration_files()
                 try:
                     bare = float("inf")
                     for k in range(runs):
@@ -411,18 +405,26 @@ def bench_recording(cases, runs):
             args = [sys.executable, str(ROOT / "tests" / "benchmarks" / "recording_probe.py"), str(cfg_path),
                     str(Path(d) / "p.h5"), "--sync", sync] + [x for kv in sets for x in ("--set", kv)]
             env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-            for _ in range(runs):
-                t0 = time.perf_counter()
-                r = subprocess.run(args, capture_output=True, text=True, env=env, cwd=ROOT)
-                dt = time.perf_counter() - t0
-                if r.returncode not in (0, 1):
-                    raise RuntimeError(f"recording probe failed: {r.stderr.strip()[-300:]}")
-                procs.append((dt, json.loads(r.stdout.strip().splitlines()[-1])["rec"]))
+            bare_procs = []
+            for _ in range(runs):     # alternating, so that drifts of the machine hit both
+                for without_files in (False, True):
+                    t0 = time.perf_counter()
+                    r = subprocess.run(args + (["--no-iteration-files"] if without_files else []),
+                                       capture_output=True, text=True, env=env, cwd=ROOT)
+                    dt = time.perf_counter() - t0
+                    if r.returncode not in (0, 1):
+                        raise RuntimeError(f"recording probe failed: {r.stderr.strip()[-300:]}")
+                    if without_files:
+                        bare_procs.append(dt)
+                    else:
+                        procs.append((dt, json.loads(r.stdout.strip().splitlines()[-1])["rec"]))
         procs.sort()
         p_wall, p_rec = procs[len(procs) // 2]
+        p_bare = sorted(bare_procs)[len(bare_procs) // 2]
         rows.append({"case": label, "sync": sync, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
                      "share": acc["rec"] / wall, "bare": bare, "cost": max(0.0, 1 - bare / wall), "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6,
-                     "p_wall": p_wall, "p_rec": p_rec, "p_share": p_rec / p_wall})
+                     "p_wall": p_wall, "p_rec": p_rec, "p_share": p_rec / p_wall, "p_bare": p_bare,
+                     "p_cost": max(0.0, 1 - p_bare / p_wall)})
     return rows
 
 
@@ -639,20 +641,23 @@ def report(args):
                  ("aarnoudse2019-walking-10s (6 x 1e5 samples, 16 arrays)", "aarnoudse2019-walking-10s", [], "auto")]
     if args.quick:
         rec_cases = rec_cases[:2]
-    recs = bench_recording(rec_cases, 1 if args.quick else 3)
+    recs = bench_recording(rec_cases, 1 if args.quick else 5)
     parts.append("**Recording**: time in `RunWriter.write_iteration` + `write_index`, against the wall time of "
-                 "`run_experiment` in process (warm, after two runs; fastest of 3) and of a whole `ilcrun experiment` "
-                 "process (median of 3). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
+                 "`run_experiment` in process (warm, after two runs; fastest of 5) and of a whole `ilcrun experiment` "
+                 "process (median of 5). sync `auto` is `none` on these simulated rigs (commits atomic, flushing left to "
                  "the OS); `iteration` fsyncs every committed file. With `none`, iteration files of 1 MB of arrays or "
                  "more are written by a thread while the next iteration runs, so *recording* is the time the loop "
-                 "spends on them; *without files* is the same run with no iteration file written (fastest of 3), and "
-                 "*cost* = 1 - without files / wall, what recording costs the wall time whichever thread writes.")
+                 "spends on them; *without files* is the same run with no iteration file written (fastest of 5), and "
+                 "*cost* = 1 - without files / wall, what recording costs the wall time whichever thread writes "
+                 "(whole process: medians of 5 processes each way, alternating).")
     parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "without files", "cost",
-                        "of which fsync", "whole process: wall", "recording", "share", "run size"],
+                        "of which fsync", "whole process: wall", "recording", "share", "without files", "cost",
+                        "run size"],
                        [[r["case"], r["sync"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
                          fmt_s(r["bare"]), f"{100 * r['cost']:.0f} %",
                          f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", fmt_s(r["p_wall"]), fmt_s(r["p_rec"]),
-                         f"{100 * r['p_share']:.0f} %", f"{r['mb']:.1f} MB"] for r in recs]))
+                         f"{100 * r['p_share']:.0f} %", fmt_s(r["p_bare"]), f"{100 * r['p_cost']:.0f} %",
+                         f"{r['mb']:.1f} MB"] for r in recs]))
 
     procs = bench_processes(args.runs)
     parts.append("**Whole process** (fresh interpreter, not pinned; median and best of the runs; cold = empty "
