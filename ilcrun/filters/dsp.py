@@ -1,4 +1,4 @@
-"""The scipy.signal routines a run needs, without importing scipy.signal.
+"""The scipy routines a run needs, without importing scipy.signal or scipy.ndimage.
 
 Importing scipy.signal takes about half a second (it imports scipy.stats and much
 else), more than a whole Feng 2017 experiment computes, and scipy.ndimage a fifth of
@@ -6,11 +6,11 @@ one. A run needs six routines of the one and one of the other, given here with t
 names, argument conventions and numbers (tests compare every one with scipy's):
 
 * :func:`lfilter` - direct form II transposed, ``a[0]`` normalised away, as
-  ``scipy.signal.lfilter`` (1-D, no initial state); the same operations in the same
-  order, so the same numbers bit for bit;
+  ``scipy.signal.lfilter`` (from rest, along one axis); the same operations in the
+  same order, so the same numbers bit for bit;
 * :func:`sosfilt`, :func:`sosfilt_zi`, :func:`sosfiltfilt` - second-order sections
   (rows ``[b0, b1, b2, 1, a1, a2]``), the forward-backward filter with odd extension
-  at the ends and steady-state initial conditions (Gustafsson's start-up as in
+  at the ends, each pass started in the steady state of its first sample (as
   ``scipy.signal.sosfiltfilt``), bit for bit;
 * :func:`butter_sos` - a digital Butterworth low-pass as second-order sections:
   ``N`` analog prototype poles ``-exp(j pi m / 2N)``, ``m = -N+1, -N+3, ..., N-1``,
