@@ -20,7 +20,7 @@ import importlib
 import warnings
 
 #: the modules whose kernels are compiled ahead of time
-KERNEL_MODULES = ("ilcrun.drivers.kernel", "ilcrun.drivers.stepper", "ilcrun.bases", "ilcrun.filters.dsp")
+KERNEL_MODULES = ("ilcrun.drivers.kernel", "ilcrun.drivers.stepper", "ilcrun.bases", "ilcrun.filters.dsp", "ilcrun._linalg")
 
 
 def _numba_type(code: str):

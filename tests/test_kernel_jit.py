@@ -239,13 +239,13 @@ def test_runs_on_the_ahead_of_time_kernels_equal_jit_runs(tmp_path, monkeypatch,
     assert [k for k in got["jit"] if got["jit"][k] != got["aot"][k]] == []
 
 
-def test_a_run_on_the_ahead_of_time_kernels_never_imports_numba_or_scipy_signal(tmp_path, aot_module):
+def test_a_run_on_the_ahead_of_time_kernels_imports_neither_numba_nor_slow_scipy_modules(tmp_path, aot_module):
     code = ("import importlib.util, sys\n"
             f"spec = importlib.util.spec_from_file_location('ilcrun._aot', {aot_module.__file__!r})\n"
             "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); sys.modules['ilcrun._aot'] = m\n"
             "from ilcrun.cli import main\n"
             "runs = (('lee2008-scilc-bsn', ['trajectory.cycles=600', 'iterations=1']),\n"
-            "        ('aarnoudse2019-walking-basis', ['iterations=1']), ('feng2017-c4', ['iterations=3']),\n"
+            "        ('aarnoudse2019-walking-basis', ['iterations=2']), ('feng2017-c4', ['iterations=3']),\n"
             "        ('feng2017-c1', ['iterations=3']), ('feng2017-fig10-open', ['iterations=1']))\n"
             "for cfg, sets in runs:\n"
             "    args = ['experiment', cfg, '--out', cfg + '.h5', '-q']\n"
@@ -253,13 +253,13 @@ def test_a_run_on_the_ahead_of_time_kernels_never_imports_numba_or_scipy_signal(
             "        main(args + [x for s in sets for x in ('--set', s)])\n"
             "    except SystemExit as exc:\n"
             "        assert exc.code in (0, None), exc.code\n"
-            "print('NUMBA', 'numba' in sys.modules, 'SIGNAL', 'scipy.signal' in sys.modules or 'scipy.ndimage' in sys.modules)\n")
+            "print('NUMBA', 'numba' in sys.modules, 'SCIPY', [m for m in ('scipy.signal', 'scipy.ndimage', 'scipy.linalg') if m in sys.modules])\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("ILCRUN_JIT", None)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "NUMBA False" in out.stdout
-    assert "SIGNAL False" in out.stdout      # ilcrun.filters.dsp instead: half a second less per process
+    assert "SCIPY []" in out.stdout      # ilcrun.filters.dsp and ilcrun._linalg instead: 0.2-0.7 s less per process
 
 
 def test_a_changed_kernel_is_not_taken_from_an_older_build(aot_module):

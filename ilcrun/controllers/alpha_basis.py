@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilcrun._linalg import upper_triangular_inverse
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task
@@ -109,8 +110,6 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     condition number makes them unreliable) the caller falls back to CholeskyQR2 and
     then to the SVD.
     """
-    from scipy.linalg import solve_triangular
-
     try:
         R = np.linalg.cholesky(P.T @ P).T
     except np.linalg.LinAlgError:
@@ -119,7 +118,9 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
         return None
 
-    Ri = solve_triangular(R, np.eye(R.shape[0]), check_finite=False)   # R^-1, so each solve is two products
+    Ri, info = upper_triangular_inverse(R)   # R^-1, so each solve is two products
+    if info != 0:
+        return None
     G_inv = Ri @ Ri.T
     theta = G_inv @ (P.T @ e)
     for _ in range(int(refinements)):
@@ -225,15 +226,13 @@ class StepFactors:
         return P
 
     def _factor(self, k: int, P):
-        from scipy.linalg.lapack import dtrtrs
-
         self.factored[k] = True
         try:
             R = np.linalg.cholesky(P.T @ P).T
         except np.linalg.LinAlgError:
             return
-        # R^-1 from the triangular solve R X = I (LAPACK trtrs, as scipy's solve_triangular)
-        Ri, info = dtrtrs(R, np.eye(R.shape[0]), lower=0)
+        # R^-1 from the triangular solve R X = I (back substitution, as LAPACK's trtrs)
+        Ri, info = upper_triangular_inverse(R)
         if info != 0 or not surely_conditioned(R, Ri, self.max_condition):
             sv = np.linalg.svd(R, compute_uv=False)
             if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition or info != 0:
