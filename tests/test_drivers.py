@@ -96,3 +96,13 @@ def test_bad_profile_errors():
         profile_from_text(text.replace("b: [0.0, -0.0823", "b: [0.1, -0.0823"), "r.yaml")
     with pytest.raises(ConfigError, match=r"did you mean 'bits'"):
         profile_from_text(text.replace("  bits: 12\n  range_v: [-5.0", "  bitz: 12\n  range_v: [-5.0"), "r.yaml")
+
+
+def test_built_in_driver_names_are_not_taken_over_by_entry_points(monkeypatch):
+    import ilcrun.drivers as D
+    from ilcrun.drivers.sim import SimulatedRig
+
+    monkeypatch.setattr(D, "_entry_points", lambda: {"sim": "nowhere:Nothing", "mydaq": "ilcrun.drivers.sim:SimulatedRig"})
+    assert D.driver_class("sim") is SimulatedRig
+    assert D.available_drivers()["sim"] == "ilcrun.drivers.sim:SimulatedRig"
+    assert D.driver_class("mydaq") is SimulatedRig            # a package's own name is found

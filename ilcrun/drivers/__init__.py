@@ -44,12 +44,14 @@ def _entry_points() -> dict:
 
 
 def available_drivers() -> dict:
-    """Name -> "module:attr" of every registered driver (entry points, then built-ins).
+    """Name -> "module:attr" of every registered driver: the built-ins and the entry points.
 
-    The entry points are read once per process (and ``sys.path``): a driver package
-    installed while a Python session runs is found after a restart.
+    The built-in names (``sim``, ``stepper``) always mean the built-in drivers; a
+    package's entry point of the same name is ignored. The entry points are read once per
+    process (and ``sys.path``): a driver package installed while a Python session runs is
+    found after a restart.
     """
-    return dict(_BUILTIN) | _entry_points()
+    return _entry_points() | dict(_BUILTIN)
 
 
 def _load(target: str):
@@ -61,7 +63,8 @@ def _load(target: str):
 
 def driver_class(name: str, *, where: str | None = None):
     """The class registered as driver ``name``."""
-    drivers = available_drivers()
+    # a built-in needs no scan of the installed packages' metadata (some 20 ms per process)
+    drivers = _BUILTIN if name in _BUILTIN else available_drivers()
     if name not in drivers:
         raise ConfigError(f"unknown driver '{name}' (available: {', '.join(sorted(drivers))})", where=where)
     try:
