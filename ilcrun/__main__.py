@@ -1,3 +1,3 @@
-from ilcrun.cli import main
+from ilcrun._main import main
 
 main()

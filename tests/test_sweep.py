@@ -360,3 +360,37 @@ def test_analyze_refuses_what_a_sweep_folder_cannot_give(tmp_path, cli):
     (out / "summary.json").write_text('{"rows": [{"run": 3, "final_rms_pct": "x", "iterations": "7"}, {}]}')
     code, stdout, err = cli("analyze", out)
     assert code == 0 and "point 1" in stdout, err
+
+
+# -- the command's entry point --------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, jobs", [
+    (["sweep", "s.yaml", "--jobs", "2"], 2), (["sweep", "s.yaml", "-j3"], 3), (["sweep", "--jobs=2", "s.yaml"], 2),
+    (["sweep", "s.yaml", "-j", "2", "--out", "o"], 2), (["sweep", "s.yaml"], 0),
+    (["sweep", "s.yaml", "--jobs", "2", "--dask", "tcp://h:8786"], 0), (["sweep", "s.yaml", "-j2", "--dry-run"], 0),
+    (["sweep", "s.yaml", "--jobs", "two"], 0), (["sweep", "s.yaml", "--jobs"], 0), (["sweep", "--help", "-j2"], 0),
+    (["experiment", "c.yaml", "--jobs", "2"], 0), ([], 0)])
+def test_entry_point_reads_local_jobs(argv, jobs):
+    from ilcrun._main import local_jobs
+
+    assert local_jobs(argv) == jobs
+
+
+def test_entry_point_starts_workers_before_the_command(tmp_path):
+    """`python -m ilcrun sweep --jobs 2` starts the fork server before it imports the command
+    line, and the sweep runs as usual through it."""
+    timeline = tmp_path / "timeline"
+    p = spec(tmp_path, SMALL)
+    out = tmp_path / "o"
+    env = dict(os.environ, ILCRUN_TIMELINE=str(timeline))
+    r = subprocess.run([sys.executable, "-m", "ilcrun", "sweep", str(p), "--out", str(out), "--jobs", "2", "-q"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    events = [line.split(" ", 3) for line in timeline.read_text().splitlines()]
+    me = next(pid for _, pid, _, ev in events if ev == "sweep command")
+    mine = [ev for _, pid, _, ev in events if pid == me]
+    assert mine.index("entry: workers starting") < mine.index("sweep command")
+    server = {pid for _, pid, _, ev in events if ev == "preload done"}
+    assert len(server) == 1 and me not in server
+    rows = json.loads((out / "summary.json").read_text())["rows"]
+    assert len(rows) == 4 and all(r["status"] in ("converged", "completed") for r in rows)
