@@ -6,7 +6,9 @@ Not collected by pytest (no test_ prefix). Run from the repository root:
 
 Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
 so interpreter start-up, imports, worker start-up and the summary are all counted. The
-runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine hit both.
+runs alternate (jobs 1, jobs 2 per start method, ...) so drifts of the machine hit both;
+besides the ratio of the medians, each --jobs 2 run is compared with the --jobs 1 run
+just before it ("run by run").
 
 "cpu" is the CPU time of the processes the sweep reaps (RUSAGE_CHILDREN): with the
 forkserver start method the workers are children of the fork server, which is not
@@ -228,7 +230,14 @@ def bench(name, args):
               f"median of {args.repeat}:")
         for label, ts in times.items():
             med = statistics.median(ts)
-            print(f"  {label:20s} {med:6.2f} s   speed-up {base / med:4.2f}x")
+            line = f"  {label:20s} {med:6.2f} s   speed-up {base / med:4.2f}x"
+            if label != "jobs 1":
+                # each --jobs 2 run against the --jobs 1 run just before it: a drift of the
+                # machine between repeats moves both runs of a pair
+                pairs = sorted(a / b for a, b in zip(times["jobs 1"], ts))
+                line += (f"   run by run {statistics.median(pairs):4.2f}x (range {pairs[0]:4.2f}-{pairs[-1]:4.2f}, "
+                         f"{sum(r >= 1.7 for r in pairs)} of {len(pairs)} at 1.7x or more)")
+            print(line)
         print(f"  parallel capacity before / after: {capacity[0]:.2f}x / {capacity[1]:.2f}x "
               f"(two loop processes at once against one alone; 2.00x on two free cores)")
 
