@@ -19,7 +19,8 @@ gave to others during the run). A first, uncounted run fills the kernel cache.
 Before and after each sweep's runs, the machine's parallel capacity is measured: how
 much faster two processes of a fixed Python loop finish at once than one after the
 other (2.00x on two free cores; less where the host shares them), the ceiling of the
---jobs 2 speed-up beside it.
+--jobs 2 speed-up beside it. So is the "point capacity": the same with two one-point sweeps
+of the spec's first point (the sweep's own work, with no pool and no queue between points).
 
 --timeline runs every sweep with ILCRUN_TIMELINE (see ilcrun/sweep/_timeline.py) and
 prints its events in seconds from the start of the process, with each process's CPU
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import resource
 import statistics
 import subprocess
@@ -135,6 +137,34 @@ def _parallel_capacity(rounds: int = 7) -> float:
     return statistics.median(2 * wall(1) / wall(2) for _ in range(rounds))
 
 
+def _point_capacity(spec: Path, tmp: Path, rounds: int = 7) -> float:
+    """The same as :func:`_parallel_capacity` for the sweep's own work: 2 x (a one-point sweep
+    of the spec's first point alone) / (two of them at once), median of rounds.
+
+    No pool, no queue, no summary of many points between them: what two processes of
+    exactly this work get from this machine's two cores, the ceiling of the sweep's ratio.
+    """
+    one = spec.with_name(spec.stem + "-one-point.yaml")
+    one.write_text(re.sub(r"\[([^,\]]+)(,[^\]]*)?\]", r"[\1]", spec.read_text()))
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    k = [0]
+
+    def wall(n):
+        t0 = time.perf_counter()
+        procs = []
+        for _ in range(n):
+            k[0] += 1
+            procs.append(subprocess.Popen([sys.executable, "-m", "ilcrun", "sweep", str(one), "--jobs", "1", "--out",
+                                           str(tmp / f"one{k[0]}"), "-q"], cwd=ROOT, env=env,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        for p in procs:
+            if p.wait() != 0:
+                sys.exit(f"one-point sweep {one} failed")
+        return time.perf_counter() - t0
+
+    return statistics.median(2 * wall(1) / wall(2) for _ in range(rounds))
+
+
 def _children_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -210,6 +240,7 @@ def bench(name, args):
         times: dict = {"jobs 1": []} | {f"jobs 2 ({m})": [] for m in methods}
         run(spec, tmp / "warm-up", 1, None)   # not counted: fills the kernel cache of a new install
         capacity = [_parallel_capacity()]
+        point_capacity = [_point_capacity(spec, tmp)]
         k = 0
         for _ in range(args.repeat):
             for label in times:
@@ -225,6 +256,7 @@ def bench(name, args):
                 print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f}, "
                       f"steal {100 * steal:.0f} %)", flush=True)
         capacity.append(_parallel_capacity())
+        point_capacity.append(_point_capacity(spec, tmp))
         base = statistics.median(times["jobs 1"])
         print(f"\n{spec.stem}: 16 points, {os.cpu_count()} CPUs, runs in {tmp.parent}, load average {os.getloadavg()[0]:.1f}, "
               f"median of {args.repeat}:")
@@ -240,6 +272,8 @@ def bench(name, args):
             print(line)
         print(f"  parallel capacity before / after: {capacity[0]:.2f}x / {capacity[1]:.2f}x "
               f"(two loop processes at once against one alone; 2.00x on two free cores)")
+        print(f"  point capacity before / after: {point_capacity[0]:.2f}x / {point_capacity[1]:.2f}x "
+              f"(two one-point sweeps of the first point at once against one alone)")
 
 
 if __name__ == "__main__":
