@@ -342,22 +342,32 @@ def matches(path, plan: Plan) -> bool:
 
 class ImageWriter:
     """Writes plans through images of their layouts: the first file of a layout by h5py, the
-    second makes the image, later ones are written from it (images of the last few layouts kept).
+    second makes the image (the third for a large layout), later ones are written from it
+    (images of the last few layouts kept).
 
     An image is checked once before it is trusted. For a small layout the first file is kept
     as a reference: the image must give back its bytes exactly from its plan. A large one's
     first file written from the image is read back with h5py instead (:func:`matches`).
+
+    A large layout is imaged at its third file, not its second: making and checking its image
+    passes over its arrays three more times (a scratch file by h5py, reading it, reading back
+    the first file from the image), which costs several h5py writes of it (50 ms for an 11 MB
+    piezo-stepper iteration on a virtual machine whose page cache grew into new memory) and
+    saves about 2 ms per later file. A layout that comes back only once (the stepper's two
+    iterations per drive frequency) is then written by h5py both times.
     """
 
     #: layouts whose arrays take at most this many bytes keep their first file as the reference
     REFERENCE_MAX_BYTES = 256 << 10
+    #: how many files of a large layout h5py writes before its image is made from the next
+    LARGE_FILES_BEFORE_IMAGE = 2
 
     def __init__(self, keep: int = 4):
         self._images: OrderedDict = OrderedDict()
         self._keep = keep
         #: layouts found not to image faithfully: always written by h5py
         self._refused: set = set()
-        #: layouts written once, by h5py: their (plan, file bytes) for a small layout, else None
+        #: layouts written by h5py so far: [files, (plan, file bytes) of the first for a small layout]
         self._seen: OrderedDict = OrderedDict()
 
     def write(self, path, plan: Plan):
@@ -366,15 +376,20 @@ class ImageWriter:
             self._write_h5py(path, plan)
             return
         img = self._images.get(key)
-        if img is None and key not in self._seen:
+        seen = self._seen.get(key) if img is None else None
+        if img is None and (seen is None or (seen[1] is None and seen[0] < self.LARGE_FILES_BEFORE_IMAGE)):
             # a layout seen once may never come back (trial lengths that change every iteration):
             # plain h5py costs less than making an image
             self._write_h5py(path, plan)
+            if seen is not None:
+                seen[0] += 1
+                self._seen.move_to_end(key)
+                return
             ref = None
             if sum(a.nbytes for _, a in plan.datasets) <= self.REFERENCE_MAX_BYTES:
                 with open(path, "rb") as fh:
                     ref = (plan.copy(), fh.read())
-            self._seen[key] = ref
+            self._seen[key] = [1, ref]
             while len(self._seen) > 4 * self._keep:
                 self._seen.popitem(last=False)
             return
@@ -384,7 +399,7 @@ class ImageWriter:
                 self._refused.add(key)
                 self._write_h5py(path, plan)
                 return
-            ref = self._seen.pop(key, None)
+            ref = self._seen.pop(key)[1]
             if ref is not None:
                 # h5py's file of the first plan, rebuilt from the image: the same bytes or no image
                 if b"".join(img.vectors(ref[0])) != ref[1]:

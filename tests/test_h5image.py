@@ -70,6 +70,27 @@ def test_image_files_equal_h5py_files(tmp_path):
     assert len(w._images) == 1 and not w._refused
 
 
+@pytest.mark.parametrize("n, image_at", [(300, 1), (40_000, 2)])   # small: 2nd file; large (> 256 kB): 3rd
+def test_when_a_layout_gets_its_image(tmp_path, monkeypatch, n, image_at):
+    """A small layout is imaged at its second file; a large one at its third, so that a large
+    layout written twice (the stepper's two iterations per drive frequency) never pays for one."""
+    rng = np.random.default_rng(7)
+    w = ImageWriter()
+    built = []
+    real_build = _h5image.build_image
+    monkeypatch.setattr(_h5image, "build_image", lambda path, plan: built.append(path.name) or real_build(path, plan))
+    for k in range(5):
+        p = _plan(rng, n=n, k=k)
+        w.write(tmp_path / f"f{k}.h5", p)
+        ImageWriter._write_h5py(tmp_path / f"ref{k}.h5", p)
+        assert _contents(tmp_path / f"f{k}.h5") == _contents(tmp_path / f"ref{k}.h5")
+    assert built == [f"f{image_at}.h5"] and len(w._images) == 1 and not w._refused
+    w2 = ImageWriter()
+    for k in range(2):
+        w2.write(tmp_path / f"g{k}.h5", _plan(rng, n=n, k=k))
+    assert bool(w2._images) == (image_at == 1)
+
+
 def test_new_layouts_go_through_h5py_and_text_is_part_of_the_layout(tmp_path):
     rng = np.random.default_rng(4)
     w = ImageWriter()
