@@ -24,7 +24,9 @@ What makes this sound:
   constant one as a fill value with no storage (:meth:`Plan.compact_pattern`), so those
   bytes are not written at all; which arrays do so is part of the layout, the fill
   values are numbers the image carries like attribute values (HDF5 writes a fill value
-  twice, in its old and new header messages: every copy is put in place);
+  twice, in its old and new header messages: every copy is put in place). An array the
+  caller knows to be stored in another file (:meth:`Plan.dataset` ``external=``) is an
+  external link to it, its target part of the layout;
 * an image is checked before it is trusted: it must give back, byte for byte, the
   layout's first file (written by h5py) from that file's plan; for a large layout,
   whose first file is not kept, the first file written from the image is read back
@@ -56,12 +58,14 @@ class Plan:
     root group.
     """
 
-    __slots__ = ("groups", "datasets", "attrs", "_pattern")
+    __slots__ = ("groups", "datasets", "attrs", "external", "_pattern")
 
     def __init__(self):
         self.groups: list[str] = []
         self.datasets: list[tuple[str, np.ndarray]] = []
         self.attrs: list[tuple[str, str, object]] = []
+        #: dataset index -> (file name, object path) of the file that stores it
+        self.external: dict[int, tuple[str, str]] = {}
         self._pattern = None
 
     def copy(self) -> "Plan":
@@ -70,9 +74,15 @@ class Plan:
         p.groups = list(self.groups)
         p.datasets = [(path, a.copy()) for path, a in self.datasets]
         p.attrs = list(self.attrs)
+        p.external = dict(self.external)
         return p
 
-    def dataset(self, path: str, data, dtype=None):
+    def dataset(self, path: str, data, dtype=None, external: tuple[str, str] | None = None):
+        """Add dataset ``path``. ``external=(file name, object path)``: the same array is stored
+        there, with the same attributes (an earlier file of a run, in the same folder); this
+        file holds an external link to it instead of the bytes."""
+        if external is not None:
+            self.external[len(self.datasets)] = (str(external[0]), str(external[1]))
         self.datasets.append((path, np.ascontiguousarray(data, dtype=dtype)))
         self._pattern = None
 
@@ -83,12 +93,16 @@ class Plan:
     def compact_pattern(self) -> list:
         """How each dataset is stored when written compactly: ``None`` (its own storage),
         ``("link", j)`` (a second name of dataset ``j``: a large array equal to that earlier
-        one, with the same attributes) or ``"fill"`` (a large array of one value: a fill
-        value, no storage). Arrays below ``COMPACT_MIN_BYTES`` always have their own storage."""
+        one, with the same attributes), ``"fill"`` (a large array of one value: a fill
+        value, no storage) or ``("external", file, path)`` (stored in another file).
+        Other arrays below ``COMPACT_MIN_BYTES`` always have their own storage."""
         if self._pattern is None:
             pattern, stored = [], []
-            for path, a in self.datasets:
+            for d, (path, a) in enumerate(self.datasets):
                 kind = None
+                if d in self.external:
+                    pattern.append(("external",) + self.external[d])
+                    continue
                 if a.nbytes >= COMPACT_MIN_BYTES:
                     same = next((j for j in stored if _same(a, self.datasets[j][1])
                                  and self._attrs_of(self.datasets[j][0]) == self._attrs_of(path)), None)
@@ -112,8 +126,13 @@ class Plan:
 
     # -- the layout ------------------------------------------------------------------------------
     def numeric_slots(self) -> list[int]:
-        """Indices of the attributes whose values an image can carry (plain numbers)."""
-        return [k for k, (_, _, v) in enumerate(self.attrs) if _attr_array(v) is not None]
+        """Indices of the attributes whose values an image can carry (plain numbers); those of
+        external datasets are not in this file."""
+        ext = self._external_paths()
+        return [k for k, (obj, _, v) in enumerate(self.attrs) if _attr_array(v) is not None and obj not in ext]
+
+    def _external_paths(self) -> set:
+        return {self.datasets[d][0] for d in self.external}
 
     def layout_key(self):
         """Hashable description of everything but the numbers, or None when no image can be used."""
@@ -152,15 +171,20 @@ class Plan:
             f.create_group(g)
         pattern = self.compact_pattern() if compact else [None] * len(self.datasets)
         for d, ((path, a), kind) in enumerate(zip(self.datasets, pattern)):
-            if kind == "fill":
+            if d in self.external:      # always a link: the bytes are in the other file
+                f.id.links.create_external(path.encode(), self.external[d][0].encode(),
+                                           self.external[d][1].encode())
+            elif kind == "fill":
                 fv = values.get(("fill", d), a.flat[0])
                 f.create_dataset(path, shape=a.shape, dtype=a.dtype, fillvalue=fv, track_times=False)
             elif kind is not None:
                 f[path] = f[self.datasets[kind[1]][0]]
             else:
                 _new_dataset(f, path, a)
+        ext = self._external_paths()
         for k, (obj, name, v) in enumerate(self.attrs):
-            _set_attr(f[obj] if obj else f, name, values.get(k, v))
+            if obj not in ext:          # its attributes are the stored dataset's
+                _set_attr(f[obj] if obj else f, name, values.get(k, v))
 
 
     def _attrs_of(self, path):

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilcrun._arrays import freeze
 from ilcrun.config.schema import Field, ListOf, Section, Tagged
 from ilcrun.controllers.base import Task
 from ilcrun.controllers.waveform_enhancement import step_windows, tracking_error
@@ -178,10 +179,13 @@ class DriveSchedule:
             r_um = c_r_um * alpha
             windows = step_windows(alpha)
             for _, rel, _ in windows:
-                rel.flags.writeable = False
+                freeze(rel)
+            # read-only: every iteration of this profile shares them (a run stores them once)
+            t, alpha, f, r_um, r = (freeze(np.array(x, dtype=float)) for x in
+                                    (t, alpha, f, r_um, self.rig.um_to_sensor(r_um)))
             extras = {"alpha": alpha, "drive_hz": f, "experiment": self.d["experiment"],
                       "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows}
-            self._cache[rid] = (t, r_um, self.rig.um_to_sensor(r_um), extras)
+            self._cache[rid] = (t, r_um, r, extras)
         t, r_um, r, extras = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid, extras=dict(extras))
 

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from ilcrun import trajectories
+from ilcrun._arrays import freeze
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
@@ -72,7 +73,9 @@ class Schedule:
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
             r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
-            self._cache[rid] = (t, r_um, self.rig.um_to_sensor(r_um))
+            # read-only: every iteration of this reference shares them (a run stores them once)
+            self._cache[rid] = tuple(freeze(np.array(x, dtype=float)) for x in
+                                     (t, r_um, self.rig.um_to_sensor(r_um)))
         t, r_um, r = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
 

@@ -21,6 +21,11 @@ a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
       state/                        the learning law's state for the next iteration
       channels/                     extra per-channel records of multi-channel drivers
 
+    A large array the run holds read-only and records again unchanged (``t``, ``r``,
+    ``r_um`` while the reference stays the same; a drive profile's angles) is stored by
+    the first iteration file that has it; the later ones hold an external link to it
+    (``00000.h5``, in the same folder), which h5py follows like a dataset.
+
 Crash safety (a run killed at any moment stays readable):
 
 * every file is written complete under a temporary name (``.NAME.tmp``) and
@@ -73,6 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilcrun._arrays import frozen
 from ilcrun._h5image import ImageWriter, Plan
 from ilcrun.errors import EnvironmentProblem, IlcrunError
 
@@ -84,6 +90,9 @@ SYNC_MODES = ("iteration", "end", "none")
 #: committed by a thread while the next iteration runs; smaller ones cost less to write than
 #: handing them over (measured: 500-sample iterations ran slower with the thread).
 BACKGROUND_MIN_BYTES = 1 << 20
+#: Read-only arrays of at least this size that repeat at the same place of the last iteration
+#: file are stored once per run (the files after it link to it), see :meth:`RunWriter.write_iteration`.
+LINK_MIN_BYTES = 64 << 10
 #: While a run goes on, its index is rewritten at most this often (seconds).
 INDEX_INTERVAL_S = 1.0
 FORMAT_VERSION = 1
@@ -270,6 +279,9 @@ class RunWriter:
         self._images = ImageWriter()          # iteration files of one layout, from a byte image
         self._committer = None                # the thread that commits iteration files (sync end, none)
         self._pending = None                  # (future, iteration, path) of the commit in progress
+        #: dataset path -> (array, file name): the read-only arrays of the last iteration file and
+        #: the file of this run that stores each (see :func:`ilcrun._arrays.frozen`, :meth:`write_iteration`)
+        self._stored: dict = {}
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
@@ -359,17 +371,34 @@ class RunWriter:
         units = dict(UNITS)
         if self.meta.get("sensor_units"):
             units.update({k: self.meta["sensor_units"] for k in ("r", "y", "e")})
+        self.wait()      # the previous iteration's file first: one commit in progress at most, in order
+        name = f"{_iter_name(i)}.h5"
+        stored, self._stored = self._stored, {}
+
+        def add(path, v, dtype=None):
+            # An array the run holds read-only and passed again at the same place (the same
+            # object: t, r, r_um while the reference stays, a drive profile's angles) is stored
+            # once per run; later files link to the file that has it.
+            a = np.asarray(v, dtype=dtype)
+            if a.nbytes < LINK_MIN_BYTES or not frozen(a):
+                plan.dataset(path, a)
+                return
+            prev = stored.get(path)
+            where = prev[1] if prev is not None and prev[0] is a else None
+            plan.dataset(path, a, external=None if where is None else (where, "/" + path))
+            self._stored[path] = (a, where or name)
+
         plan = Plan()
         for k, v in arrays.items():
-            plan.dataset(k, v, dtype=float)
+            add(k, v, float)
         if state is not None:
             plan.groups.append("state")
             for k, v in state.items():
-                plan.dataset(f"state/{k}", np.asarray(v))
+                add(f"state/{k}", v)
         if channels:
             plan.groups.append("channels")
             for k, v in channels.items():
-                plan.dataset(f"channels/{k}", np.asarray(v))
+                add(f"channels/{k}", v)
         for k in arrays:
             plan.attr(k, "units", units.get(k, ""))
         plan.attr("", "iteration", i)
@@ -383,9 +412,12 @@ class RunWriter:
         def commit():
             _atomic_write(final, lambda tmp: self._images.write(tmp, plan), sync=sync)
 
-        self.wait()      # the previous iteration's file first: one commit in progress at most, in order
         if sync or sum(a.nbytes for _, a in plan.datasets) < BACKGROUND_MIN_BYTES:
-            commit()
+            try:
+                commit()
+            except BaseException:
+                self._stored = {}   # nothing may link to the file that is not there
+                raise
         else:
             # Committed by a thread while the next iteration runs: the file's data are copied
             # into the page cache there (the GIL is released while writev and h5py write).
@@ -416,6 +448,7 @@ class RunWriter:
             if isinstance(exc, KeyboardInterrupt):
                 raise               # still being committed: the next wait() finds it
             self._pending = None
+            self._stored = {}       # nothing may link to the file that is not there
             self.rows = [r for r in self.rows if r["iteration"] != i]
             self._unsynced = [p for p in self._unsynced if p != final]
             raise

@@ -118,3 +118,89 @@ def test_fast_attributes_match_h5py(tmp_path):
             va, vb = a.attrs[k], b.attrs[k]
             assert type(va) is type(vb), k
             np.testing.assert_array_equal(va, vb)
+
+
+# -- arrays stored once per run -------------------------------------------------------------------
+
+def _link(path, name):
+    with h5py.File(path) as f:
+        link = f.get(name, getlink=True)
+    return (link.filename, link.path) if isinstance(link, h5py.ExternalLink) else None
+
+
+def test_read_only_arrays_that_repeat_are_stored_once_per_run(tmp_path):
+    """t, r and r_um (read-only, shared by the iterations of one reference) are stored by the
+    first iteration of each reference and linked from the others; u, y and e always have their
+    own. Read through the index, through plain h5py and through open_run, nothing differs."""
+    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",
+                      ["trajectory.cycles=100", "iterations=4", "schedule=[{iteration: 2, scale: 0.5}]"])
+    res = run_experiment(cfg, tmp_path / "r.h5")
+    d = tmp_path / "r.h5.d"
+    assert [_link(d / "00001.h5", k) for k in ("t", "r", "r_um")] == [("00000.h5", "/t"), ("00000.h5", "/r"),
+                                                                       ("00000.h5", "/r_um")]
+    assert all(_link(d / "00002.h5", k) is None for k in ("t", "r", "r_um"))   # a new reference
+    assert _link(d / "00003.h5", "r") == ("00002.h5", "/r") and _link(d / "00004.h5", "t") == ("00002.h5", "/t")
+    for i in range(5):
+        assert all(_link(d / f"{i:05d}.h5", k) is None for k in ("u", "u_ff", "y", "e"))
+    run = open_run(res.path)
+    its = list(run.iterations)
+    assert its[0].t.size == 10_000 and all(np.array_equal(it.t, its[0].t) for it in its)
+    assert np.array_equal(its[1].r, its[0].r) and np.array_equal(its[4].r, its[2].r)
+    assert np.allclose(its[2].r_um, 0.5 * its[0].r_um)
+    for i, it in enumerate(its):
+        assert np.array_equal(it.e, it.r - it.y)
+    with h5py.File(res.path) as f:
+        for i in range(5):
+            g = f[f"iterations/{i:05d}"]
+            assert g["t"].attrs["units"] == "s" and g["r_um"].attrs["units"] == "um"
+            assert np.array_equal(g["r"][:], its[i].r)
+    with h5py.File(d / "00004.h5") as f:                      # an iteration file opened on its own
+        assert np.array_equal(f["r"][:], its[2].r)
+    sizes = [(d / f"{i:05d}.h5").stat().st_size for i in range(5)]
+    assert sizes[1] < sizes[2] - 3 * 70_000 and sizes[3] < sizes[2] - 3 * 70_000   # 80 kB per array
+
+
+def test_only_read_only_arrays_are_linked(tmp_path):
+    """The same array object passed again is linked only when nothing can have changed it since:
+    it and the arrays it views are read-only. A writable one, or a read-only view of a writable
+    array, is stored again (a driver may fill the same buffer every trial)."""
+    from ilcrun.store import RunWriter
+
+    w = RunWriter.create(tmp_path / "x.h5", {"name": "x"}, "a: 1\n", "b: 2\n", sync="none")
+    frozen = np.arange(20_000.0)
+    frozen.flags.writeable = False
+    buffer = np.arange(20_000.0)
+    base = np.arange(40_000.0)
+    view = base[:20_000]
+    view.flags.writeable = False
+    small = np.arange(100.0)
+    small.flags.writeable = False
+    for i in range(3):
+        buffer[:] = i                                          # refilled in place, as a DAQ buffer
+        w.write_iteration(i, {"t": frozen, "y": buffer, "e": view, "r": small}, {"rms_v": 1.0}, {"u_ff": frozen})
+    w.write_index("completed", ended=True)
+    w.close()
+    d = tmp_path / "x.h5.d"
+    assert _link(d / "00002.h5", "t") == ("00000.h5", "/t")
+    assert _link(d / "00002.h5", "state/u_ff") == ("00000.h5", "/state/u_ff")
+    assert all(_link(d / "00002.h5", k) is None for k in ("y", "e", "r"))
+    with h5py.File(tmp_path / "x.h5") as f:
+        assert [f[f"iterations/{i:05d}/y"][0] for i in range(3)] == [0.0, 1.0, 2.0]
+
+
+def test_a_resumed_long_record_run_equals_the_uninterrupted_one(tmp_path):
+    from ilcrun.runner import resume_experiment
+
+    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml", ["trajectory.cycles=100", "iterations=4"])
+    full = open_run(run_experiment(cfg, tmp_path / "full.h5").path)
+    part = run_experiment(cfg, tmp_path / "part.h5").path
+    for i in (4, 3):
+        os.remove(tmp_path / "part.h5.d" / f"{i:05d}.h5")
+    with h5py.File(part, "a") as f:
+        f.attrs["status"] = "aborted"
+    resume_experiment(part)
+    res = open_run(part)
+    assert np.array_equal(full.summary["rms_v"], res.summary["rms_v"])
+    for a, b in zip(full.iterations, res.iterations):
+        for k in ("t", "r", "r_um", "u", "u_ff", "y", "e"):
+            assert np.array_equal(getattr(a, k), getattr(b, k)), k

@@ -95,6 +95,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilcrun._arrays import freeze
 from ilcrun._jit import compiled
 
 TWO_PI = 2.0 * np.pi
@@ -479,11 +480,6 @@ class RecordCache:
         return value
 
 
-def _read_only(x):
-    x.flags.writeable = False
-    return x
-
-
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
@@ -591,12 +587,12 @@ class PiezoStepper:
             m = self._by_direction(self.slip_modulation, a, sign)
             d = self._by_direction(self.tilt_disturbance, a, sign)
         gain = self.params.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
-        return _read_only(gain), _read_only(d)
+        return freeze(gain), freeze(d)
 
     def standard_waveforms(self, alpha):
         """:func:`standard_waveforms` of ``alpha`` (read-only arrays), kept for the last two records."""
         a = np.asarray(alpha, dtype=float)
-        compute = lambda: {c: _read_only(w) for c, w in standard_waveforms(a, self.params).items()}  # noqa: E731
+        compute = lambda: {c: freeze(w) for c, w in standard_waveforms(a, self.params).items()}  # noqa: E731
         return dict(self._waveform_cache.get((a,), compute))
 
     # -- the experiment ---------------------------------------------------------

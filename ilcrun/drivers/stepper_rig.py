@@ -155,8 +155,10 @@ class StepperRig(Driver):
         limited = np.zeros(alpha.size, dtype=bool)
         for c in CHANNELS:
             lo, hi = self.profile["limits_v"]["clamp" if c.startswith("clamp") else "shear"]
-            limited |= (v[c] < lo) | (v[c] > hi)
-            v[c] = np.clip(v[c], lo, hi)
+            over = (v[c] < lo) | (v[c] > hi)
+            if over.any():      # else the channel is recorded as it is (a standard waveform: stored once)
+                limited |= over
+                v[c] = np.clip(v[c], lo, hi)
         rng = rng if rng is not None else np.random.default_rng(0)
         y_m = self.stepper.simulate(v, alpha, drive_hz, rng)
         y = np.round(y_m / self.resolution_m)
