@@ -25,3 +25,20 @@ def frozen(a) -> bool:
             return isinstance(a, bytes)
         a = a.base
     return True
+
+
+def bits(a: np.ndarray) -> np.ndarray:
+    """The array's elements as unsigned integers of the same size (so -0.0 != 0.0 and NaN == NaN)."""
+    return a.reshape(-1).view(f"u{a.dtype.itemsize}") if a.dtype.itemsize in (1, 2, 4, 8) else a.reshape(-1)
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether ``a`` and ``b`` hold the same elements bit for bit (dtype and shape included);
+    three samples first, so two different records are told apart without a pass over them."""
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    va, vb = bits(a), bits(b)
+    n = va.size
+    if n and (va[0] != vb[0] or va[n // 2] != vb[n // 2] or va[-1] != vb[-1]):
+        return False
+    return bool(np.array_equal(va, vb))

@@ -44,6 +44,8 @@ from collections import OrderedDict
 
 import numpy as np
 
+from ilcrun._arrays import bits, same_bits
+
 _NUMERIC = "iuf"
 _F8 = struct.Struct("<d")   # a Python float as an HDF5 little-endian double
 #: Arrays of at least this size are stored once when they repeat an earlier array of the
@@ -104,7 +106,7 @@ class Plan:
                     pattern.append(("external",) + self.external[d])
                     continue
                 if a.nbytes >= COMPACT_MIN_BYTES:
-                    same = next((j for j in stored if _same(a, self.datasets[j][1])
+                    same = next((j for j in stored if same_bits(a, self.datasets[j][1])
                                  and self._attrs_of(self.datasets[j][0]) == self._attrs_of(path)), None)
                     if same is not None:
                         kind = ("link", same)
@@ -191,26 +193,11 @@ class Plan:
         return [(name, v) for obj, name, v in self.attrs if obj == path]
 
 
-def _bits(a: np.ndarray) -> np.ndarray:
-    """The array's elements as unsigned integers of the same size (so -0.0 != 0.0 and NaN == NaN)."""
-    return a.reshape(-1).view(f"u{a.dtype.itemsize}") if a.dtype.itemsize in (1, 2, 4, 8) else a.reshape(-1)
-
-
 def _constant(a: np.ndarray) -> bool:
-    v = _bits(a)
+    v = bits(a)
     if v.size < 2 or v[-1] != v[0] or v[v.size // 2] != v[0] or v[1] != v[0]:
         return False        # the usual answer, without a pass over the array
     return bool(np.all(v == v[0]))
-
-
-def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    if a.dtype != b.dtype or a.shape != b.shape:
-        return False
-    va, vb = _bits(a), _bits(b)
-    n = va.size
-    if n and (va[0] != vb[0] or va[n // 2] != vb[n // 2] or va[-1] != vb[-1]):
-        return False
-    return bool(np.array_equal(va, vb))
 
 
 def _attr_array(v):

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilcrun._arrays import frozen, same_bits
 from ilcrun._linalg import upper_triangular_inverse
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
@@ -204,7 +205,8 @@ class StepFactors:
 
     def __init__(self, basis, alpha, windows, max_condition: float = 2e6, where: str | None = None):
         self.basis = basis
-        self.alpha = np.array(alpha, dtype=float)
+        a = np.asarray(alpha, dtype=float)
+        self.alpha = a if frozen(a) else a.copy()     # a task's angles are read-only: kept as they are
         self.max_condition = float(max_condition)
         m = basis.n_basis
         k_all = len(windows)
@@ -243,7 +245,7 @@ class StepFactors:
     def matches(self, alpha) -> bool:
         """Whether ``alpha`` is, sample for sample, the record these factors belong to."""
         a = np.asarray(alpha)
-        return a.shape == self.alpha.shape and np.array_equal(a, self.alpha)
+        return a is self.alpha or same_bits(a, self.alpha)
 
 
 def _weight_value(w, a):

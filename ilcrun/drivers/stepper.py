@@ -95,7 +95,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilcrun._arrays import freeze
+from ilcrun._arrays import freeze, frozen, same_bits
 from ilcrun._jit import compiled
 
 TWO_PI = 2.0 * np.pi
@@ -458,6 +458,12 @@ def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
 mover_position_jit = compiled(mover_position_kernel, aot=[("b1[::1]", "b1[::1]") + ("f8[::1]",) * 5])
 
 
+def _broadcast(x, shape):
+    """``x`` as floats of ``shape``: the array itself when it has that shape (so caches find it again)."""
+    x = np.asarray(x, dtype=float)
+    return x if x.shape == shape else np.broadcast_to(x, shape)
+
+
 class RecordCache:
     """Values computed from an angle record alone, kept for the last ``size`` records.
 
@@ -471,12 +477,16 @@ class RecordCache:
         self._items: list = []      # (key arrays, value), newest first
 
     def get(self, keys, compute):
-        """The value kept for the arrays ``keys``, else ``compute()`` (then kept)."""
+        """The value kept for the arrays ``keys``, else ``compute()`` (then kept).
+
+        A read-only key (:func:`ilcrun._arrays.frozen`, as a task's angles are) is kept as it
+        is and found again by identity; others are kept as copies and compared bit for bit.
+        """
         for kept, value in self._items:
-            if all(k.shape == a.shape and np.array_equal(k, a) for k, a in zip(kept, keys)):
+            if all(k is a or same_bits(k, a) for k, a in zip(kept, keys)):
                 return value
         value = compute()
-        self._items = [(tuple(np.array(a) for a in keys), value)] + self._items[:self.size - 1]
+        self._items = [(tuple(a if frozen(a) else np.array(a) for a in keys), value)] + self._items[:self.size - 1]
         return value
 
 
@@ -574,7 +584,7 @@ class PiezoStepper:
         repeats a record sample for sample (the same drive profile).
         """
         a = np.asarray(alpha, dtype=float)
-        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
+        f = _broadcast(drive_hz, a.shape)
         return self._angle_cache.get((a, f), lambda: self._angle_terms(a, f))
 
     def _angle_terms(self, a, f):
@@ -606,7 +616,7 @@ class PiezoStepper:
         """
         p = self.params
         a = np.asarray(alpha, dtype=float)
-        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
+        f = _broadcast(drive_hz, a.shape)
         missing = [c for c in CHANNELS if c not in voltages]
         if missing:
             raise ValueError(f"missing voltage channels {missing}")
