@@ -42,3 +42,13 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
     if n and (va[0] != vb[0] or va[n // 2] != vb[n // 2] or va[-1] != vb[-1]):
         return False
     return bool(np.array_equal(va, vb))
+
+
+def shared(x: np.ndarray, pool: list) -> np.ndarray:
+    """The array of ``pool`` equal to ``x`` bit for bit, else ``x`` frozen and added to ``pool``:
+    equal values computed twice (the sample times of two references) become one object."""
+    for y in pool:
+        if same_bits(x, y):
+            return y
+    pool.append(freeze(x))
+    return x

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun._arrays import freeze
+from ilcrun._arrays import freeze, shared
 from ilcrun.config.schema import Field, ListOf, Section, Tagged
 from ilcrun.controllers.base import Task
 from ilcrun.controllers.waveform_enhancement import step_windows, tracking_error
@@ -144,6 +144,7 @@ class DriveSchedule:
         self.fs = rig.fs_hz
         self.per = self.d.get("iterations_per_frequency") or self.d.get("iterations_per_profile") or 1
         self._cache: dict = {}
+        self._times: list = []
 
     @property
     def walking(self) -> bool:
@@ -181,8 +182,9 @@ class DriveSchedule:
             for _, rel, _ in windows:
                 freeze(rel)
             # read-only: every iteration of this profile shares them (a run stores them once)
-            t, alpha, f, r_um, r = (freeze(np.array(x, dtype=float)) for x in
-                                    (t, alpha, f, r_um, self.rig.um_to_sensor(r_um)))
+            t = shared(np.array(t, dtype=float), self._times)    # profiles of one length: one t
+            alpha, f, r_um, r = (freeze(np.array(x, dtype=float)) for x in
+                                 (alpha, f, r_um, self.rig.um_to_sensor(r_um)))
             extras = {"alpha": alpha, "drive_hz": f, "experiment": self.d["experiment"],
                       "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows}
             self._cache[rid] = (t, r_um, r, extras)

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from ilcrun import trajectories
-from ilcrun._arrays import freeze
+from ilcrun._arrays import freeze, shared
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
@@ -39,6 +39,7 @@ class Schedule:
         self.rig = rig
         self.fs = rig.fs_hz
         self._cache: dict = {}
+        self._times: list = []
 
     def reference_id(self, i: int) -> int:
         rid = 0
@@ -73,9 +74,11 @@ class Schedule:
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
             r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
-            # read-only: every iteration of this reference shares them (a run stores them once)
-            self._cache[rid] = tuple(freeze(np.array(x, dtype=float)) for x in
-                                     (t, r_um, self.rig.um_to_sensor(r_um)))
+            # read-only: every iteration of this reference shares them (a run stores them once),
+            # and references of one length share their sample times
+            r = self.rig.um_to_sensor(r_um)
+            t = shared(np.array(t, dtype=float), self._times)
+            self._cache[rid] = (t,) + tuple(freeze(np.array(x, dtype=float)) for x in (r_um, r))
         t, r_um, r = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
 

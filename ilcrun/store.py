@@ -21,7 +21,7 @@ a small index file plus one HDF5 file per iteration in ``NAME.h5.d/``::
       state/                        the learning law's state for the next iteration
       channels/                     extra per-channel records of multi-channel drivers
 
-    A large array the run holds read-only and records again unchanged (``t``, ``r``,
+    A large array the run holds read-only and records again unchanged (``t``; ``r``,
     ``r_um`` while the reference stays the same; a drive profile's angles) is stored by
     the first iteration file that has it; the later ones hold an external link to it
     (``00000.h5``, in the same folder), which h5py follows like a dataset.

@@ -138,8 +138,9 @@ def test_read_only_arrays_that_repeat_are_stored_once_per_run(tmp_path):
     d = tmp_path / "r.h5.d"
     assert [_link(d / "00001.h5", k) for k in ("t", "r", "r_um")] == [("00000.h5", "/t"), ("00000.h5", "/r"),
                                                                        ("00000.h5", "/r_um")]
-    assert all(_link(d / "00002.h5", k) is None for k in ("t", "r", "r_um"))   # a new reference
-    assert _link(d / "00003.h5", "r") == ("00002.h5", "/r") and _link(d / "00004.h5", "t") == ("00002.h5", "/t")
+    assert _link(d / "00002.h5", "r") is None and _link(d / "00002.h5", "r_um") is None   # a new reference
+    assert _link(d / "00002.h5", "t") == ("00000.h5", "/t")              # of the same length: the same t
+    assert _link(d / "00003.h5", "r") == ("00002.h5", "/r") and _link(d / "00004.h5", "t") == ("00000.h5", "/t")
     for i in range(5):
         assert all(_link(d / f"{i:05d}.h5", k) is None for k in ("u", "u_ff", "y", "e"))
     run = open_run(res.path)
@@ -157,7 +158,7 @@ def test_read_only_arrays_that_repeat_are_stored_once_per_run(tmp_path):
     with h5py.File(d / "00004.h5") as f:                      # an iteration file opened on its own
         assert np.array_equal(f["r"][:], its[2].r)
     sizes = [(d / f"{i:05d}.h5").stat().st_size for i in range(5)]
-    assert sizes[1] < sizes[2] - 3 * 70_000 and sizes[3] < sizes[2] - 3 * 70_000   # 80 kB per array
+    assert sizes[1] < sizes[2] - 2 * 70_000 and sizes[3] < sizes[2] - 2 * 70_000   # r, r_um: 80 kB each
 
 
 def test_only_read_only_arrays_are_linked(tmp_path):
