@@ -229,3 +229,30 @@ def test_compiled_mover_position_equals_the_numpy_form(kernel_path):
     assert kernel_path == "jit" or mover_position_jit.aot_function(c1, c2, dh1, dh2, gain, d, np.empty(n))
     got = mover_position_jit.impl(c1, c2, dh1, dh2, gain, d, np.empty(n))
     assert np.array_equal(py, ref) and np.array_equal(got, ref)
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_compiled_trial_equals_the_separate_pieces(kernel_path, monkeypatch, direction):
+    from ilcrun.drivers.stepper import shear_position_jit
+
+    st = PiezoStepper()
+    n = 6000
+    alpha = direction * np.arange(n) * (TWO_PI * 9.0 / 1e4)
+    rng = np.random.default_rng(8)
+    v = experiment_voltages(alpha, "walking", (40.0 * rng.normal(size=n), 120.0 * np.sin(alpha)), st.params)
+    v["clamp1"] = v["clamp1"] * 1.8 + rng.normal(0.0, 4.0, n)      # past the amplifier limits, noisy relays
+    assert np.abs(v["shear2"]).max() > 250.0 and np.abs(v["clamp1"]).max() > 250.0
+    f = np.full(n, direction * 9.0)
+    args = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(4), np.zeros(4), np.zeros(3), np.zeros(3),
+            0.5, np.zeros((2, 3)), np.zeros(n), np.zeros(n), np.empty(n))
+    assert kernel_path == "jit" or shear_position_jit.aot_function(*args) is not None
+    monkeypatch.setenv("ILCRUN_JIT", "always")
+    got = st.simulate(v, alpha, f, np.random.default_rng(1))
+    monkeypatch.setenv("ILCRUN_JIT", "never")
+    ref = PiezoStepper().simulate(v, alpha, f, np.random.default_rng(1))
+    assert np.array_equal(got, ref)
+    plain = PiezoStepper(StepperParams(hyst_radii_v=(), hyst_weights=()))
+    monkeypatch.setenv("ILCRUN_JIT", "always")
+    got = plain.simulate(v, alpha, f, np.random.default_rng(2))
+    monkeypatch.setenv("ILCRUN_JIT", "never")
+    assert np.array_equal(got, PiezoStepper(plain.params).simulate(v, alpha, f, np.random.default_rng(2)))

@@ -82,8 +82,10 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     if local and jobs is not None and jobs > 1:
         start_workers_early()       # its preload overlaps loading and expanding the spec
     mark("workers starting")
+    from ilcrun._memory import keep_freed_memory
     from ilcrun.sweep import expand, load_sweep, run_sweep
 
+    keep_freed_memory()             # for points run in this process (ilcrun._memory)
     mark("imports done")
     sw = load_sweep(spec)
     mark("spec loaded")

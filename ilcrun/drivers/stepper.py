@@ -458,6 +458,74 @@ def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
 mover_position_jit = compiled(mover_position_kernel, aot=[("b1[::1]", "b1[::1]") + ("f8[::1]",) * 5])
 
 
+def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii, weights, w0, p0, gain, d, out):
+    """The mover position of :meth:`PiezoStepper.simulate` in one pass over the samples.
+
+    Per sample ``n``, the operations of the separate pieces in the same order: the amplifier
+    limits (``limits = (shear low, shear high, clamp low, clamp high)`` [V], ``min(max(v,
+    low), high)`` as ``np.clip``), the contact relays of both clamps (``relays = (sitoff 1,
+    liftoff 1, sitoff 2, liftoff 2)`` [V], :func:`contact_relay_kernel`), the play
+    operators of both shears (``p0``: (2, R) states before sample 0,
+    :func:`play_operator_kernel`), the Prandtl-Ishlinskii output ``h = w0 s + w_1 p_1 +
+    ... + w_R p_R`` (added term after term) and its increment ``h_n - h_{n-1}`` (``h_{-1}``
+    the first limited voltage, as ``np.diff(h, prepend=s[0])``), then
+    :func:`mover_position_kernel`. So it gives the numbers of those pieces bit for bit
+    (tested); it only keeps no intermediate records. Compiled by :data:`shear_position_jit`.
+    """
+    n_r = radii.size
+    p1 = np.empty(n_r)
+    p2 = np.empty(n_r)
+    for j in range(n_r):
+        p1[j] = p0[0, j]
+        p2[j] = p0[1, j]
+    s_lo, s_hi, c_lo, c_hi = limits[0], limits[1], limits[2], limits[3]
+    on1, off1, on2, off2 = relays[0], relays[1], relays[2], relays[3]
+    st1 = min(max(clamp1[0], c_lo), c_hi) > off1
+    st2 = min(max(clamp2[0], c_lo), c_hi) > off2
+    h1_prev = min(max(shear1[0], s_lo), s_hi)
+    h2_prev = min(max(shear2[0], s_lo), s_hi)
+    acc = 0.0
+    d0 = d[0]
+    for i in range(shear1.size):
+        v = min(max(clamp1[i], c_lo), c_hi)
+        if v <= off1:
+            st1 = False
+        elif v >= on1:
+            st1 = True
+        v = min(max(clamp2[i], c_lo), c_hi)
+        if v <= off2:
+            st2 = False
+        elif v >= on2:
+            st2 = True
+        s1 = min(max(shear1[i], s_lo), s_hi)
+        s2 = min(max(shear2[i], s_lo), s_hi)
+        h1 = w0 * s1
+        h2 = w0 * s2
+        for j in range(n_r):
+            rj = radii[j]
+            p1[j] = min(max(p1[j], s1 - rj), s1 + rj)
+            p2[j] = min(max(p2[j], s2 - rj), s2 + rj)
+            h1 += weights[j] * p1[j]
+            h2 += weights[j] * p2[j]
+        dh1 = h1 - h1_prev
+        dh2 = h2 - h2_prev
+        h1_prev = h1
+        h2_prev = h2
+        f1 = 1.0 if st1 else 0.0
+        f2 = 1.0 if st2 else 0.0
+        n_on = f1 + f2
+        w1 = f1 / n_on if n_on > 0 else 0.0
+        w2 = f2 / n_on if n_on > 0 else 0.0
+        x = gain[i] * (w1 * dh1 + w2 * dh2)
+        acc = x if i == 0 else acc + x
+        out[i] = (acc + d[i]) - d0
+    return out
+
+
+shear_position_jit = compiled(shear_position_kernel,
+                              aot=[("f8[::1]",) * 7 + ("f8[::1]", "f8", "f8[:, ::1]", "f8[::1]", "f8[::1]", "f8[::1]")])
+
+
 def _broadcast(x, shape):
     """``x`` as floats of ``shape``: the array itself when it has that shape (so caches find it again)."""
     x = np.asarray(x, dtype=float)
@@ -565,7 +633,10 @@ class PiezoStepper:
         w = np.asarray(p.hyst_weights, float)
         p0 = s[0] - np.sign(direction or 1) * r
         play = play_operator(s, r, p0)
-        return p.hyst_w0 * s + w @ play
+        h = p.hyst_w0 * s
+        for wi, pi in zip(w, play):     # one term after the other, as the compiled trial adds them
+            h += wi * pi
+        return h
 
     @staticmethod
     def _by_direction(fn, a, sign):
@@ -606,6 +677,21 @@ class PiezoStepper:
         return dict(self._waveform_cache.get((a,), compute))
 
     # -- the experiment ---------------------------------------------------------
+    def _position_compiled(self, v, direction: int, gain, d):
+        """The mover position of :meth:`simulate` by :func:`shear_position_kernel` (long records)."""
+        p = self.params
+        f8 = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
+        if p.hyst_radii_v:
+            r, w, w0 = f8(p.hyst_radii_v), f8(p.hyst_weights), float(p.hyst_w0)
+        else:                   # no hysteresis: h = s (w0 = 1 is exact)
+            r, w, w0 = np.zeros(0), np.zeros(0), 1.0
+        s0 = [min(max(float(v[c][0]), p.shear_limit_v[0]), p.shear_limit_v[1]) for c in ("shear1", "shear2")]
+        p0 = np.array([[s - np.sign(direction or 1) * ri for ri in r] for s in s0]).reshape(2, r.size)
+        limits = f8(tuple(p.shear_limit_v) + tuple(p.clamp_limit_v))
+        relays = f8((p.sitoff_v[0], p.liftoff_v[0], p.sitoff_v[1], p.liftoff_v[1]))
+        return shear_position_jit.impl(f8(v["shear1"]), f8(v["shear2"]), f8(v["clamp1"]), f8(v["clamp2"]),
+                                       limits, relays, r, w, w0, p0, f8(gain), f8(d), np.empty(gain.size))
+
     def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):
         """Mover position [m] at the encoder samples of one experiment.
 
@@ -621,18 +707,20 @@ class PiezoStepper:
         if missing:
             raise ValueError(f"missing voltage channels {missing}")
         v = {c: np.broadcast_to(np.asarray(voltages[c], dtype=float), a.shape) for c in CHANNELS}
-        for c in ("shear1", "shear2"):
-            v[c] = np.clip(v[c], *p.shear_limit_v)
-        for c in ("clamp1", "clamp2"):
-            v[c] = np.clip(v[c], *p.clamp_limit_v)
         direction = 1 if np.mean(f) >= 0 else -1
-
-        c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
-        c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
-        dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
-        dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
         gain, d = self.angle_terms(a, f)
-        y = mover_position(c1, c2, dh1, dh2, gain, d)
+        if a.ndim == 1 and a.size and not shear_position_jit.wants_python(a.size):
+            y = self._position_compiled(v, direction, gain, d)
+        else:
+            for c in ("shear1", "shear2"):
+                v[c] = np.clip(v[c], *p.shear_limit_v)
+            for c in ("clamp1", "clamp2"):
+                v[c] = np.clip(v[c], *p.clamp_limit_v)
+            c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
+            c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
+            dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
+            dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
+            y = mover_position(c1, c2, dh1, dh2, gain, d)
         if p.noise_nm > 0:
             y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
         if p.encoder_resolution_nm > 0:

@@ -36,9 +36,11 @@ def _worker_init():
     # Ctrl-C belongs to the sweep: an idle worker ignores it; a running point handles it
     # itself (run_experiment finishes the iteration and records 'aborted').
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from ilcrun._memory import keep_freed_memory
     from ilcrun.sweep._workers import one_blas_thread
 
     one_blas_thread()   # in time for spawned workers; forked ones have numpy loaded already
+    keep_freed_memory()
 
 
 def run_point(task: dict) -> dict:

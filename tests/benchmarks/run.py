@@ -36,6 +36,9 @@ sys.path.insert(0, str(ROOT))
 from ilcrun._blas import one_blas_thread  # noqa: E402
 
 one_blas_thread()  # as the ilcrun command does (before numpy loads its BLAS)
+from ilcrun._memory import keep_freed_memory  # noqa: E402
+
+keep_freed_memory()  # as the ilcrun command does for experiments and sweeps
 
 import numpy as np  # noqa: E402
 
