@@ -7,8 +7,10 @@ kernel made by :func:`ilcrun._jit.compiled` with ``aot=`` argument types, named 
 of the building machine's particular CPU, so a wheel built here runs on any machine
 of the family), needs neither numba nor a compiler at run time, and imports in about
 a millisecond where importing numba and loading its cached kernels takes half a
-second. Calls whose arguments do not fit a variant, and installs without the module,
-use numba's JIT as before (:mod:`ilcrun._jit`).
+second. Like the JIT's (``nogil``), each compiled call releases the GIL while it runs,
+so a kernel in one thread (the run-file writer, a threaded Dask worker) lets the
+others go on. Calls whose arguments do not fit a variant, and installs without the
+module, use numba's JIT as before (:mod:`ilcrun._jit`).
 
 Only numpy, numba and the kernel modules (which need numpy alone) are imported here:
 a package build has no other dependency installed.
@@ -80,6 +82,7 @@ def compile_kernels(output_dir: str, output_file: str | None = None) -> str:
     def compile_extra(typingctx, targetctx, func, args, return_type, flags, *a, **kw):
         flags = flags.copy()
         flags.error_model = models.get(func, flags.error_model)
+        flags.release_gil = True    # as the JIT's nogil: a kernel lets other threads run meanwhile
         applied.append(func)
         return real(typingctx, targetctx, func, args, return_type, flags, *a, **kw)
 
