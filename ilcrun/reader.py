@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilcrun._h5read import open_read
 from ilcrun.errors import RunFileError
 from ilcrun.store import FORMAT, FORMAT_VERSION, SUMMARY_KEYS, iteration_dir, writer_alive
 
@@ -93,7 +94,6 @@ class Run:
         return str(self.attrs.get("name", self.path.stem))
 
     def _read_iteration(self, i: int) -> Iteration:
-        import h5py
 
         from ilcrun.store import read_state
 
@@ -101,7 +101,7 @@ class Run:
         if not p.is_file():
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} is missing")
         try:
-            with h5py.File(p, "r", locking=False) as f:
+            with open_read(p) as f:
                 arr = {k: f[k][:] for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")}
                 metrics = {k: _py(v) for k, v in f.attrs.items()}
                 state = read_state(f["state"]) if "state" in f else {}
@@ -201,7 +201,6 @@ def open_run(path) -> Run:
     ``.rig``, ``.attrs``, ``.summary`` (arrays over iterations) and
     ``.iterations[i]`` (an :class:`Iteration` with its arrays and metrics).
     """
-    import h5py
 
     path = Path(path)
     if not path.exists():
@@ -212,7 +211,7 @@ def open_run(path) -> Run:
     if path.is_dir():
         raise RunFileError(f"{path} is a folder, not a run file")
     try:
-        with h5py.File(path, "r", locking=False) as f:
+        with open_read(path) as f:
             attrs = {k: _py(v) for k, v in f.attrs.items()}
             if attrs.get("format") != FORMAT:
                 raise RunFileError(f"{path} is an HDF5 file but not an ilcrun run (no format='{FORMAT}' attribute)")
@@ -241,14 +240,13 @@ def open_run(path) -> Run:
 
 def _add_unlisted_iterations(path: Path, summary: dict) -> dict:
     """A live or killed run's index may lag its folder: add the committed iteration files beyond it."""
-    import h5py
 
     n = len(summary["iteration"])
     rows = []
     d = iteration_dir(path)
     while (d / f"{n + len(rows):05d}.h5").exists():
         try:
-            with h5py.File(d / f"{n + len(rows):05d}.h5", "r", locking=False) as f:
+            with open_read(d / f"{n + len(rows):05d}.h5") as f:
                 rows.append({k: _py(v) for k, v in f.attrs.items()})
         except Exception:      # damaged: reading that iteration will say so; stop here
             break

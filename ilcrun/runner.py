@@ -19,6 +19,7 @@ import yaml
 
 from ilcrun import trajectories
 from ilcrun._arrays import freeze, shared
+from ilcrun._h5read import open_read
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
@@ -290,7 +291,6 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
     index does not list it yet); the noise of iteration i comes from (seed, i).
     The run then continues exactly as an uninterrupted run would have.
     """
-    import h5py
 
     from ilcrun.config import resolve
     from ilcrun.reader import open_run
@@ -311,7 +311,7 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
     rows, state, outcome = [], None, ("running", "")
     try:
         for i in done:
-            with h5py.File(iteration_dir(path) / f"{i:05d}.h5", "r", locking=False) as f:
+            with open_read(iteration_dir(path) / f"{i:05d}.h5") as f:
                 rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
                 if i == done[-1]:
                     state = read_state(f["state"])

@@ -80,6 +80,7 @@ import numpy as np
 
 from ilcrun._arrays import frozen
 from ilcrun._h5image import ImageWriter, Plan
+from ilcrun._h5read import open_read
 from ilcrun.errors import EnvironmentProblem, IlcrunError
 
 FORMAT = "ilcrun-run"
@@ -562,7 +563,6 @@ def writer_alive(path) -> bool:
 
 def complete_iterations(path) -> list[int]:
     """Indices 0..k of the contiguous, readable iteration files of a run (for resume)."""
-    import h5py
 
     d = iteration_dir(path)
     out = []
@@ -572,7 +572,7 @@ def complete_iterations(path) -> list[int]:
         if not p.exists():
             break
         try:
-            with h5py.File(p, "r", locking=False) as f:
+            with open_read(p) as f:
                 if "e" not in f or "state" not in f:
                     break
         except OSError:

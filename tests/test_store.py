@@ -205,3 +205,19 @@ def test_a_resumed_long_record_run_equals_the_uninterrupted_one(tmp_path):
     for a, b in zip(full.iterations, res.iterations):
         for k in ("t", "r", "r_um", "u", "u_ff", "y", "e"):
             assert np.array_equal(getattr(a, k), getattr(b, k)), k
+
+
+def test_a_run_open_in_plain_h5py_reads_through_ilcrun(lee_runs):
+    """HDF5 refuses a second handle with other file locking; ilcrun takes the one the process has."""
+    import h5py
+
+    from ilcrun import open_run
+    from ilcrun.store import complete_iterations
+
+    path = lee_runs["lee2008-scilc-bsn"]
+    with h5py.File(path) as f:              # the user's handle: HDF5's default locking
+        peek = f["iterations/00003/e"][:]
+        run = open_run(path)
+        assert np.array_equal(run.iterations[3].e, peek)
+        assert len(run.summary["rms_pct"]) == len(f["summary/rms_pct"])
+        assert complete_iterations(path)[-1] == len(f["iterations"]) - 1
