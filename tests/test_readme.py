@@ -2,7 +2,10 @@
 
 Every fenced ``text`` block that starts with ``$ ilcrun ...`` is run and its output
 compared line by line (a README line ``...`` stands for any number of lines; the
-``wall s`` column of a sweep table is left out). Every ``python`` block runs. Every
+``wall s`` column of a sweep table is left out). Words and whole numbers must be the
+same; a decimal number may differ by up to 10 %: another CPU or numpy/scipy build
+changes the last bits of a long simulation, and on the piezo-stepper's 1 nm sensor a
+run's MAX error then lands one count apart (19 against 20 nm). Every ``python`` block runs. Every
 option the command table lists appears in that command's ``--help``.
 """
 
@@ -40,13 +43,31 @@ def workdir(tmp_path, monkeypatch):
     return tmp_path
 
 
+DECIMAL = re.compile(r"([-+]?(?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?\d+[eE][-+]?\d+)")
+REL_TOL = 0.10
+
+
+def _same_line(shown: str, got: str) -> bool:
+    """Equal text and whole numbers; decimal numbers within ``REL_TOL`` of each other."""
+    a, b = DECIMAL.split(shown.rstrip()), DECIMAL.split(got.rstrip())
+    if len(a) != len(b):
+        return False
+    for k, (x, y) in enumerate(zip(a, b)):
+        if k % 2 == 0:                                    # text between the decimals
+            if x != y:
+                return False
+        elif x != y and abs(float(x) - float(y)) > REL_TOL * max(abs(float(x)), abs(float(y))):
+            return False
+    return True
+
+
 def _matches(shown: list[str], got: list[str]) -> bool:
     """Whether ``got`` matches ``shown``, a README line '...' matching any number of lines."""
     if not shown:
         return not got
     if shown[0].strip() == "...":
         return any(_matches(shown[1:], got[k:]) for k in range(len(got) + 1))
-    return bool(got) and shown[0].rstrip() == got[0].rstrip() and _matches(shown[1:], got[1:])
+    return bool(got) and _same_line(shown[0], got[0]) and _matches(shown[1:], got[1:])
 
 
 def _without_wall_column(lines: list[str]) -> list[str]:
@@ -61,6 +82,15 @@ def _without_wall_column(lines: list[str]) -> list[str]:
             table = False
         out.append(ln.rstrip())
     return out
+
+
+def test_a_line_matches_within_the_decimal_tolerance_only():
+    shown = "MAX      initial 0.3020 um  final 0.0200 um (1.061 %)  best at iteration 14"
+    assert _same_line(shown, "MAX      initial 0.3020 um  final 0.0190 um (1.008 %)  best at iteration 14")
+    assert not _same_line(shown, "MAX      initial 0.3020 um  final 0.0170 um (1.008 %)  best at iteration 14")
+    assert not _same_line(shown, "MAX      initial 0.3020 um  final 0.0200 um (1.061 %)  best at iteration 15")
+    assert not _same_line(shown, "MAX      initial 0.3020 mm  final 0.0200 um (1.061 %)  best at iteration 14")
+    assert not _same_line("iterations 16 of 16", "iterations 16 of 16 extra")
 
 
 def test_every_example_command_is_checked():
