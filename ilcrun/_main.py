@@ -2,7 +2,9 @@
 
 It imports nothing but the standard library before it hands over to
 :func:`ilcrun.cli.main`, except for one case: ``ilcrun sweep ... --jobs N`` with
-``N > 1`` on this machine. There the worker processes' fork server is started
+``N > 1`` on this machine, when the workers come from a fork server (not on Linux,
+where they are forked from the sweep process; see :mod:`ilcrun.sweep._workers`).
+There the fork server is started
 first (:func:`ilcrun.sweep._workers.start_workers_early`), so that its imports
 run on another core while this process imports the command line and reads the
 spec: the fork server's start-up is the longest serial stretch of a parallel

@@ -320,7 +320,9 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         Called as ``hook(params)`` in the process that runs a point, before it runs (for tests
         of crash handling; it must be picklable).
     mp_context : str, optional
-        Start method of local worker processes: "forkserver" (default), "spawn" or "fork".
+        Start method of local worker processes: "fork", "forkserver" or "spawn". Default: fork
+        on Linux while the calling process runs a single thread, else forkserver
+        (:func:`ilcrun.sweep._workers.start_method`).
     """
     from ilcrun.sweep.spec import expand
 

@@ -2,7 +2,7 @@
 
 Not collected by pytest (no test_ prefix). Run from the repository root:
 
-    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods forkserver,spawn,fork] [--timeline]
+    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods default,forkserver,spawn,fork] [--timeline]
 
 Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
 so interpreter start-up, imports, worker start-up and the summary are all counted. The
@@ -172,7 +172,8 @@ def _children_cpu() -> float:
 
 def run(spec: Path, out: Path, jobs: int, method: str | None, timeline: Path | None = None) -> tuple[float, float]:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    if method:
+    env.pop("ILCRUN_SWEEP_START_METHOD", None)
+    if method and method != "default":
         env["ILCRUN_SWEEP_START_METHOD"] = method
     if timeline is not None:
         env["ILCRUN_TIMELINE"] = str(timeline)
@@ -219,7 +220,8 @@ def show_timeline(path: Path, w0: float, wall: float):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=2)
-    ap.add_argument("--methods", default="forkserver", help="start methods of the worker processes for --jobs 2")
+    ap.add_argument("--methods", default="default",
+                    help="start methods of the worker processes for --jobs 2 (default: the sweep's own choice)")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
     ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long, feng-c4")
     ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
