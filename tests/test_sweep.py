@@ -416,13 +416,19 @@ def test_workers_are_forked_from_the_sweep_process_by_default(tmp_path):
 def test_start_method_forks_only_a_single_threaded_process(monkeypatch):
     import threading
 
-    from ilcrun.sweep._workers import start_method
+    from ilcrun.sweep import _workers
 
     monkeypatch.delenv("ILCRUN_SWEEP_START_METHOD", raising=False)
-    assert start_method("spawn") == "spawn"
-    monkeypatch.setattr(threading, "active_count", lambda: 1)
-    assert start_method() == ("fork" if sys.platform.startswith("linux") else "forkserver")
-    monkeypatch.setattr(threading, "active_count", lambda: 3)
-    assert start_method() == "forkserver"
+    assert _workers.start_method("spawn") == "spawn"
+    release = threading.Event()
+    t = threading.Thread(target=release.wait)
+    t.start()
+    try:
+        assert _workers.thread_count() >= 2 and _workers.start_method() == "forkserver"
+    finally:
+        release.set()
+        t.join()
+    monkeypatch.setattr(_workers, "thread_count", lambda: 1)
+    assert _workers.start_method() == ("fork" if sys.platform.startswith("linux") else "forkserver")
     monkeypatch.setenv("ILCRUN_SWEEP_START_METHOD", "spawn")
-    assert start_method() == "spawn"
+    assert _workers.start_method() == "spawn"

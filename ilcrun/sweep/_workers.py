@@ -6,7 +6,7 @@ h5py and the kernels before the first point starts, on the core the sweep proces
 needs to read its spec (on a 2-core machine the first point of a 16-point sweep
 started about 0.1 s later through it, and the whole sweep ran 1.64x against 1.75x
 faster than with one job). Forking is safe only from a process with one thread, so
-when the sweep process runs other threads, and on other systems, the workers come
+when the sweep process runs other threads (Python's or native ones), and on other systems, the workers come
 from a fork server ("forkserver"), or are spawned where there is none.
 
 Kept apart from :mod:`ilcrun.sweep.execute` and light to import (no JSON, CSV or
@@ -24,18 +24,29 @@ PRELOAD = ["ilcrun.sweep._threads", "ilcrun.runner", "ilcrun.sweep.execute", "il
 from ilcrun._blas import BLAS_THREAD_VARIABLES, one_blas_thread  # noqa: F401  (workers' initializer)
 
 
+def thread_count() -> int:
+    """Threads of this process as the OS sees them (BLAS and other native threads included).
+
+    ``/proc/self/task`` on Linux; elsewhere the threads Python knows of.
+    """
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:
+        threading = sys.modules.get("threading")
+        return 1 if threading is None else threading.active_count()
+
+
 def start_method(method=None) -> str:
     """The start method asked for: ``method``, else ``ILCRUN_SWEEP_START_METHOD``, else the default.
 
-    The default is "fork" on Linux while this process runs a single thread, else
-    "forkserver". Cheap: imports nothing.
+    The default is "fork" on Linux while this process runs a single thread (native
+    threads such as a threaded BLAS's count: a thread holding a lock at the fork would
+    leave the lock held in the child), else "forkserver". Cheap: imports nothing.
     """
     method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD")
     if method:
         return method
-    threading = sys.modules.get("threading")
-    single = threading is None or threading.active_count() == 1
-    return "fork" if sys.platform.startswith("linux") and single else "forkserver"
+    return "fork" if sys.platform.startswith("linux") and thread_count() == 1 else "forkserver"
 
 
 def context(method=None):
