@@ -1,13 +1,14 @@
 """The start method of a sweep's local worker processes, and starting their fork server early.
 
 On Linux the workers are forked from the sweep process itself ("fork"): a fork costs
-milliseconds, while a fork server is a second interpreter that has to import numpy,
-h5py and the kernels before the first point starts, on the core the sweep process
-needs to read its spec (on a 2-core machine the first point of a 16-point sweep
-started about 0.1 s later through it, and the whole sweep ran 1.64x against 1.75x
-faster than with one job). Forking is safe only from a process with one thread, so
-when the sweep process runs other threads (Python's or native ones), and on other systems, the workers come
-from a fork server ("forkserver"), or are spawned where there is none.
+milliseconds, and there is no second interpreter, no resource tracker and nothing
+left running after the sweep. Through a fork server, which imports numpy, h5py and
+the kernels while the sweep process reads its spec, the first point of a 16-point
+sweep started about 0.1 s later on a 2-core machine; the whole sweeps took about the
+same (Feng C4, five series each: 1.70x-1.77x against 1.64x-1.80x faster than with
+one job). Forking is safe only from a process with one thread, so when the sweep
+process runs other threads (Python's or native ones), and on other systems, the
+workers come from a fork server ("forkserver"), or are spawned where there is none.
 
 Kept apart from :mod:`ilcrun.sweep.execute` and light to import (no JSON, CSV or
 YAML): with a fork server, ``ilcrun sweep --jobs N`` starts it before anything else,
