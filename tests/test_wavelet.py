@@ -142,3 +142,16 @@ def test_prominence_rejects_ripple_peaks(wavelet):
     assert np.max(np.abs(loc - CENTRES)) <= 3
     # Without the prominence rule, ripples on the flanks count as peaks.
     assert high_frequency_locations(e, FS, count=8, wavelet=wavelet, min_prominence=0).size == 8
+
+
+@pytest.mark.parametrize("centre", [97, 251, 426])
+def test_a_single_modulus_maximum_keeps_its_place(centre):
+    # One short burst in cD_2's band gives |cD_2| one local maximum: the curve must peak
+    # there, not be flat (a flat curve put the location at the first coefficient).
+    k = np.arange(500)
+    e = np.exp(-0.5 * ((k - centre) / 6.0) ** 2) * np.sin(2 * np.pi * 350.0 * k / FS)
+    c = np.abs(dwt_details(e, FS, level=4)[0]["cD2"])
+    assert modulus_maxima(c).size == 1
+    _, curve, _ = modulus_maximum_curve(e, FS, level=2)
+    assert np.ptp(curve) > 0
+    assert abs(int(high_frequency_locations(e, FS, count=1)[0]) - centre) <= 8   # a coefficient is 4 samples

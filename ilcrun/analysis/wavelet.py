@@ -191,7 +191,11 @@ def modulus_maximum_curve(e, fs, level=2, band=None, envelope=True, wavelet="db1
     if idx.size == 0:
         curve = c.copy()
     elif idx.size == 1:
-        curve = np.full(c.size, c[idx[0]])
+        # one maximum: linear from the record's ends to it, so that the curve keeps its place
+        # (a constant would put the strongest region at the first coefficient)
+        i = int(idx[0])
+        at = sorted({0, i, c.size - 1})
+        curve = np.interp(k, at, c[at])
     else:
         curve = np.interp(k, idx, c[idx])
     if envelope and curve.size > 1:
