@@ -1,6 +1,7 @@
 """What decides C2 (Q at 240 Hz) against C1 (Q at 120 Hz) over the first iterations of Feng 2017.
 
     python tests/feng2017_c2_parts.py [ITERATIONS]
+    python tests/feng2017_c2_parts.py shapes [ITERATIONS]
 
 Runs configs/feng2017-c1.yaml and -c2.yaml on the rig profile as it is and with one part
 of what identification misses taken out of the simulated axis at a time (the Bouc-Wen
@@ -8,6 +9,10 @@ hysteresis, the unmodelled 320 Hz mode, the sensor noise; then hysteresis and mo
 together), and prints the RMS error of iterations 0..ITERATIONS (default 6) in nm with
 the iterations at which C2 is below C1. The laws and their model are the same in every
 row: only the simulated axis changes.
+
+``shapes``: the same comparison for other Bouc-Wen loop shapes (beta, gamma), each
+with alpha calibrated (bisection) so that configs/feng2017-fig10-open.yaml gives the
+profile's Fig. 10 maximum error (117.4 nm, 5.87 %), as the profile's own shape is.
 """
 
 import copy
@@ -34,7 +39,56 @@ VARIANTS = {
 }
 
 
+SHAPES = [(2.0, 2.0), (0.5, 0.5), (1.0, 1.0), (4.0, 4.0), (8.0, 8.0), (3.0, 1.0), (1.0, 3.0), (2.0, 0.5)]
+FIG10_MAX_NM = 117.4
+
+
+def _c1_c2(rig, tmp, n, tag):
+    rms = {}
+    for law in ("c1", "c2"):
+        cfg = load_config(ROOT / "configs" / f"feng2017-{law}.yaml", [f"rig={rig}", f"iterations={n}"])
+        run = open_run(run_experiment(cfg, tmp / f"{law}-{tag}.h5", force=True).path)
+        rms[law] = [1000 * v for v in run.summary["rms_um"]]
+    return rms
+
+
+def shapes(n):
+    base = yaml.safe_load(PROFILE.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+
+        def rig(alpha, beta, gamma):
+            prof = copy.deepcopy(base)
+            prof["plant"]["hysteresis"] = {"kind": "bouc_wen", "alpha": alpha, "beta": beta, "gamma": gamma}
+            path = tmp / "rig.yaml"
+            path.write_text(yaml.safe_dump(prof, sort_keys=False))
+            return path
+
+        def fig10_max_nm(path):
+            cfg = load_config(ROOT / "configs" / "feng2017-fig10-open.yaml", [f"rig={path}"])
+            return 1000 * open_run(run_experiment(cfg, tmp / "fig10.h5", force=True).path).summary["max_um"][0]
+
+        print(f"Bouc-Wen shapes calibrated to Fig. 10 ({FIG10_MAX_NM} nm); RMS error in nm, iterations 1..{n}")
+        for beta, gamma in SHAPES:
+            lo, hi = 0.0, 1.0
+            if fig10_max_nm(rig(hi, beta, gamma)) < FIG10_MAX_NM:
+                print(f"beta {beta} gamma {gamma}: alpha 1 stays below Fig. 10")
+                continue
+            for _ in range(22):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if fig10_max_nm(rig(mid, beta, gamma)) < FIG10_MAX_NM else (lo, mid)
+            path = rig(hi, beta, gamma)
+            m = fig10_max_nm(path)
+            rms = _c1_c2(path, tmp, n, "shape")
+            below = [i for i in range(1, n + 1) if rms["c2"][i] < rms["c1"][i]]
+            print(f"beta {beta:3.1f} gamma {gamma:3.1f} alpha {hi:.4f} (Fig. 10 {m:.1f} nm)  "
+                  f"C1 " + " ".join(f"{v:5.1f}" for v in rms["c1"][1:]) + "  C2 "
+                  + " ".join(f"{v:5.1f}" for v in rms["c2"][1:]) + f"  C2 below C1 at {below or 'none'}")
+
+
 def main():
+    if len(sys.argv) > 1 and sys.argv[1] == "shapes":
+        return shapes(int(sys.argv[2]) if len(sys.argv) > 2 else 6)
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 6
     base = yaml.safe_load(PROFILE.read_text())
     with tempfile.TemporaryDirectory() as tmp:
