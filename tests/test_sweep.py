@@ -410,7 +410,7 @@ def test_workers_are_forked_from_the_sweep_process_by_default(tmp_path):
     me, events = _sweep_timeline(tmp_path)
     assert not any(ev == "preload done" for _, _, _, ev in events)       # no fork server
     workers = {pid for _, pid, _, ev in events if ev.startswith("point ") and ev.endswith(" start")}
-    assert len(workers) == 2 and me not in workers
+    assert 1 <= len(workers) <= 2 and me not in workers                 # one may take every point
 
 
 def test_start_method_forks_only_a_single_threaded_process(monkeypatch):
