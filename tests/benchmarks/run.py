@@ -403,32 +403,42 @@ def bench_recording(cases, runs):
         finally:
             store.os.fsync = real_fsync
             restore()
-        procs = []
-        with tempfile.TemporaryDirectory(dir=ROOT) as d:
-            args = [sys.executable, str(ROOT / "tests" / "benchmarks" / "recording_probe.py"), str(cfg_path),
-                    str(Path(d) / "p.h5"), "--sync", sync] + [x for kv in sets for x in ("--set", kv)]
-            env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-            bare_procs = []
-            for _ in range(runs):     # alternating, so that drifts of the machine hit both
-                for without_files in (False, True):
-                    t0 = time.perf_counter()
-                    r = subprocess.run(args + (["--no-iteration-files"] if without_files else []),
-                                       capture_output=True, text=True, env=env, cwd=ROOT)
-                    dt = time.perf_counter() - t0
-                    if r.returncode not in (0, 1):
-                        raise RuntimeError(f"recording probe failed: {r.stderr.strip()[-300:]}")
-                    if without_files:
-                        bare_procs.append(dt)
-                    else:
-                        procs.append((dt, json.loads(r.stdout.strip().splitlines()[-1])["rec"]))
-        procs.sort()
-        p_wall, p_rec = procs[len(procs) // 2]
-        p_bare = sorted(bare_procs)[len(bare_procs) // 2]
+        (p_wall, p_rec), p_bare = _probe_processes(cfg_path, sets, sync, runs)
+        # The same as a user runs it: not pinned, so the commit thread has a core of its own.
+        (a_wall, _), a_bare = _probe_processes(cfg_path, sets, sync, runs, all_cores=True)
         rows.append({"case": label, "sync": sync, "iterations": res.iterations, "wall": wall, "rec": acc["rec"],
                      "share": acc["rec"] / wall, "bare": bare, "cost": max(0.0, 1 - bare / wall), "fsync": acc["fsync"], "n_fsync": acc["n_fsync"], "mb": size / 1e6,
                      "p_wall": p_wall, "p_rec": p_rec, "p_share": p_rec / p_wall, "p_bare": p_bare,
-                     "p_cost": max(0.0, 1 - p_bare / p_wall)})
+                     "p_cost": max(0.0, 1 - p_bare / p_wall),
+                     "a_wall": a_wall, "a_bare": a_bare, "a_cost": max(0.0, 1 - a_bare / a_wall)})
     return rows
+
+
+def _probe_processes(cfg_path, sets, sync, runs, all_cores=False):
+    """Medians of ``runs`` whole ``recording_probe.py`` processes with and without iteration files,
+    alternating: ``((wall, recording), wall without files)``. ``all_cores``: the processes may use
+    every core (else they inherit this process's affinity, one core)."""
+    procs, bare_procs = [], []
+    every = range(os.cpu_count() or 1)
+    unpin = (lambda: os.sched_setaffinity(0, every)) if all_cores and hasattr(os, "sched_setaffinity") else None
+    with tempfile.TemporaryDirectory(dir=ROOT) as d:
+        args = [sys.executable, str(ROOT / "tests" / "benchmarks" / "recording_probe.py"), str(cfg_path),
+                str(Path(d) / "p.h5"), "--sync", sync] + [x for kv in sets for x in ("--set", kv)]
+        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        for _ in range(runs):     # alternating, so that drifts of the machine hit both
+            for without_files in (False, True):
+                t0 = time.perf_counter()
+                r = subprocess.run(args + (["--no-iteration-files"] if without_files else []),
+                                   capture_output=True, text=True, env=env, cwd=ROOT, preexec_fn=unpin)
+                dt = time.perf_counter() - t0
+                if r.returncode not in (0, 1):
+                    raise RuntimeError(f"recording probe failed: {r.stderr.strip()[-300:]}")
+                if without_files:
+                    bare_procs.append(dt)
+                else:
+                    procs.append((dt, json.loads(r.stdout.strip().splitlines()[-1])["rec"]))
+    procs.sort()
+    return procs[len(procs) // 2], sorted(bare_procs)[len(bare_procs) // 2]
 
 
 # -- whole processes -----------------------------------------------------------------------------
@@ -514,11 +524,24 @@ def bench_stepper():
             t0 = time.perf_counter()
             res = run_experiment(cfg, Path(d) / f"r{k}.h5")
             wall = min(wall, time.perf_counter() - t0)
+        # and as a user runs it, not pinned (the commit thread on another core)
+        pinned = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        wall_all = float("inf")
+        try:
+            if pinned is not None:
+                os.sched_setaffinity(0, range(os.cpu_count() or 1))
+            for k in range(3):
+                t0 = time.perf_counter()
+                run_experiment(cfg, Path(d) / f"r{k}.h5", force=True)
+                wall_all = min(wall_all, time.perf_counter() - t0)
+        finally:
+            if pinned is not None:
+                os.sched_setaffinity(0, pinned)
         with __import__("h5py").File(Path(d) / "r0.h5") as f:
             fs = float(f.attrs["fs_hz"])
             n = sum(f[f"iterations/{k}/e"].shape[0] for k in f["iterations"])
     return {"config": cfgs[0].stem, "iterations": res.iterations, "wall": wall, "sim_s": n / fs,
-            "ratio": n / fs / wall}, ""
+            "ratio": n / fs / wall, "wall_all": wall_all, "ratio_all": n / fs / wall_all}, ""
 
 
 def bench_kernels(n):
@@ -661,14 +684,17 @@ def report(args):
                  "more are written by a thread while the next iteration runs, so *recording* is the time the loop "
                  "spends on them; *without files* is the same run with no iteration file written (fastest of 5), and "
                  "*cost* = 1 - without files / wall, what recording costs the wall time whichever thread writes "
-                 "(whole process: medians of 5 processes each way, alternating).")
+                 "(whole process: medians of 5 processes each way, alternating). These run pinned to one core like "
+                 "the rest, so the commit thread shares the core with the loop; *all cores* is the whole process "
+                 "as a user runs it, not pinned (medians of 5 each way, alternating).")
     parts.append(table(["experiment", "sync", "in process: wall", "recording", "share", "without files", "cost",
                         "of which fsync", "whole process: wall", "recording", "share", "without files", "cost",
-                        "run size"],
+                        "all cores: wall", "without files", "cost", "run size"],
                        [[r["case"], r["sync"], fmt_s(r["wall"]), fmt_s(r["rec"]), f"{100 * r['share']:.0f} %",
                          fmt_s(r["bare"]), f"{100 * r['cost']:.0f} %",
                          f"{fmt_s(r['fsync'])} ({r['n_fsync']} calls)", fmt_s(r["p_wall"]), fmt_s(r["p_rec"]),
                          f"{100 * r['p_share']:.0f} %", fmt_s(r["p_bare"]), f"{100 * r['p_cost']:.0f} %",
+                         fmt_s(r["a_wall"]), fmt_s(r["a_bare"]), f"{100 * r['a_cost']:.0f} %",
                          f"{r['mb']:.1f} MB"] for r in recs]))
 
     procs = bench_processes(args.runs)
@@ -692,7 +718,8 @@ def report(args):
     else:
         extra.append([f"piezo-stepper walking experiment `{st['config']}`, recording included",
                       f"{st['ratio']:,.0f}x real time",
-                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of 3)"])
+                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of 3); "
+                      f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x"])
     an, why = bench_analysis(2 ** 12 if args.quick else 2 ** 14)
     if why:
         extra.append(["WVD / DWT", "-", why])
