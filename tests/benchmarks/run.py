@@ -513,17 +513,43 @@ def bench_stepper():
     cfgs = [p for p in [ROOT / "configs" / "aarnoudse2019-walking-10s.yaml"] if p.exists()]
     if not cfgs:
         return None, "pending: no stepper config in configs/"
-    from ilcrun import load_config, run_experiment
+    from ilcrun import load_config, run_experiment, store
+    from ilcrun.controllers.alpha_basis import AlphaBasisILC
+    from ilcrun.drivers.stepper_rig import StepperRig
 
     cfg = load_config(cfgs[0])
+    # where the time goes: trials, law updates, the loop's recording calls, the rest
+    parts = {"trial": 0.0, "update": 0.0, "recording": 0.0}
+    timed = [(StepperRig, "run_task", "trial"), (AlphaBasisILC, "update", "update"),
+             (store.RunWriter, "write_iteration", "recording"), (store.RunWriter, "write_index", "recording")]
+    saved = [(cls, name, getattr(cls, name)) for cls, name, _ in timed]
+
+    def timer(fn, part):
+        def call(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                parts[part] += time.perf_counter() - t0
+        return call
+
     with tempfile.TemporaryDirectory(dir=ROOT) as d:
         short = load_config(cfgs[0], ["iterations=1"])
         run_experiment(short, Path(d) / "warm.h5")
-        wall = float("inf")
-        for k in range(3):      # fastest of 3, as the other in-process rows
-            t0 = time.perf_counter()
-            res = run_experiment(cfg, Path(d) / f"r{k}.h5")
-            wall = min(wall, time.perf_counter() - t0)
+        wall, split = float("inf"), None
+        try:
+            for cls, name, part in timed:
+                setattr(cls, name, timer(getattr(cls, name), part))
+            for k in range(3):      # fastest of 3, as the other in-process rows
+                parts.update(trial=0.0, update=0.0, recording=0.0)
+                t0 = time.perf_counter()
+                res = run_experiment(cfg, Path(d) / f"r{k}.h5")
+                dt = time.perf_counter() - t0
+                if dt < wall:
+                    wall, split = dt, dict(parts)
+        finally:
+            for cls, name, fn in saved:
+                setattr(cls, name, fn)
         # and as a user runs it, not pinned (the commit thread on another core)
         pinned = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
         wall_all = float("inf")
@@ -540,8 +566,10 @@ def bench_stepper():
         with __import__("h5py").File(Path(d) / "r0.h5") as f:
             fs = float(f.attrs["fs_hz"])
             n = sum(f[f"iterations/{k}/e"].shape[0] for k in f["iterations"])
+    split["other"] = wall - sum(split.values())
     return {"config": cfgs[0].stem, "iterations": res.iterations, "wall": wall, "sim_s": n / fs,
-            "ratio": n / fs / wall, "wall_all": wall_all, "ratio_all": n / fs / wall_all}, ""
+            "ratio": n / fs / wall, "wall_all": wall_all, "ratio_all": n / fs / wall_all,
+            "ns_per_sample": {k: 1e9 * v / n for k, v in split.items()}, "fs": fs}, ""
 
 
 def bench_kernels(n):
@@ -719,7 +747,9 @@ def report(args):
         extra.append([f"piezo-stepper walking experiment `{st['config']}`, recording included",
                       f"{st['ratio']:,.0f}x real time",
                       f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of 3); "
-                      f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x"])
+                      f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x; per sample (1000x real time "
+                      f"leaves {1e6 / st['fs']:.0f} ns): "
+                      + ", ".join(f"{k} {v:.0f} ns" for k, v in st["ns_per_sample"].items())])
     an, why = bench_analysis(2 ** 12 if args.quick else 2 ** 14)
     if why:
         extra.append(["WVD / DWT", "-", why])
