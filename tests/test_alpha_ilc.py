@@ -309,6 +309,56 @@ def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
     assert law.step_factors(alpha, windows) is law.step_factors(alpha.copy(), windows)
 
 
+def test_same_angle_groups_collect_the_steps_sampled_at_the_same_angles():
+    from ilcrun.controllers.alpha_basis import SAME_ANGLE_RAD, same_angle_groups
+
+    _, a, _ = alpha_trajectory(7.0, 10_000.0, 70)       # 1428.57 samples per step: 7 patterns
+    rels = [rel for _, rel, _ in step_windows(a)]
+    groups = same_angle_groups(rels)
+    assert sorted(k for g in groups for k in g) == list(range(70))
+    assert 7 <= len(groups) <= 12
+    for g in groups:
+        for k in g[1:]:
+            assert rels[k].size == rels[g[0]].size
+            assert np.max(np.abs(rels[k] - rels[g[0]])) <= SAME_ANGLE_RAD
+    # a step whose angles differ by more than the tolerance is a group of its own
+    moved = list(rels)
+    moved[14] = rels[14] + 10 * SAME_ANGLE_RAD
+    assert [14] in same_angle_groups(moved) and len(same_angle_groups(moved)) == len(groups) + 1
+    # a frequency that changes all the time samples every step differently; one that changes
+    # in pieces (Table 5.1) groups the steps within a piece
+    _, a, _ = alpha_trajectory(lambda t: 3.0 + t, 10_000.0, 10)
+    rels = [rel for _, rel, _ in step_windows(a)]
+    assert len(same_angle_groups(rels)) == len(rels)
+    _, a, _ = alpha_trajectory(TABLE_5_1[1], 10_000.0, 10)
+    rels = [rel for _, rel, _ in step_windows(a)]
+    assert 1 < len(same_angle_groups(rels)) < len(rels)
+
+
+def test_grouped_update_is_the_mean_of_the_step_fits():
+    """Algorithm 5.2 step by step (fit_error on every step, then the mean) against the law,
+    which fits steps sampled at the same angles together (and evaluates the command once
+    per group)."""
+    b = RBFBasis("inverse_quadratic", 30, 1.0)
+    rng = np.random.default_rng(4)
+    for profile, n_steps in ((7.0, 14), (1.0, 3), (TABLE_5_1[1], 6)):
+        task = make_task(profile, "walking", n_steps=n_steps)
+        a = task.extras["alpha"]
+        y = C_R_M_PER_RAD * a - 2e-8 * np.sin(3 * relative_alpha(a)) + rng.normal(0, 1e-9, a.size)
+        law = AlphaBasisILC(b)
+        state = law.update(law.start(task), task, record(y), task)
+        fits, resid = [], []
+        for rel, e_win in window_error(C_R_M_PER_RAD * a - y, a):
+            th, _, rr = fit_error(b, rel, e_win - e_win.mean())
+            fits.append(th)
+            resid.append(rr)
+        ref = np.mean(fits, axis=0)
+        assert np.max(np.abs(state["theta_e"] - ref)) <= 1e-8 * np.max(np.abs(ref))
+        assert state["fit_residual_rms"] == pytest.approx(np.sqrt(np.mean(np.square(resid))), rel=1e-6)
+        u = law.u_of_alpha(state["theta_u"])(relative_alpha(a))
+        assert np.max(np.abs(state["u_ff"] - u)) <= 1e-8 * np.max(np.abs(u))
+
+
 def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
     from ilcrun.controllers.waveform_enhancement import trend_line_deviation
 

@@ -10,12 +10,16 @@ Per iteration ``j``:
    ``theta_e = (psi psi^T)^-1 psi e``), after checking that the sampled basis
    matrix has full column rank (section 3.5.4 suggests checking it every fit);
    a rank-deficient matrix raises :class:`RankDeficientBasisError`;
-3. the step fits are averaged (Algorithm 5.2, remark in 5.1.2);
+3. the step fits are averaged (Algorithm 5.2, remark in 5.1.2); steps sampled at
+   the same angles (to :data:`SAME_ANGLE_RAD`) share one basis matrix, so their fits
+   are one linear map of their errors and are computed together
+   (:func:`same_angle_groups`);
 4. the parameters follow the norm-optimal update of Theorem 3.3 (eq. 3.11):
    ``theta_u <- Q_psi theta_u + L_psi theta_e`` with ``Q_psi, L_psi`` from the
    weights ``W_e, W_u, W_du`` (scalars or functions of alpha);
 5. the next input ``u = psi^T theta_u`` (eq. 3.4) is sampled on the next task's
-   angles and split into the two shear waveforms (eq. 5.1).
+   angles (once per group of steps sampled at the same angles) and split into the
+   two shear waveforms (eq. 5.1).
 
 ``gamma = sigma_max(Q_psi - L_psi h0)`` (eq. 3.33) is reported in the state,
 with ``rho``, the spectral radius. Theorem 3.4 claims ``gamma < 1`` whenever
@@ -52,6 +56,13 @@ from ilcrun.errors import ConfigError, IlcrunError
 
 #: Nominal shear gain h0 = G = 1 / 1.67e8 m/V (section 5.1).
 H0_M_PER_V = 1.0 / 1.67e8
+
+
+#: Steps whose sample angles (relative to the step) agree to this many radians share one
+#: basis matrix in the fit (:func:`same_angle_groups`). It is the rounding the angle record
+#: itself carries: the cumulative angle of a 1e5-sample record (eq. 1.2) puts the samples of
+#: steps that are equal in exact arithmetic up to 7e-10 rad apart.
+SAME_ANGLE_RAD = 1e-9
 
 
 class RankDeficientBasisError(IlcrunError, ValueError):
@@ -166,6 +177,22 @@ def surely_conditioned(R, Ri, max_condition: float, margin: float = 0.99) -> boo
     return bool(np.linalg.norm(R) * np.linalg.norm(Ri) < margin * max_condition)
 
 
+def group_fit(P, E, G_inv, R_inv, refinements: int = 2):
+    """The summed fit and each residual of steps sampled at the same angles (one ``P``), eq. 3.41.
+
+    ``E``: the steps' errors as the columns of an ``n x K`` matrix. The fit is linear in
+    the error, so ``sum_k theta_k = theta(sum_k e_k)``: one :func:`csne_fit` of the summed
+    error instead of ``K``. The residual of each step follows without its own fit:
+    ``||e_k - P theta_k||^2 = ||e_k||^2 - ||Q^T e_k||^2`` with ``Q^T e_k = R^-T P^T e_k``
+    (``R_inv = R^-1``), from one product ``P^T E``. Returns ``(sum of theta_k, residual
+    RMS of each step)``.
+    """
+    theta, _ = csne_fit(P, E.sum(axis=1), G_inv, refinements)
+    Z = R_inv.T @ (P.T @ E)
+    r2 = np.einsum("ij,ij->j", E, E) - np.einsum("ij,ij->j", Z, Z)
+    return theta, np.sqrt(np.maximum(r2, 0.0) / E.shape[0])
+
+
 def csne_fit(P, e, G_inv, refinements: int = 2):
     """Corrected semi-normal equations of one step with a given ``G_inv = (P^T P)^-1`` (eq. 3.41).
 
@@ -179,6 +206,33 @@ def csne_fit(P, e, G_inv, refinements: int = 2):
         theta = theta + G_inv @ (P.T @ r)
         r = e - P @ theta
     return theta, r
+
+
+def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
+    """Indices of the steps sampled at the same relative angles, group by group.
+
+    ``rels``: each step's ``alpha_rel`` (:func:`ilcrun.controllers.waveform_enhancement.step_windows`).
+    Steps ``j, k`` fall in one group when they have as many samples and
+    ``max |alpha_rel,j - alpha_rel,k| <= tol``; the first step of a group represents it.
+    At a constant drive frequency ``f`` a step has ``fs / f`` samples, so the sample angles
+    repeat every few steps (every step when ``fs / f`` is whole, every 7 at 7 Hz and
+    10 kHz); with a changing frequency every step is a group of its own. Within a group
+    the sampled basis matrices ``psi_bar^T`` agree to the rounding of the angles, so the
+    fits ``theta_k = (psi psi^T)^-1 psi e_k`` of Theorem 3.5 are one linear map of the
+    errors (measured: the mean of the fits agrees with the step-by-step one to 2e-9).
+    """
+    groups: list[list[int]] = []
+    by_size: dict = {}
+    for k, a in enumerate(rels):
+        for g in by_size.get(a.size, ()):
+            r = rels[groups[g][0]]
+            if abs(r[0] - a[0]) <= tol and abs(r[-1] - a[-1]) <= tol and np.max(np.abs(r - a)) <= tol:
+                groups[g].append(k)
+                break
+        else:
+            by_size.setdefault(a.size, []).append(len(groups))
+            groups.append([k])
+    return groups
 
 
 class StepFactors:
@@ -200,7 +254,9 @@ class StepFactors:
     A step is factored the first time :meth:`matrix` samples its basis matrix for a
     fit, so a new record samples each ``P_k`` once for both its factors and its fit;
     ``factored[k]`` says which steps are, ``direct[k]`` which of them take
-    :func:`csne_fit` with ``G_inv[k]``.
+    :func:`csne_fit` with ``G_inv[k]`` (``R_inv[k]``: the factor ``R_k^-1``). ``groups`` (:func:`same_angle_groups`): the steps
+    sampled at the same angles; the learning law factors and samples only the first step
+    of each.
     """
 
     def __init__(self, basis, alpha, windows, max_condition: float = 2e6, where: str | None = None):
@@ -219,6 +275,8 @@ class StepFactors:
         self.factored = np.zeros(k_all, dtype=bool)
         self.direct = np.zeros(k_all, dtype=bool)
         self.G_inv = np.empty((k_all, m, m))
+        self.R_inv = np.empty((k_all, m, m))
+        self.groups = same_angle_groups([a_rel for a_rel, _ in windows])
 
     def matrix(self, k: int, alpha_rel):
         """``P_k = psi_bar_k^T`` of step ``k`` at its angles ``alpha_rel``, factoring the step on first sight."""
@@ -240,6 +298,7 @@ class StepFactors:
             if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition or info != 0:
                 return
         self.G_inv[k] = Ri @ Ri.T
+        self.R_inv[k] = Ri
         self.direct[k] = True
 
     def matches(self, alpha) -> bool:
@@ -356,11 +415,35 @@ class AlphaBasisILC(LearningLaw):
         return lambda a: self.basis(np.asarray(a, float)) @ theta
 
     def _command(self, theta, task: Task):
-        rel = relative_alpha(np.asarray(task.extras["alpha"], dtype=float))
+        alpha = np.asarray(task.extras["alpha"], dtype=float)
+        rel = relative_alpha(alpha)
         u = self.u_of_alpha(theta)
-        u_rel = u(rel)      # the basis matrix of a whole task is evaluated once, not twice
+        u_rel = self._input_at(u, alpha, rel, task.extras.get("windows"))
         s1, s2 = split_compensation(u, rel, u_at_alpha=u_rel)
         return u_rel, s1, s2
+
+    def _input_at(self, u, alpha, rel, windows=None):
+        """``u(rel)`` for every sample (eq. 3.4); steps sampled at the same angles
+        (:func:`same_angle_groups`) take the values of the first step of their group."""
+        wins = step_windows(alpha) if windows is None else windows
+        if not wins:
+            return u(rel)
+        try:    # the factors of this record, which its update uses next
+            factors = self.step_factors(alpha, [(a_rel, None) for _, a_rel, _ in wins])
+        except RankDeficientBasisError:
+            return u(rel)               # a record no fit can use: its update says why
+        if len(factors.groups) == len(wins):
+            return u(rel)
+        out = np.empty(rel.size)
+        covered = np.zeros(rel.size, dtype=bool)
+        for group in factors.groups:
+            v = u(rel[wins[group[0]][0]])
+            for k in group:
+                out[wins[k][0]] = v
+                covered[wins[k][0]] = True
+        if not covered.all():           # samples outside the whole steps
+            out[~covered] = u(rel[~covered])
+        return out
 
     def preflight(self, tasks):
         """Refuse tasks whose steps have fewer samples than basis functions, or a rank-deficient fit."""
@@ -408,20 +491,27 @@ class AlphaBasisILC(LearningLaw):
         it = int(task.iteration)
         factors = self.step_factors(alpha, windows, where=f"iteration {it}")
         m = self.basis.n_basis
-        thetas, ranks, resid = [], [], []
-        for k, (a_rel, e_win) in enumerate(windows):
+        n_steps = len(windows)
+        theta_sum, ranks, resid = np.zeros(m), [m] * n_steps, np.empty(n_steps)
+        for group in factors.groups:
+            k0 = group[0]
+            errs = [windows[k][1] for k in group]
             if self.remove_step_offset:
-                e_win = e_win - e_win.mean()
-            P = factors.matrix(k, a_rel)
-            if factors.direct[k]:
-                th, r = csne_fit(P, e_win, factors.G_inv[k])
-                rk, rr = m, float(np.sqrt(np.mean(r**2)))
+                errs = [e_win - e_win.mean() for e_win in errs]
+            P = factors.matrix(k0, windows[k0][0])
+            if factors.direct[k0] and len(group) > 1:
+                th, resid[group] = group_fit(P, np.column_stack(errs), factors.G_inv[k0], factors.R_inv[k0])
+                theta_sum += th
+            elif factors.direct[k0]:
+                th, r = csne_fit(P, errs[0], factors.G_inv[k0])
+                theta_sum += th
+                resid[k0] = np.sqrt(np.mean(r**2))
             else:
-                th, rk, rr = fit_error(self.basis, a_rel, e_win, where=f"iteration {it}, step {k}")
-            thetas.append(th)
-            ranks.append(rk)
-            resid.append(rr)
-        theta_e = np.mean(thetas, axis=0)
+                for k, e_win in zip(group, errs):
+                    th, ranks[k], resid[k] = fit_error(self.basis, windows[k][0], e_win,
+                                                       where=f"iteration {it}, step {k}")
+                    theta_sum += th
+        theta_e = theta_sum / n_steps       # the mean of the step fits (Algorithm 5.2)
         theta_u = self.Q @ state["theta_u"] + self.L @ theta_e          # eq. 3.11
         u_ff, s1, s2 = self._command(theta_u, next_task)
         return {"theta_u": theta_u, "theta_e": theta_e, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
