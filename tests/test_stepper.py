@@ -256,3 +256,29 @@ def test_compiled_trial_equals_the_separate_pieces(kernel_path, monkeypatch, dir
     got = plain.simulate(v, alpha, f, np.random.default_rng(2))
     monkeypatch.setenv("ILCRUN_JIT", "never")
     assert np.array_equal(got, PiezoStepper(plain.params).simulate(v, alpha, f, np.random.default_rng(2)))
+
+
+@pytest.mark.parametrize("profile", [7.0, -3.0, ((0.0, 2.0), (1.0, 3.0))])
+def test_angle_terms_of_steps_sampled_at_the_same_angles_are_shared(profile):
+    """Steps sampled at the same angles (a constant frequency repeats them) share the angle-only
+    terms; every sample keeps the rate factor of its own drive frequency (at a frequency change the
+    last sample of a step already has the next one's)."""
+    st = PiezoStepper()
+    _, a, f = alpha_trajectory(profile, st.params.fs_hz, 14)
+    from ilcrun.controllers.waveform_enhancement import same_angle_samples
+
+    keep, take = same_angle_samples(a)
+    assert keep.size < 0.75 * a.size
+    gain, d = st.angle_terms(a, f)
+    m, d_all = st._slip_and_tilt(a, np.where(f >= 0, 1, -1))
+    assert np.max(np.abs(d - d_all)) <= 1e-9 * np.max(np.abs(d_all))
+    ref = st.params.shear_gain_m_per_v * st.rate_factor(f) * (1.0 + m)
+    assert np.max(np.abs(gain - ref)) <= 1e-9 * np.max(np.abs(ref))
+    w, w_all = st.standard_waveforms(a), standard_waveforms(a, st.params)
+    for c in w_all:
+        assert np.max(np.abs(w[c] - w_all[c])) <= 1e-6     # volts, of +-150 V
+    # a changing frequency samples every step differently: nothing to share
+    _, a, f = alpha_trajectory(lambda t: 3.0 + t, st.params.fs_hz, 6)
+    assert same_angle_samples(a) is None
+    gain, d = PiezoStepper().angle_terms(a, f)
+    assert np.array_equal(d, st._slip_and_tilt(a, np.ones(a.size, int))[1])

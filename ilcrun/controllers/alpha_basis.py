@@ -51,18 +51,12 @@ from ilcrun._linalg import upper_triangular_inverse
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task
-from ilcrun.controllers.waveform_enhancement import relative_alpha, split_compensation, step_windows, window_error
+from ilcrun.controllers.waveform_enhancement import (SAME_ANGLE_RAD, relative_alpha, same_angle_groups,  # noqa: F401
+                                                     split_compensation, step_windows, window_error)
 from ilcrun.errors import ConfigError, IlcrunError
 
 #: Nominal shear gain h0 = G = 1 / 1.67e8 m/V (section 5.1).
 H0_M_PER_V = 1.0 / 1.67e8
-
-
-#: Steps whose sample angles (relative to the step) agree to this many radians share one
-#: basis matrix in the fit (:func:`same_angle_groups`). It is the rounding the angle record
-#: itself carries: the cumulative angle of a 1e5-sample record (eq. 1.2) puts the samples of
-#: steps that are equal in exact arithmetic up to 7e-10 rad apart.
-SAME_ANGLE_RAD = 1e-9
 
 
 class RankDeficientBasisError(IlcrunError, ValueError):
@@ -206,33 +200,6 @@ def csne_fit(P, e, G_inv, refinements: int = 2):
         theta = theta + G_inv @ (P.T @ r)
         r = e - P @ theta
     return theta, r
-
-
-def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
-    """Indices of the steps sampled at the same relative angles, group by group.
-
-    ``rels``: each step's ``alpha_rel`` (:func:`ilcrun.controllers.waveform_enhancement.step_windows`).
-    Steps ``j, k`` fall in one group when they have as many samples and
-    ``max |alpha_rel,j - alpha_rel,k| <= tol``; the first step of a group represents it.
-    At a constant drive frequency ``f`` a step has ``fs / f`` samples, so the sample angles
-    repeat every few steps (every step when ``fs / f`` is whole, every 7 at 7 Hz and
-    10 kHz); with a changing frequency every step is a group of its own. Within a group
-    the sampled basis matrices ``psi_bar^T`` agree to the rounding of the angles, so the
-    fits ``theta_k = (psi psi^T)^-1 psi e_k`` of Theorem 3.5 are one linear map of the
-    errors (measured: the mean of the fits agrees with the step-by-step one to 2e-9).
-    """
-    groups: list[list[int]] = []
-    by_size: dict = {}
-    for k, a in enumerate(rels):
-        for g in by_size.get(a.size, ()):
-            r = rels[groups[g][0]]
-            if abs(r[0] - a[0]) <= tol and abs(r[-1] - a[-1]) <= tol and np.max(np.abs(r - a)) <= tol:
-                groups[g].append(k)
-                break
-        else:
-            by_size.setdefault(a.size, []).append(len(groups))
-            groups.append([k])
-    return groups
 
 
 class StepFactors:

@@ -14,6 +14,10 @@
   Explicitly ``s_comp,i(a) = u(a) - (u(2 pi) - u(0)) lambda_i(a)`` with
   ``lambda_i`` a linear ramp from 0 to 1 over group ``i``'s reset interval.
 
+* :func:`same_angle_groups`, :func:`same_angle_samples` - the steps of a record that
+  are sampled at the same angles (a constant drive frequency repeats them every few
+  steps), so that what depends on the angle alone is computed once per group;
+
 * :func:`step_windows`, :func:`window_error`, :func:`trend_line_deviation` -
   Algorithms 5.1/5.2 "separate data into windows of one step": the samples of
   each whole step ``k`` with the angle relative to the step, ``alpha_rel in
@@ -103,6 +107,62 @@ def step_windows(alpha):
             continue  # incomplete step
         out.append((slice(int(s), int(e)), rel, start_rel))
     return out
+
+
+#: Steps whose sample angles (relative to the step) agree to this many radians share one
+#: basis matrix in the fit (:func:`same_angle_groups`). It is the rounding the angle record
+#: itself carries: the cumulative angle of a 1e5-sample record (eq. 1.2) puts the samples of
+#: steps that are equal in exact arithmetic up to 7e-10 rad apart.
+SAME_ANGLE_RAD = 1e-9
+
+
+def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
+    """Indices of the steps sampled at the same relative angles, group by group.
+
+    ``rels``: each step's ``alpha_rel`` (:func:`ilcrun.controllers.waveform_enhancement.step_windows`).
+    Steps ``j, k`` fall in one group when they have as many samples and
+    ``max |alpha_rel,j - alpha_rel,k| <= tol``; the first step of a group represents it.
+    At a constant drive frequency ``f`` a step has ``fs / f`` samples, so the sample angles
+    repeat every few steps (every step when ``fs / f`` is whole, every 7 at 7 Hz and
+    10 kHz); with a changing frequency every step is a group of its own. Within a group
+    the sampled basis matrices ``psi_bar^T`` agree to the rounding of the angles, so the
+    fits ``theta_k = (psi psi^T)^-1 psi e_k`` of Theorem 3.5 are one linear map of the
+    errors (measured: the mean of the fits agrees with the step-by-step one to 2e-9).
+    """
+    groups: list[list[int]] = []
+    by_size: dict = {}
+    for k, a in enumerate(rels):
+        for g in by_size.get(a.size, ()):
+            r = rels[groups[g][0]]
+            if abs(r[0] - a[0]) <= tol and abs(r[-1] - a[-1]) <= tol and np.max(np.abs(r - a)) <= tol:
+                groups[g].append(k)
+                break
+        else:
+            by_size.setdefault(a.size, []).append(len(groups))
+            groups.append([k])
+    return groups
+
+
+def same_angle_samples(alpha, tol: float = SAME_ANGLE_RAD):
+    """The samples a ``2 pi``-periodic function of the angle needs, for a record whose steps repeat.
+
+    Returns ``(keep, take)``: ``g(alpha[keep])[take]`` equals ``g(alpha)`` for any function
+    ``g`` of period ``2 pi``, to the rounding of the angles (:data:`SAME_ANGLE_RAD`): the
+    samples of a step in a :func:`same_angle_groups` group take those of the group's first
+    step, every other sample stands for itself. None when no step repeats another.
+    """
+    a = np.asarray(alpha, dtype=float).reshape(-1)
+    wins = step_windows(a)
+    groups = same_angle_groups([rel for _, rel, _ in wins], tol)
+    if len(groups) == len(wins):
+        return None
+    src = np.arange(a.size)
+    for g in groups:
+        first = wins[g[0]][0]
+        for k in g[1:]:
+            src[wins[k][0]] = src[first]
+    keep = np.flatnonzero(src == np.arange(a.size))
+    return keep, np.searchsorted(keep, src)
 
 
 def _value_at_start(x, alpha, sl, start_rel, k_alpha):

@@ -97,6 +97,7 @@ import numpy as np
 
 from ilcrun._arrays import freeze, frozen, same_bits
 from ilcrun._jit import compiled
+from ilcrun.controllers.waveform_enhancement import same_angle_samples
 
 TWO_PI = 2.0 * np.pi
 #: Nominal shear gain of the thesis, G = 1 / 1.67e8 m/V (section 5.1).
@@ -566,6 +567,7 @@ class PiezoStepper:
         self._events = contact_events(self.params, +1)
         self._angle_cache = RecordCache()       # angle_terms of the last two records
         self._waveform_cache = RecordCache()    # standard waveforms of the last two records
+        self._shared_cache = RecordCache()      # same_angle_samples of the last two records
 
     # -- alpha-domain pieces ---------------------------------------------------
     def event_offsets(self, alpha):
@@ -652,29 +654,46 @@ class PiezoStepper:
 
         They depend on the angle record and the drive frequency only, not on the
         voltages, so the last two records' terms are kept and reused when a trial
-        repeats a record sample for sample (the same drive profile).
+        repeats a record sample for sample (the same drive profile). Within a record,
+        steps sampled at the same angles share them (:meth:`_periodic`).
         """
         a = np.asarray(alpha, dtype=float)
         f = _broadcast(drive_hz, a.shape)
         return self._angle_cache.get((a, f), lambda: self._angle_terms(a, f))
 
+    def _periodic(self, a, compute):
+        """``compute(index)``: values that depend on each sample's angle mod 2 pi alone, computed
+        once for the steps of ``a`` sampled at the same angles and spread to the others
+        (:func:`ilcrun.controllers.waveform_enhancement.same_angle_samples`). ``compute``
+        returns a tuple or dict of arrays."""
+        shared = self._shared_cache.get((a,), lambda: same_angle_samples(a) if a.ndim == 1 else None)
+        if shared is None:
+            return compute(slice(None))
+        keep, take = shared
+        out = compute(keep)
+        if isinstance(out, dict):
+            return {k: freeze(v[take]) for k, v in out.items()}
+        return tuple(freeze(v[take]) for v in out)
+
     def _angle_terms(self, a, f):
         sign = np.where(f >= 0, 1, -1)
-        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
-            offsets = self.event_offsets(a)
-            m = self.slip_modulation(a, 1, offsets)
-            d = self.tilt_disturbance(a, 1, offsets)
-        else:
-            m = self._by_direction(self.slip_modulation, a, sign)
-            d = self._by_direction(self.tilt_disturbance, a, sign)
+        # the slip and the tilt depend on the angle (and the direction, one per iteration); the
+        # rate factor on each sample's drive frequency, which also sets the next sample's angle
+        m, d = self._periodic(a, lambda k: self._slip_and_tilt(a[k], sign[k]))
         gain = self.params.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
         return freeze(gain), freeze(d)
+
+    def _slip_and_tilt(self, a, sign):
+        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
+            offsets = self.event_offsets(a)
+            return self.slip_modulation(a, 1, offsets), self.tilt_disturbance(a, 1, offsets)
+        return self._by_direction(self.slip_modulation, a, sign), self._by_direction(self.tilt_disturbance, a, sign)
 
     def standard_waveforms(self, alpha):
         """:func:`standard_waveforms` of ``alpha`` (read-only arrays), kept for the last two records."""
         a = np.asarray(alpha, dtype=float)
-        compute = lambda: {c: freeze(w) for c, w in standard_waveforms(a, self.params).items()}  # noqa: E731
-        return dict(self._waveform_cache.get((a,), compute))
+        compute = lambda k: {c: freeze(w) for c, w in standard_waveforms(a[k], self.params).items()}  # noqa: E731
+        return dict(self._waveform_cache.get((a,), lambda: self._periodic(a, compute)))
 
     # -- the experiment ---------------------------------------------------------
     def _position_compiled(self, v, direction: int, gain, d):
