@@ -379,6 +379,21 @@ def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
     assert trend_line_deviation(np.zeros(1), np.zeros(1)) == []
 
 
+def test_trend_line_rms_is_the_rms_of_the_deviation():
+    from ilcrun.controllers.waveform_enhancement import trend_line_deviation, trend_line_rms, windows_rms
+
+    rng = np.random.default_rng(6)
+    for profile, n_steps in ((7.0, 12), (TABLE_5_1[1], 9), (-3.0, 5)):
+        _, a, _ = alpha_trajectory(profile, 10_000.0, n_steps)
+        y = np.round(3e2 * a + 5.0 * np.sin(5 * a) + rng.normal(0.0, 1.0, a.size))    # counts
+        ref = windows_rms(trend_line_deviation(y, a))
+        assert trend_line_rms(y, a) == pytest.approx(ref, rel=1e-9)
+        wins = step_windows(a)[1:-1:2]          # steps that are not one after the other
+        assert trend_line_rms(y, a, wins) == pytest.approx(windows_rms(trend_line_deviation(y, a, wins)), rel=1e-9)
+    with pytest.raises(ValueError, match="no complete step"):
+        trend_line_rms(np.zeros(1), np.zeros(1))
+
+
 def test_surely_conditioned_never_contradicts_the_singular_value_test():
     from ilcrun._linalg import upper_triangular_inverse
     from ilcrun.controllers.alpha_basis import StepFactors, surely_conditioned

@@ -18,7 +18,8 @@
   are sampled at the same angles (a constant drive frequency repeats them every few
   steps), so that what depends on the angle alone is computed once per group;
 
-* :func:`step_windows`, :func:`window_error`, :func:`trend_line_deviation` -
+* :func:`step_windows`, :func:`window_error`, :func:`trend_line_deviation` (and its RMS,
+  :func:`trend_line_rms`) -
   Algorithms 5.1/5.2 "separate data into windows of one step": the samples of
   each whole step ``k`` with the angle relative to the step, ``alpha_rel in
   [0, 2 pi]``. The error of a window is re-zeroed at the start of the step
@@ -223,6 +224,35 @@ def trend_line_deviation(y, alpha, windows=None):
     slope = np.divide(np.add.reduceat(a_c * v_c, starts), s_aa, out=np.zeros(n.size), where=s_aa > 0)
     dev = v_c - np.repeat(slope, n) * a_c
     return [(rel, d) for (_, rel, _), d in zip(wins, np.split(dev, starts[1:]))]
+
+
+def trend_line_rms(y, alpha, windows=None) -> float:
+    """RMS over all steps of :func:`trend_line_deviation`, without the deviation itself.
+
+    Per step, on the centred data, the squared deviations from the least-squares line sum
+    to ``S_vv - S_av^2 / S_aa`` (the residual of the line); the samples of contiguous
+    steps are taken as one view of ``y``. ``windows``: as in :func:`window_error`.
+    """
+    y = np.asarray(y, dtype=float)
+    alpha = np.asarray(alpha, dtype=float)
+    wins = step_windows(alpha) if windows is None else windows
+    if not wins:
+        raise ValueError("no complete step in the record")
+    n = np.array([rel.size for _, rel, _ in wins])
+    starts = np.concatenate(([0], np.cumsum(n)[:-1]))
+    s0, s1 = wins[0][0].start, wins[-1][0].stop
+    if s1 - s0 == n.sum():      # whole steps one after the other: their angles as step_windows has them
+        v, a = y[s0:s1], relative_alpha(alpha[s0:s1])
+    else:
+        v = np.concatenate([y[sl] for sl, _, _ in wins])
+        a = np.concatenate([rel for _, rel, _ in wins])
+    a_c = a - np.repeat(np.add.reduceat(a, starts) / n, n)
+    v_c = v - np.repeat(np.add.reduceat(v, starts) / n, n)
+    s_aa = np.add.reduceat(a_c * a_c, starts)
+    s_av = np.add.reduceat(a_c * v_c, starts)
+    s_vv = np.add.reduceat(v_c * v_c, starts)
+    ss = s_vv - np.divide(s_av * s_av, s_aa, out=np.zeros(n.size), where=s_aa > 0)
+    return float(np.sqrt(max(float(ss.sum()), 0.0) / n.sum()))
 
 
 def windows_rms(windows) -> float:

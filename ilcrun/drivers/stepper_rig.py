@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ilcrun.config.schema import Field, Section
-from ilcrun.controllers.waveform_enhancement import trend_line_deviation, windows_rms
+from ilcrun.controllers.waveform_enhancement import trend_line_rms
 from ilcrun.drivers.base import Driver, Trial
 from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, experiment_voltages
 
@@ -174,5 +174,5 @@ class StepperRig(Driver):
     def extra_metrics(self, task, trial: Trial, e) -> dict:
         """RMS deviation of the position from a per-step least-squares trend line (section 5.1.1)."""
         y_um = self.sensor_to_um(trial.y)
-        dev = windows_rms(trend_line_deviation(y_um, task.extras["alpha"], task.extras.get("windows")))
+        dev = trend_line_rms(y_um, task.extras["alpha"], task.extras.get("windows"))
         return {"trend_rms_um": dev, "trend_rms_counts": dev * self.sensor_gain_per_um}
