@@ -162,8 +162,10 @@ def same_angle_samples(alpha, tol: float = SAME_ANGLE_RAD):
         first = wins[g[0]][0]
         for k in g[1:]:
             src[wins[k][0]] = src[first]
-    keep = np.flatnonzero(src == np.arange(a.size))
-    return keep, np.searchsorted(keep, src)
+    own = src == np.arange(a.size)
+    keep = np.flatnonzero(own)
+    position = np.cumsum(own) - 1           # of each kept sample in keep
+    return keep, position[src]
 
 
 def _value_at_start(x, alpha, sl, start_rel, k_alpha):
