@@ -91,6 +91,7 @@ choice, not a thesis number. Negative walking: RMS(e) 2.0e-7, trend 7.4e-8
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -370,9 +371,14 @@ def contact_events(params: StepperParams | None = None, direction: int = 1, n: i
     """Angles [rad, in [0, 2pi)] of sitoff and liftoff of both groups for one direction.
 
     Found on the standard clamp waveforms and the voltages of Table 4.1.
-    Returns ``{"sitoff1", "liftoff1", "sitoff2", "liftoff2"}``.
+    Returns ``{"sitoff1", "liftoff1", "sitoff2", "liftoff2"}``; the last few parameter
+    sets' answers are kept (every simulated rig of a sweep asks for the same ones).
     """
-    p = params or StepperParams()
+    return dict(_contact_events(params or StepperParams(), int(np.sign(direction) or 1), int(n)))
+
+
+@functools.lru_cache(maxsize=8)
+def _contact_events(p: StepperParams, direction: int, n: int):
     a = np.linspace(0.0, 2.0 * TWO_PI, n)
     if direction < 0:
         a = -a
@@ -387,7 +393,7 @@ def contact_events(params: StepperParams | None = None, direction: int = 1, n: i
         off = off[second[off]]
         out[f"sitoff{g}"] = float(np.mod(a[on[0]], TWO_PI))
         out[f"liftoff{g}"] = float(np.mod(a[off[0]], TWO_PI))
-    return out
+    return tuple(out.items())
 
 
 def _wrap_pm_pi(x):
