@@ -658,10 +658,29 @@ def bench_analysis(n):
 
 
 # -- report --------------------------------------------------------------------------------------
+def speed_probe() -> float:
+    """Seconds a fixed pure-Python loop (2 million additions) takes, fastest of 3: how fast the
+    machine runs at the moment. A shared virtual machine can swing by half within minutes, so
+    the report gives it at the start and at the end."""
+    def loop():
+        s = 0
+        for i in range(2_000_000):
+            s += i
+        return s
+
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        loop()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def report(args):
     import numba
     import scipy
 
+    probe_start = speed_probe()
     parts = []
     cpu = platform.processor() or platform.machine()
     try:
@@ -674,7 +693,8 @@ def report(args):
     parts.append(f"Measured with `python tests/benchmarks/run.py{' --quick' if args.quick else ''}` on {cpu}, "
                  f"{os.cpu_count()} cores (trials and updates pinned to one), load average "
                  f"{os.getloadavg()[0]:.1f} at start, Python {platform.python_version()}, numpy {np.__version__}, "
-                 f"scipy {scipy.__version__}, numba {numba.__version__}. Best of several runs unless noted.")
+                 f"scipy {scipy.__version__}, numba {numba.__version__}. Best of several runs unless noted. "
+                 "Speed probe (a 2-million-iteration Python loop, fastest of 3): {probe}.")
 
     n = args.n
     trials = bench_trials(n, args.py_n, args.repeat)
@@ -757,6 +777,8 @@ def report(args):
         extra.append([f"`ilcrun.analysis.{name}`", fmt_s(t), note])
     parts.append("**Other**")
     parts.append(table(["entry", "result", "note"], extra))
+    parts[0] = parts[0].replace("{probe}", f"{1e3 * probe_start:.0f} ms at the start, {1e3 * speed_probe():.0f} ms "
+                                           "at the end")
     return "\n\n".join(parts) + "\n"
 
 
