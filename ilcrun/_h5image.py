@@ -157,7 +157,7 @@ class Plan:
                 return None
         return (tuple(self.groups), tuple(ds), tuple(at))
 
-    def fill(self, f, values=None, compact=False):
+    def fill(self, f, values=None, compact=False, deferred: list | None = None):
         """Create everything in the open h5py file ``f``; ``values`` replaces numbers by slot
         (:meth:`slot_bytes`: attribute index, or ``("fill", d)`` for a fill value).
 
@@ -165,6 +165,8 @@ class Plan:
         (``COMPACT_MIN_BYTES``) that holds one value throughout as a dataset with that fill
         value and no storage, a large array equal to an earlier one with the same attributes
         as a second name (hard link) of it. Readers see the same data either way.
+        ``deferred``: large arrays are left for the caller to write after the file is
+        closed (:func:`ilcrun.store._new_dataset`).
         """
         from ilcrun.store import _new_dataset, _set_attr
 
@@ -182,7 +184,7 @@ class Plan:
             elif kind is not None:
                 f[path] = f[self.datasets[kind[1]][0]]
             else:
-                _new_dataset(f, path, a)
+                _new_dataset(f, path, a, deferred)
         ext = self._external_paths()
         for k, (obj, name, v) in enumerate(self.attrs):
             if obj not in ext:          # its attributes are the stored dataset's
@@ -436,5 +438,9 @@ class ImageWriter:
     def _write_h5py(path, plan: Plan):
         import h5py
 
+        from ilcrun.store import write_deferred
+
+        deferred = []       # the large arrays are written after HDF5 is done with the file
         with h5py.File(path, "w", libver="earliest") as f:
-            plan.fill(f, compact=True)
+            plan.fill(f, compact=True, deferred=deferred)
+        write_deferred(path, deferred)

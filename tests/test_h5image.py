@@ -265,3 +265,30 @@ def test_new_datasets_are_the_bytes_h5py_writes(tmp_path):
                 else:
                     _new_dataset(f, name, a)
     assert (tmp_path / "h5py.h5").read_bytes() == (tmp_path / "new.h5").read_bytes()
+
+
+def test_large_arrays_of_an_h5py_file_are_written_after_hdf5_closes_it(tmp_path):
+    """The first file of a layout goes through h5py, its large arrays by os.pwrite into storage
+    HDF5 allocated for them (no fill value written): the file reads back exactly."""
+    from h5py import h5d
+
+    from ilcrun.store import DEFER_MIN_BYTES
+
+    rng = np.random.default_rng(3)
+    n = DEFER_MIN_BYTES // 8 + 1
+    p = Plan()
+    p.dataset("y", rng.standard_normal(n))
+    p.dataset("small", rng.standard_normal(10))
+    p.groups.append("state")
+    p.dataset("state/u_ff", rng.standard_normal(n + 5))
+    p.dataset("state/codes", rng.integers(-9, 9, n).astype(np.int64))
+    p.attr("y", "units", "V")
+    p.attr("", "iteration", 4)
+    ImageWriter().write(tmp_path / "f.h5", p)
+    with h5py.File(tmp_path / "f.h5") as f:
+        for path, a in p.datasets:
+            assert np.array_equal(f[path][()], a) and f[path].dtype == a.dtype
+        fill = {path: f[path].id.get_create_plist().get_fill_time() for path, _ in p.datasets}
+        assert f["y"].attrs["units"] == "V" and f.attrs["iteration"] == 4
+    assert fill["y"] == fill["state/u_ff"] == fill["state/codes"] == h5d.FILL_TIME_NEVER
+    assert fill["small"] != h5d.FILL_TIME_NEVER
