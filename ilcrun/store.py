@@ -256,9 +256,9 @@ def _new_dataset(parent, name: str, data, deferred: list | None = None):
     ``deferred``: a numeric array of ``DEFER_MIN_BYTES`` or more gets its contiguous storage
     allocated at creation (no fill value written) and ``(file offset, array)`` is appended
     to the list instead of the data being written; the caller writes the bytes there once
-    the file is closed (:func:`write_deferred`). HDF5 takes four times as long as one
-    ``writev`` to put an array into a file (11 against 2.6 ms for 6.4 MB) and holds the
-    interpreter lock meanwhile. The file differs from h5py's only in the dataset's
+    the file is closed (:func:`write_deferred`). HDF5 took 5-7 ms to put 6.4 MB of
+    arrays into a new file, ``os.pwrite`` takes 2.5-3 ms, and HDF5 holds the interpreter
+    lock meanwhile. The file differs from h5py's only in the dataset's
     allocation and fill-time properties.
     """
     from h5py import h5d, h5s, h5t, string_dtype
