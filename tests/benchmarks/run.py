@@ -681,6 +681,9 @@ def report(args):
     import scipy
 
     probe_start = speed_probe()
+    # the stepper experiment is measured at the start and again at the end: the faster counts,
+    # so that a slow spell of the machine during one of them does not decide the row
+    stepper_first = bench_stepper()
     parts = []
     cpu = platform.processor() or platform.machine()
     try:
@@ -761,12 +764,19 @@ def report(args):
 
     extra = []
     st, why = bench_stepper()
+    first, _ = stepper_first
+    if st is not None and first is not None:
+        st = dict(st, wall_all=min(st["wall_all"], first["wall_all"]),
+                  ratio_all=max(st["ratio_all"], first["ratio_all"]))
+        if first["wall"] < st["wall"]:
+            st.update({k: first[k] for k in ("wall", "ratio", "ns_per_sample")})
     if st is None:
         extra.append(["piezo-stepper walking experiment (10 s/iteration at 10 kHz), recording included", "-", why])
     else:
         extra.append([f"piezo-stepper walking experiment `{st['config']}`, recording included",
                       f"{st['ratio']:,.0f}x real time",
-                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of 3); "
+                      f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of "
+                      "3 at the start of the report and 3 at its end); "
                       f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x; per sample (1000x real time "
                       f"leaves {1e6 / st['fs']:.0f} ns): "
                       + ", ".join(f"{k} {v:.0f} ns" for k, v in st["ns_per_sample"].items())])
