@@ -341,7 +341,7 @@ def test_grouped_update_is_the_mean_of_the_step_fits():
     per group)."""
     b = RBFBasis("inverse_quadratic", 30, 1.0)
     rng = np.random.default_rng(4)
-    for profile, n_steps in ((7.0, 14), (1.0, 3), (TABLE_5_1[1], 6)):
+    for profile, n_steps in ((7.0, 14), (1.0, 3), (-3.0, 6), (TABLE_5_1[1], 6)):
         task = make_task(profile, "walking", n_steps=n_steps)
         a = task.extras["alpha"]
         y = C_R_M_PER_RAD * a - 2e-8 * np.sin(3 * relative_alpha(a)) + rng.normal(0, 1e-9, a.size)
