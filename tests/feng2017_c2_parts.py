@@ -16,13 +16,11 @@ with alpha calibrated (bisection) so that configs/feng2017-fig10-open.yaml gives
 profile's Fig. 10 maximum error (117.4 nm, 5.87 %), as the profile's own shape is.
 
 ``plays``: the same with a Prandtl-Ishlinskii hysteresis in place of the Bouc-Wen one
-(the amplifier voltage v becomes ``w0 v + sum_i w_i play_{r_i}(v)``, equal weights
-``w_i``, ``w0 = 1 - sum w_i``), for several sets of play radii r_i [V] against the
-0.62 V excursion of the 2 um triangle, the weights calibrated to Fig. 10 the same way.
-Unlike Bouc-Wen's, such a hysteresis is linear for reversals smaller than its smallest
-radius. The simulated axis runs on the plain-Python kernel with the play operators in
-place of the Bouc-Wen step (``ilcrun.drivers.kernel`` patched in this process only);
-iterations default to 30 here.
+(profile ``plant.hysteresis.kind: prandtl_ishlinskii``: the amplifier voltage v becomes
+``w0 v + sum_i w_i p_i(v)``, here with equal weights), for several sets of play radii
+[V] against the 0.62 V excursion of the 2 um triangle, the weights calibrated to Fig. 10
+the same way. Unlike Bouc-Wen's, such a hysteresis is linear for reversals smaller than
+its smallest radius. Iterations default to 30 here.
 """
 
 import copy
@@ -101,75 +99,37 @@ PLAY_RADII_V = [(0.02, 0.05, 0.1), (0.05, 0.15, 0.3), (0.2,), (0.05, 0.1, 0.2, 0
 
 
 def plays(n):
-    import numpy as np
-
-    import ilcrun.drivers.kernel as K
-
-    state = {"radii": np.zeros(0), "w": np.zeros(0)}
-
-    def operator(v, p):
-        """One sample of the play operators (p updated in place) and the hysteretic output."""
-        r, w = state["radii"], state["w"]
-        np.minimum(np.maximum(p, v - r), v + r, out=p)
-        return (1.0 - w.sum()) * v + w @ p
-
-    def record(v, *_):
-        p = np.zeros(state["radii"].size)
-        return np.asarray(v) - np.array([operator(x, p) for x in np.asarray(v)])
-
-    def closed_loop(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
-        """closed_loop_kernel with the play operators in place of the Bouc-Wen step."""
-        nx, nc = b.shape[0] - 1, cb.shape[0] - 1
-        sx, sc = np.zeros(max(nx, 1)), np.zeros(max(nc, 1))
-        dac_lsb, adc_lsb = (p[2] - p[1]) / (2.0 ** p[0] - 1.0), (p[5] - p[4]) / (2.0 ** p[3] - 1.0)
-        u_prev, play = 0.0, np.zeros(state["radii"].size)
-        for k in range(u_ff.shape[0]):
-            x = sx[0] if nx > 0 else 0.0
-            vs = p[10] + p[9] * x + noise[k]
-            y[k] = p[4] + min(max(np.floor((vs - p[4]) / adc_lsb + 0.5), 0.0), 2.0 ** p[3] - 1.0) * adc_lsb
-            e = r[k] - y[k]
-            fb = cb[0] * e + (sc[0] if nc > 0 else 0.0)
-            for j in range(nc - 1):
-                sc[j] = sc[j + 1] + cb[j + 1] * e - ca[j + 1] * fb
-            if nc > 0:
-                sc[nc - 1] = cb[nc] * e - ca[nc] * fb
-            lim = min(max(u_ff[k] + fb, p[11]), p[12])
-            lim = u_prev = min(max(lim, u_prev - p[13]), u_prev + p[13])
-            u[k] = p[1] + min(max(np.floor((lim - p[1]) / dac_lsb + 0.5), 0.0), 2.0 ** p[0] - 1.0) * dac_lsb
-            va = min(max(p[6] * u[k], p[7]), p[8])
-            if hyst[0] != 0.0:
-                va = operator(va, play)
-            for j in range(nx - 1):
-                sx[j] = sx[j + 1] + b[j + 1] * va - a[j + 1] * x
-            if nx > 0:
-                sx[nx - 1] = b[nx] * va - a[nx] * x
-        return 0, 0
-
-    K.closed_loop_jit, K.bouc_wen = closed_loop, record
+    base = yaml.safe_load(PROFILE.read_text())
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
 
-        def fig10(kind):
-            cfg = load_config(ROOT / "configs" / f"feng2017-fig10-{kind}.yaml")
+        def rig(radii, total):
+            prof = copy.deepcopy(base)
+            prof["plant"]["hysteresis"] = {"kind": "prandtl_ishlinskii", "radii_v": list(radii),
+                                           "weights": [total / len(radii)] * len(radii)}
+            path = tmp / "rig.yaml"
+            path.write_text(yaml.safe_dump(prof, sort_keys=False))
+            return path
+
+        def fig10(path, kind="open"):
+            cfg = load_config(ROOT / "configs" / f"feng2017-fig10-{kind}.yaml", [f"rig={path}"])
             return 1000 * open_run(run_experiment(cfg, tmp / "fig10.h5", force=True).path).summary["max_um"][0]
 
         print(f"Prandtl-Ishlinskii hysteresis calibrated to Fig. 10 ({FIG10_MAX_NM} nm); RMS error in nm")
         for radii in PLAY_RADII_V:
-            state["radii"] = np.array(radii)
-            lo, hi = 0.0, 1.0
+            lo, hi = 0.0, 0.999
             for _ in range(16):
                 mid = 0.5 * (lo + hi)
-                state["w"] = np.full(len(radii), mid / len(radii))
-                lo, hi = (mid, hi) if fig10("open") < FIG10_MAX_NM else (lo, mid)
-            state["w"] = np.full(len(radii), hi / len(radii))
-            rms = _c1_c2(ROOT / "drivers" / "feng2017-p561-pci6289.yaml", tmp, n, "plays")
+                lo, hi = (mid, hi) if fig10(rig(radii, mid)) < FIG10_MAX_NM else (lo, mid)
+            path = rig(radii, hi)
+            rms = _c1_c2(path, tmp, n, "plays")
             below = [i for i in range(1, n + 1) if rms["c2"][i] < rms["c1"][i]]
-            show = [1, 2, 3, 5, 10, 20, 29, 30]
-            print(f"radii {radii} V, weights {hi:.4f} in all (Fig. 10: {fig10('open'):.1f} nm open, "
-                  f"{fig10('closed'):.1f} nm closed)")
-            print("   iteration " + " ".join(f"{i:6d}" for i in show if i <= n))
-            print("   C1        " + " ".join(f"{rms['c1'][i]:6.1f}" for i in show if i <= n))
-            print("   C2        " + " ".join(f"{rms['c2'][i]:6.1f}" for i in show if i <= n)
+            show = [i for i in (1, 2, 3, 5, 10, 20, 29, 30) if i <= n]
+            print(f"radii {radii} V, weights {hi / len(radii):.4f} each (Fig. 10: {fig10(path):.1f} nm open, "
+                  f"{fig10(path, 'closed'):.1f} nm closed)")
+            print("   iteration " + " ".join(f"{i:6d}" for i in show))
+            print("   C1        " + " ".join(f"{rms['c1'][i]:6.1f}" for i in show))
+            print("   C2        " + " ".join(f"{rms['c2'][i]:6.1f}" for i in show)
                   + f"   C2 below C1 at {len(below)} of {n} iterations, from 1: "
                   + ", ".join(str(i) for i in below[:6]) + (" ..." if len(below) > 6 else ""))
 
@@ -178,9 +138,6 @@ def main():
     if len(sys.argv) > 1 and sys.argv[1] == "shapes":
         return shapes(int(sys.argv[2]) if len(sys.argv) > 2 else 6)
     if len(sys.argv) > 1 and sys.argv[1] == "plays":
-        import os
-
-        os.environ["ILCRUN_AOT"] = os.environ["ILCRUN_JIT"] = "never"    # the patched Python kernels run
         return plays(int(sys.argv[2]) if len(sys.argv) > 2 else 30)
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 6
     base = yaml.safe_load(PROFILE.read_text())

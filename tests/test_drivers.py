@@ -90,6 +90,28 @@ def test_hysteresis_loop_has_area():
     assert abs(np.mean(y[mid & up][5:]) - np.mean(y[mid & ~up][5:])) > 0.01
 
 
+def test_prandtl_ishlinskii_hysteresis_loop_and_its_profile_checks():
+    prof, text = load_profile("lee2008-12bit")
+    plays = "hysteresis: {kind: prandtl_ishlinskii, radii_v: [2.0, 8.0, 20.0], weights: [0.1, 0.1, 0.1]}"
+    rig = open_driver(profile_from_text(text.replace("hysteresis: {kind: none}", plays)))
+    t = np.arange(3000) / 1000
+    u = 2 + 2 * np.sin(2 * np.pi * 1 * t)
+    from ilcrun.drivers.base import FeedbackLaw
+
+    for feedback in (None, FeedbackLaw.proportional(0.0)):     # open loop (vectorized), closed loop (kernel)
+        y = rig.trial(u, reference=np.zeros_like(u), rng=np.random.default_rng(0), feedback=feedback).y
+        up, mid = np.gradient(u) > 0, np.abs(u - 2) < 0.05
+        assert abs(np.mean(y[mid & up][5:]) - np.mean(y[mid & ~up][5:])) > 0.01
+    bad = {"radii_v: [2.0, 8.0, 20.0], weights: [0.1, 0.1]": r"hysteresis.weights.*one weight per radius",
+           "radii_v: [0.0, 8.0], weights: [0.1, 0.1]": r"hysteresis.radii_v.*positive",
+           "radii_v: [2.0, 8.0], weights: [0.6, 0.5]": r"hysteresis.weights.*sum to less than 1",
+           "radii_v: [], weights: []": r"hysteresis.radii_v.*at least one"}
+    for body, message in bad.items():
+        with pytest.raises(ConfigError, match=message):
+            profile_from_text(text.replace("hysteresis: {kind: none}",
+                                           f"hysteresis: {{kind: prandtl_ishlinskii, {body}}}"), "r.yaml")
+
+
 def test_bad_profile_errors():
     _, text = load_profile("lee2008-12bit")
     with pytest.raises(ConfigError, match=r"plant.b.*strictly proper"):

@@ -23,11 +23,15 @@ def _lee_chain():
     return K.Chain.from_profile(prof)
 
 
+PLAYS = K.hysteresis_vector({"kind": "prandtl_ishlinskii", "radii_v": [0.1, 0.4, 1.2], "weights": [0.1, 0.15, 0.2]})
+
+
 def _feng_chain(hyst=False, slew=np.inf):
+    vec = {False: np.zeros(4), True: np.array([1.0, 0.9, 0.4, 0.3]), "plays": PLAYS}[hyst]
     return K.Chain(b=np.array(FENG_B), a=np.array(FENG_A), dac_bits=16, dac_lo=-10.0, dac_hi=10.0,
                    adc_bits=16, adc_lo=-10.0, adc_hi=10.0, amp_gain=1.0, amp_lo=-10.0, amp_hi=10.0,
                    sensor_gain=1.0, sensor_offset=0.0, noise_rms=1e-3, cmd_lo=-10.0, cmd_hi=10.0,
-                   slew_step=slew, hyst=np.array([1.0, 0.9, 0.4, 0.3]) if hyst else np.zeros(4))
+                   slew_step=slew, hyst=vec)
 
 
 def _inputs(n, amp, seed=0):
@@ -54,7 +58,7 @@ def _ran_compiled(lazy, kernel_path, *args):
     return kernel_path == "jit" or lazy.aot_function(*args) is not None
 
 
-@pytest.mark.parametrize("case", ["lee-p", "feng", "feng-hyst-slew", "lee-unstable-saturating"])
+@pytest.mark.parametrize("case", ["lee-p", "feng", "feng-hyst-slew", "feng-plays", "lee-unstable-saturating"])
 def test_closed_loop_compiled_equals_python(case, kernel_path):
     if case == "lee-p":
         chain, cb, ca, amp = _lee_chain(), [-5.0], [1.0], 2.0
@@ -62,6 +66,8 @@ def test_closed_loop_compiled_equals_python(case, kernel_path):
         chain, cb, ca, amp = _feng_chain(), FENG_CB, FENG_CA, 1.0
     elif case == "feng-hyst-slew":
         chain, cb, ca, amp = _feng_chain(hyst=True, slew=0.05), FENG_CB, FENG_CA, 3.0
+    elif case == "feng-plays":
+        chain, cb, ca, amp = _feng_chain(hyst="plays"), FENG_CB, FENG_CA, 3.0
     else:  # a positive loop gain: the loop runs into every limit
         chain, cb, ca, amp = _lee_chain(), [40.0], [1.0], 4.0
     u, r, noise = _inputs(3000, amp)
@@ -92,6 +98,32 @@ def test_bouc_wen_and_slew_compiled_equal_python(kernel_path):
     K.slew_limit_jit.impl(s_nb, 0.1, 0.05)
     assert np.array_equal(s_py, s_nb)
     assert np.max(np.abs(np.diff(s_nb, prepend=0.1))) <= 0.05 + 1e-15
+
+
+def test_play_hysteresis_compiled_equals_python_and_the_play_operators(kernel_path):
+    u, _, _ = _inputs(5000, 3.0, seed=3)
+    assert _ran_compiled(K.play_hysteresis_jit, kernel_path, u, PLAYS, u)
+    h_py, h_nb = np.empty_like(u), np.empty_like(u)
+    K.play_hysteresis_kernel(u, PLAYS, h_py)
+    K.play_hysteresis_jit.impl(u, PLAYS, h_nb)
+    assert np.array_equal(h_py, h_nb)
+    # the definition: w0 v + sum_i w_i p_i with the play operators started at 0
+    r, w = PLAYS[3:6], PLAYS[6:9]
+    p, ref = np.zeros(3), np.empty_like(u)
+    for n, v in enumerate(u):
+        p = np.minimum(np.maximum(p, v - r), v + r)
+        ref[n] = PLAYS[2] * v + w @ p
+    assert np.allclose(h_nb, ref, rtol=0, atol=1e-12)
+    # below the smallest radius a reversal is answered linearly (gain w0), above it with a loop
+    small = 2.0 + 0.09 * np.sin(np.linspace(0, 20 * np.pi, 4000))
+    h = K.play_hysteresis(small, PLAYS)[1000:]
+    assert np.allclose(np.diff(h), PLAYS[2] * np.diff(small[1000:]), rtol=0, atol=1e-12)
+    big = 2.0 * np.sin(np.linspace(0, 4 * np.pi, 4000))
+    h = K.play_hysteresis(big, PLAYS)
+    up, down = (np.diff(big) > 0)[1999:], (np.diff(big) < 0)[1999:]
+    x, y = big[2000:], h[2000:]
+    assert np.max(np.abs(np.interp(0.0, np.sort(x[up]), y[up][np.argsort(x[up])])
+                         - np.interp(0.0, np.sort(x[down]), y[down][np.argsort(x[down])]))) > 0.1
 
 
 def test_open_loop_with_hysteresis_and_slew_uses_the_kernels():

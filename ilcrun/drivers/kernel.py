@@ -3,7 +3,7 @@
 Chain per sample n (Lee 2008 section 2, Feng 2017 section IV.A)::
 
     command ─► limits (range, slew) ─► DAC (bits, range) ─► amplifier (gain, limits)
-            ─► hysteresis (Bouc-Wen) ─► plant P(z) (strictly proper) ─► sensor (gain, offset, noise)
+            ─► hysteresis (Bouc-Wen or Prandtl-Ishlinskii) ─► plant P(z) (strictly proper) ─► sensor (gain, offset, noise)
             ─► ADC (bits, range) ─► measured y(n)
 
 With a feedback law C(z) the command is ``u(n) = u_ff(n) + C(z)[r(n) - y(n)]``,
@@ -11,10 +11,10 @@ closed inside the trial; the plant is strictly proper, so y(n) depends only on
 commands before n and the loop has no algebraic loop.
 
 :func:`open_loop` is vectorized (``scipy.signal.lfilter``) except for the two
-recursions that cannot be (the slew limit and the Bouc-Wen hysteresis);
+recursions that cannot be (the slew limit and the hysteresis);
 :func:`closed_loop` steps sample by sample through :func:`closed_loop_kernel`.
 The loop kernels (:func:`closed_loop_kernel`, :func:`slew_limit_kernel`,
-:func:`bouc_wen_kernel`) are written in plain loops over float arrays: each is the
+:func:`bouc_wen_kernel`, :func:`play_hysteresis_kernel`) are written in plain loops over float arrays: each is the
 pure-Python reference and, through :func:`ilcrun._jit.compiled`, the numba-compiled
 code that runs (cached on disk, compiled on first use; a process's first few ten
 thousand samples run as Python, see :mod:`ilcrun._jit`). One kernel serves every rig.
@@ -50,7 +50,7 @@ class Chain:
     cmd_lo: float
     cmd_hi: float
     slew_step: float         # largest command change per sample in DAC volts (inf: none)
-    hyst: np.ndarray         # [enabled, alpha, beta, gamma]
+    hyst: np.ndarray         # [0] none; [1, alpha, beta, gamma] Bouc-Wen; [2, n, w0, r_1..r_n, w_1..w_n] plays
 
     @classmethod
     def from_profile(cls, prof: dict) -> "Chain":
@@ -67,8 +67,7 @@ class Chain:
         n = max(b.size, a.size)
         b = np.pad(b, (0, n - b.size))
         a = np.pad(a, (0, n - a.size))
-        h = pl["hysteresis"]
-        hyst = np.array([1.0, h["alpha"], h["beta"], h["gamma"]]) if h["kind"] == "bouc_wen" else np.zeros(4)
+        hyst = hysteresis_vector(pl["hysteresis"])
         slew = prof["limits"]["slew_v_per_s"]
         return cls(
             b=b, a=a,
@@ -90,6 +89,16 @@ class Chain:
     @property
     def dac_lsb(self) -> float:
         return (self.dac_hi - self.dac_lo) / (2 ** self.dac_bits - 1)
+
+
+def hysteresis_vector(h: dict) -> np.ndarray:
+    """The ``hyst`` vector of :class:`Chain` for a profile's ``plant.hysteresis`` section."""
+    if h["kind"] == "bouc_wen":
+        return np.array([1.0, h["alpha"], h["beta"], h["gamma"]])
+    if h["kind"] == "prandtl_ishlinskii":
+        r, w = np.asarray(h["radii_v"], float), np.asarray(h["weights"], float)
+        return np.concatenate(([2.0, r.size, 1.0 - w.sum()], r, w))
+    return np.zeros(4)
 
 
 def quantize(v, bits: int, lo: float, hi: float):
@@ -152,6 +161,34 @@ def bouc_wen(v, alpha: float, beta: float, gamma: float):
     return h
 
 
+def play_hysteresis_kernel(v, hyst, out):
+    """Fill ``out`` with the Prandtl-Ishlinskii output of the record ``v`` (see :func:`play_hysteresis`)."""
+    n_play = int(hyst[1])
+    play = np.zeros(max(n_play, 1))
+    for n in range(v.shape[0]):
+        vn = v[n]
+        o = hyst[2] * vn
+        for i in range(n_play):
+            r = hyst[3 + i]
+            p = min(max(play[i], vn - r), vn + r)
+            play[i] = p
+            o += hyst[3 + n_play + i] * p
+        out[n] = o
+
+
+def play_hysteresis(v, hyst):
+    """Rate-independent Prandtl-Ishlinskii hysteresis on a voltage record: ``w0 v + sum_i w_i p_i``.
+
+    ``p_i(n) = min(max(p_i(n-1), v(n) - r_i), v(n) + r_i)``, ``p_i = 0`` before the first
+    sample; ``hyst`` = ``[2, n, w0, r_1..r_n, w_1..w_n]`` (:func:`hysteresis_vector`). Below
+    the smallest radius a reversal is answered linearly, with gain ``w0``.
+    """
+    v = np.ascontiguousarray(v, float)
+    out = np.empty_like(v)
+    play_hysteresis_jit(v, np.ascontiguousarray(hyst, float), out)
+    return out
+
+
 def open_loop(chain: Chain, u_ff, noise):
     """Vectorized open-loop trial; returns (y_v, u_applied_v, n_clipped, n_saturated)."""
     c = chain
@@ -159,8 +196,10 @@ def open_loop(chain: Chain, u_ff, noise):
     v_dac = quantize(u, c.dac_bits, c.dac_lo, c.dac_hi)
     v_raw = c.amp_gain * v_dac
     v_amp = np.clip(v_raw, c.amp_lo, c.amp_hi)
-    if c.hyst[0]:
+    if c.hyst[0] == 1.0:
         v_amp = v_amp - bouc_wen(v_amp, c.hyst[1], c.hyst[2], c.hyst[3])
+    elif c.hyst[0] == 2.0:
+        v_amp = play_hysteresis(v_amp, c.hyst)
     from ilcrun.filters.dsp import lfilter
 
     x_um = lfilter(c.b, c.a, v_amp)
@@ -176,7 +215,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     ``p`` = [dac_bits, dac_lo, dac_hi, adc_bits, adc_lo, adc_hi, amp_gain, amp_lo, amp_hi,
     sensor_gain, sensor_offset, cmd_lo, cmd_hi, slew_step]. ``b, a`` (a[0] = 1, b[0] = 0)
     is the plant and ``cb, ca`` (ca[0] = 1) the feedback law, both in direct form II
-    transposed.
+    transposed. ``hyst``: the hysteresis on the amplifier voltage (:func:`hysteresis_vector`).
     """
     n_s = u_ff.shape[0]
     nx = b.shape[0] - 1
@@ -194,6 +233,8 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     u_prev = 0.0
     h = 0.0
     v_prev = 0.0
+    n_play = int(hyst[1]) if hyst[0] == 2.0 else 0
+    play = np.zeros(max(n_play, 1))
     for n in range(n_s):
         # plant output at n from past inputs (strictly proper), sensor, ADC
         x = sx[0] if nx > 0 else 0.0
@@ -227,7 +268,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
         if va < p[7] or va > p[8]:
             saturated += 1
             va = min(max(va, p[7]), p[8])
-        if hyst[0] != 0.0:
+        if hyst[0] == 1.0:      # Bouc-Wen
             dv = va - v_prev
             m = (hyst[2] + abs(hyst[3])) * abs(dv)
             if m <= 1.0:
@@ -239,6 +280,14 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
                     h = h + hyst[1] * d - hyst[2] * abs(d) * h - hyst[3] * d * abs(h)
             v_prev = va
             va = va - h
+        elif hyst[0] == 2.0:    # Prandtl-Ishlinskii (as play_hysteresis_kernel)
+            o = hyst[2] * va
+            for i in range(n_play):
+                rp = hyst[3 + i]
+                pp = min(max(play[i], va - rp), va + rp)
+                play[i] = pp
+                o += hyst[3 + n_play + i] * pp
+            va = o
         # plant state update with input va (DF2T, b[0] = 0)
         for k in range(nx - 1):
             sx[k] = sx[k + 1] + b[k + 1] * va - a[k + 1] * x
@@ -250,6 +299,7 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
 closed_loop_jit = compiled(closed_loop_kernel, aot=[("f8[::1]",) * 11])
 slew_limit_jit = compiled(slew_limit_kernel, aot=[("f8[::1]", "f8", "f8")])
 bouc_wen_jit = compiled(bouc_wen_kernel, aot=[("f8[::1]", "f8", "f8", "f8", "f8[::1]")])
+play_hysteresis_jit = compiled(play_hysteresis_kernel, aot=[("f8[::1]", "f8[::1]", "f8[::1]")])
 
 
 def kernel_params(c: Chain) -> np.ndarray:

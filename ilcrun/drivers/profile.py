@@ -27,6 +27,12 @@ HYSTERESIS_SCHEMA = Tagged("kind", {
     }, doc="rate-independent Bouc-Wen hysteresis on the amplifier voltage: "
            "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h "
            "(a sample with (beta + |gamma|) |dv| > 1 is split into sub-steps)"),
+    "prandtl_ishlinskii": Section({
+        "radii_v": Field("floats", doc="play-operator radii r_i in V (amplifier voltage), each > 0"),
+        "weights": Field("floats", doc="play-operator weights w_i, each >= 0, one per radius, sum < 1"),
+    }, doc="rate-independent Prandtl-Ishlinskii hysteresis on the amplifier voltage: plant input "
+           "w0 v + sum_i w_i p_i(n), p_i(n) = min(max(p_i(n-1), v - r_i), v + r_i), p_i = 0 at the start, "
+           "w0 = 1 - sum_i w_i; linear for reversals smaller than 2 min r_i"),
 }, default={"kind": "none"})
 
 RIG_SCHEMA = Section({
@@ -130,6 +136,19 @@ def _check_chain(prof: dict, ctx) -> dict:
         raise ctx.error(("plant", "a"), "a[0] must be non-zero")
     if not b or b[0] != 0:
         raise ctx.error(("plant", "b"), "b[0] must be 0 (the plant must be strictly proper)")
+    h = prof["plant"]["hysteresis"]
+    if h["kind"] == "prandtl_ishlinskii":
+        at = ("plant", "hysteresis")
+        r, w = h["radii_v"], h["weights"]
+        if not r:
+            raise ctx.error(at + ("radii_v",), "needs at least one play radius")
+        if len(w) != len(r):
+            raise ctx.error(at + ("weights",), f"one weight per radius: {len(r)} radii but {len(w)} weights")
+        if min(r) <= 0:
+            raise ctx.error(at + ("radii_v",), f"radii must be positive, got {min(r):g}")
+        if min(w) < 0 or sum(w) >= 1:
+            raise ctx.error(at + ("weights",), f"weights must be >= 0 and sum to less than 1 (w0 = 1 - sum), "
+                                              f"got sum {sum(w):g}")
     if prof["sensor"]["gain_v_per_um"] == 0:
         raise ctx.error(("sensor", "gain_v_per_um"), "must be non-zero")
     if prof["feedback"] is not None:
