@@ -282,3 +282,23 @@ def test_angle_terms_of_steps_sampled_at_the_same_angles_are_shared(profile):
     assert same_angle_samples(a) is None
     gain, d = PiezoStepper().angle_terms(a, f)
     assert np.array_equal(d, st._slip_and_tilt(a, np.ones(a.size, int))[1])
+
+
+def test_simulate_in_counts_is_the_position_rounded_to_the_encoder():
+    st = PiezoStepper()
+    _, a, fr = alpha_trajectory(7.0, st.params.fs_hz, 4)
+    v = experiment_voltages(a, "walking")
+    y_m = st.simulate(v, a, fr, np.random.default_rng(3))
+    y_c = st.simulate(v, a, fr, np.random.default_rng(3), counts=True)
+    q = st.params.encoder_resolution_nm * 1e-9
+    assert np.array_equal(y_c, np.round(y_m / q)) and np.array_equal(y_c * q, y_m)
+    with pytest.raises(ValueError, match="resolution"):
+        PiezoStepper(StepperParams(encoder_resolution_nm=0.0)).simulate(v, a, fr, np.random.default_rng(3), counts=True)
+
+
+@pytest.mark.parametrize("profile", [5.0, ((0.0, 0.3, 0.6), (2.0, 6.0, 3.0)), lambda t: 2.0 + np.sin(9 * t)])
+def test_rate_factor_by_runs_of_equal_frequencies_is_the_rate_factor(profile):
+    st = PiezoStepper()
+    _, _, fr = alpha_trajectory(profile, st.params.fs_hz, 6)
+    assert np.array_equal(st._rate_factor_runs(fr), st.rate_factor(fr))
+    assert np.array_equal(st._rate_factor_runs(fr[:1]), st.rate_factor(fr[:1]))

@@ -510,19 +510,23 @@ def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii,
         h2 = w0 * s2
         for j in range(n_r):
             rj = radii[j]
-            p1[j] = min(max(p1[j], s1 - rj), s1 + rj)
-            p2[j] = min(max(p2[j], s2 - rj), s2 + rj)
-            h1 += weights[j] * p1[j]
-            h2 += weights[j] * p2[j]
+            q1 = min(max(p1[j], s1 - rj), s1 + rj)
+            q2 = min(max(p2[j], s2 - rj), s2 + rj)
+            p1[j] = q1
+            p2[j] = q2
+            h1 += weights[j] * q1
+            h2 += weights[j] * q2
         dh1 = h1 - h1_prev
         dh2 = h2 - h2_prev
         h1_prev = h1
         h2_prev = h2
-        f1 = 1.0 if st1 else 0.0
-        f2 = 1.0 if st2 else 0.0
-        n_on = f1 + f2
-        w1 = f1 / n_on if n_on > 0 else 0.0
-        w2 = f2 / n_on if n_on > 0 else 0.0
+        # f_i / (f_1 + f_2) of mover_position_kernel, selected: the quotients are exact (1, 1/2, 0)
+        if st1:
+            w1 = 0.5 if st2 else 1.0
+            w2 = 0.5 if st2 else 0.0
+        else:
+            w1 = 0.0
+            w2 = 1.0 if st2 else 0.0
         x = gain[i] * (w1 * dh1 + w2 * dh2)
         acc = x if i == 0 else acc + x
         out[i] = (acc + d[i]) - d0
@@ -631,6 +635,16 @@ class PiezoStepper:
         p = self.params
         return 1.0 - p.rate_kappa * (1.0 - np.exp(-np.abs(np.asarray(drive_hz, float)) / p.rate_fc_hz))
 
+    def _rate_factor_runs(self, f):
+        """:meth:`rate_factor` of a record of frequencies, evaluated once per run of equal ones
+        (a drive profile holds its frequency for many samples) and spread to the run."""
+        f = np.asarray(f, dtype=float)
+        flat = f.reshape(-1)
+        first = np.flatnonzero(np.concatenate(([True], flat[1:] != flat[:-1])))
+        if first.size > flat.size // 4:
+            return self.rate_factor(f)
+        return np.repeat(self.rate_factor(flat[first]), np.diff(np.append(first, flat.size))).reshape(f.shape)
+
     def hysteresis(self, s, direction: int = 1):
         """Prandtl-Ishlinskii output (volts-equivalent) of one shear channel."""
         p = self.params
@@ -686,7 +700,8 @@ class PiezoStepper:
         # the slip and the tilt depend on the angle (and the direction, one per iteration); the
         # rate factor on each sample's drive frequency, which also sets the next sample's angle
         m, d = self._periodic(a, lambda k: self._slip_and_tilt(a[k], sign[k]))
-        gain = self.params.shear_gain_m_per_v * self.rate_factor(f) * (1.0 + m)
+        gain = self.params.shear_gain_m_per_v * self._rate_factor_runs(f)
+        gain *= 1.0 + m
         return freeze(gain), freeze(d)
 
     def _slip_and_tilt(self, a, sign):
@@ -717,13 +732,14 @@ class PiezoStepper:
         return shear_position_jit.impl(f8(v["shear1"]), f8(v["shear2"]), f8(v["clamp1"]), f8(v["clamp2"]),
                                        limits, relays, r, w, w0, p0, f8(gain), f8(d), np.empty(gain.size))
 
-    def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator):
+    def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator, counts: bool = False):
         """Mover position [m] at the encoder samples of one experiment.
 
         ``voltages``: dict with ``clamp1, shear1, clamp2, shear2`` [V] per sample;
         ``alpha`` [rad] and ``drive_hz`` [Hz] per sample (from
         :func:`ilcrun.drivers.schedules.alpha_trajectory`); ``rng`` draws the
-        sensor noise. The position starts at 0 (Assumption 2.1).
+        sensor noise. The position starts at 0 (Assumption 2.1). ``counts``: the position in
+        encoder counts (``round(y / resolution)``, the encoder's own output) instead of metres.
         """
         p = self.params
         a = np.asarray(alpha, dtype=float)
@@ -746,9 +762,19 @@ class PiezoStepper:
             dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
             dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
             y = mover_position(c1, c2, dh1, dh2, gain, d)
+        return self._encoder(y, rng, counts)
+
+    def _encoder(self, y, rng, counts: bool):
+        """The sensor of section 4.2 on the position ``y`` [m] (an array it may overwrite): plus
+        the white noise, rounded to the encoder resolution; in m, or in counts if ``counts``."""
+        p = self.params
         if p.noise_nm > 0:
-            y = y + rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
+            y += rng.normal(0.0, p.noise_nm * 1e-9, size=y.shape)
         if p.encoder_resolution_nm > 0:
             q = p.encoder_resolution_nm * 1e-9
-            y = np.round(y / q) * q
+            np.round(np.divide(y, q, out=y), out=y)
+            if not counts:
+                y *= q
+        elif counts:
+            raise ValueError("counts need an encoder resolution > 0")
         return y

@@ -160,8 +160,7 @@ class StepperRig(Driver):
                 limited |= over
                 v[c] = np.clip(v[c], lo, hi)
         rng = rng if rng is not None else np.random.default_rng(0)
-        y_m = self.stepper.simulate(v, alpha, drive_hz, rng)
-        y = np.round(y_m / self.resolution_m)
+        y = self.stepper.simulate(v, alpha, drive_hz, rng, counts=True)
         channels = {c: v[c] for c in CHANNELS}
         channels.update(alpha=np.asarray(alpha, float), drive_hz=np.asarray(drive_hz, float))
         return Trial(u=np.asarray(u_ff, float).copy(), y=y, clipped=int(limited.sum()), saturated=0,
