@@ -387,9 +387,9 @@ def test_trend_line_rms_is_the_rms_of_the_deviation():
         _, a, _ = alpha_trajectory(profile, 10_000.0, n_steps)
         y = np.round(3e2 * a + 5.0 * np.sin(5 * a) + rng.normal(0.0, 1.0, a.size))    # counts
         ref = windows_rms(trend_line_deviation(y, a))
-        assert trend_line_rms(y, a) == pytest.approx(ref, rel=1e-9)
+        assert trend_line_rms(y, a) == pytest.approx(ref, rel=1e-12)
         wins = step_windows(a)[1:-1:2]          # steps that are not one after the other
-        assert trend_line_rms(y, a, wins) == pytest.approx(windows_rms(trend_line_deviation(y, a, wins)), rel=1e-9)
+        assert trend_line_rms(y, a, wins) == pytest.approx(windows_rms(trend_line_deviation(y, a, wins)), rel=1e-12)
     with pytest.raises(ValueError, match="no complete step"):
         trend_line_rms(np.zeros(1), np.zeros(1))
 

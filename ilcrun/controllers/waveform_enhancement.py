@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilcrun._jit import compiled
+
 TWO_PI = 2.0 * np.pi
 #: Reset interval of each shear group: the other group alone holds the mover (eq. 1.4, 5.1).
 RESET_INTERVAL = {1: (4.0 * np.pi / 3.0, 5.0 * np.pi / 3.0), 2: (np.pi / 3.0, 2.0 * np.pi / 3.0)}
@@ -231,30 +233,53 @@ def trend_line_deviation(y, alpha, windows=None):
 def trend_line_rms(y, alpha, windows=None) -> float:
     """RMS over all steps of :func:`trend_line_deviation`, without the deviation itself.
 
-    Per step, on the centred data, the squared deviations from the least-squares line sum
-    to ``S_vv - S_av^2 / S_aa`` (the residual of the line); the samples of contiguous
-    steps are taken as one view of ``y``. ``windows``: as in :func:`window_error`.
+    The deviations of :func:`trend_line_deviation` are summed squared step by step in a
+    compiled loop (:func:`trend_line_ss_kernel`) instead of being kept. ``windows``: as in
+    :func:`window_error`.
     """
-    y = np.asarray(y, dtype=float)
-    alpha = np.asarray(alpha, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    alpha = np.ascontiguousarray(alpha, dtype=float)
     wins = step_windows(alpha) if windows is None else windows
     if not wins:
         raise ValueError("no complete step in the record")
-    n = np.array([rel.size for _, rel, _ in wins])
-    starts = np.concatenate(([0], np.cumsum(n)[:-1]))
-    s0, s1 = wins[0][0].start, wins[-1][0].stop
-    if s1 - s0 == n.sum():      # whole steps one after the other: their angles as step_windows has them
-        v, a = y[s0:s1], relative_alpha(alpha[s0:s1])
-    else:
-        v = np.concatenate([y[sl] for sl, _, _ in wins])
-        a = np.concatenate([rel for _, rel, _ in wins])
-    a_c = a - np.repeat(np.add.reduceat(a, starts) / n, n)
-    v_c = v - np.repeat(np.add.reduceat(v, starts) / n, n)
-    s_aa = np.add.reduceat(a_c * a_c, starts)
-    s_av = np.add.reduceat(a_c * v_c, starts)
-    s_vv = np.add.reduceat(v_c * v_c, starts)
-    ss = s_vv - np.divide(s_av * s_av, s_aa, out=np.zeros(n.size), where=s_aa > 0)
-    return float(np.sqrt(max(float(ss.sum()), 0.0) / n.sum()))
+    bounds = np.array([(sl.start, sl.stop) for sl, _, _ in wins], dtype=np.int64).reshape(-1, 2)
+    # each step's angle origin 2 pi k, as step_windows took it off (alpha_rel = alpha - 2 pi k)
+    origin = np.array([alpha[sl.start] - rel[0] for sl, rel, _ in wins], dtype=float)
+    origin = TWO_PI * np.round(origin / TWO_PI)
+    starts, stops = np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1])
+    ss = trend_line_ss_jit(y, alpha, starts, stops, origin)
+    return float(np.sqrt(max(ss, 0.0) / (stops - starts).sum()))
+
+
+def trend_line_ss_kernel(y, alpha, starts, stops, origin):
+    """Sum over the steps ``[starts[j], stops[j])`` of the squared deviations of ``y`` from its
+    least-squares line in ``a = alpha - origin[j]``: on the centred data, slope ``b = S_av /
+    S_aa`` (0 where the angle has no spread), deviation ``(y - y_mean) - b (a - a_mean)``."""
+    total = 0.0
+    for j in range(starts.size):
+        s, e = starts[j], stops[j]
+        n = e - s
+        sa = 0.0
+        sv = 0.0
+        for i in range(s, e):
+            sa += alpha[i] - origin[j]
+            sv += y[i]
+        ma = sa / n
+        mv = sv / n
+        s_aa = 0.0
+        s_av = 0.0
+        for i in range(s, e):
+            ac = (alpha[i] - origin[j]) - ma
+            s_aa += ac * ac
+            s_av += ac * (y[i] - mv)
+        b = s_av / s_aa if s_aa > 0 else 0.0
+        for i in range(s, e):       # the deviations themselves: no cancellation of large sums
+            d = (y[i] - mv) - b * ((alpha[i] - origin[j]) - ma)
+            total += d * d
+    return total
+
+
+trend_line_ss_jit = compiled(trend_line_ss_kernel, aot=[("f8[::1]", "f8[::1]", "i8[::1]", "i8[::1]", "f8[::1]")])
 
 
 def windows_rms(windows) -> float:

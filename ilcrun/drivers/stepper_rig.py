@@ -172,6 +172,5 @@ class StepperRig(Driver):
 
     def extra_metrics(self, task, trial: Trial, e) -> dict:
         """RMS deviation of the position from a per-step least-squares trend line (section 5.1.1)."""
-        y_um = self.sensor_to_um(trial.y)
-        dev = trend_line_rms(y_um, task.extras["alpha"], task.extras.get("windows"))
-        return {"trend_rms_um": dev, "trend_rms_counts": dev * self.sensor_gain_per_um}
+        dev = trend_line_rms(trial.y, task.extras["alpha"], task.extras.get("windows"))   # in counts
+        return {"trend_rms_um": float(self.sensor_to_um(dev)), "trend_rms_counts": dev}
