@@ -359,6 +359,34 @@ def test_grouped_update_is_the_mean_of_the_step_fits():
         assert np.max(np.abs(state["u_ff"] - u)) <= 1e-8 * np.max(np.abs(u))
 
 
+def test_updates_on_a_repeated_record_reuse_its_basis_matrices(monkeypatch):
+    """The second update on the same record takes the matrices the first one sampled, and
+    gives what sampling them again gives, bit for bit; a record over the limit keeps none."""
+    from ilcrun.controllers import alpha_basis as AB
+
+    b = RBFBasis("inverse_quadratic", 30, 1.0)
+    rng = np.random.default_rng(9)
+    task = make_task(7.0, "walking", n_steps=14)
+    a = task.extras["alpha"]
+    ys = [C_R_M_PER_RAD * a - 2e-8 * np.sin(3 * relative_alpha(a)) + rng.normal(0, 1e-9, a.size) for _ in range(2)]
+
+    def two_updates(limit):
+        monkeypatch.setattr(AB, "KEPT_MATRIX_BYTES", limit)
+        law = AlphaBasisILC(b)
+        s = law.start(task)
+        for y in ys:
+            s = law.update(s, task, record(y), task)
+        return law, s
+
+    law, kept = two_updates(32 << 20)
+    factors = law.step_factors(a, None)
+    assert len(factors._matrices) == len(factors.groups) and not factors._matrices[0][1].flags.writeable
+    law2, fresh = two_updates(0)
+    assert law2.step_factors(a, None)._matrices == {}
+    for k in kept:
+        assert np.array_equal(np.asarray(kept[k]), np.asarray(fresh[k])), k
+
+
 def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
     from ilcrun.controllers.waveform_enhancement import trend_line_deviation
 

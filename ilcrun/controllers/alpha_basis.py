@@ -202,6 +202,11 @@ def csne_fit(P, e, G_inv, refinements: int = 2):
     return theta, r
 
 
+#: Sampled basis matrices a :class:`StepFactors` keeps for the next update on its record
+#: (a 1e5-sample record of 30 functions needs at most 24 MB; longer ones keep the first steps).
+KEPT_MATRIX_BYTES = 32 << 20
+
+
 class StepFactors:
     """The sampled basis matrices of every step of one angle record, checked and factored once.
 
@@ -244,12 +249,25 @@ class StepFactors:
         self.G_inv = np.empty((k_all, m, m))
         self.R_inv = np.empty((k_all, m, m))
         self.groups = same_angle_groups([a_rel for a_rel, _ in windows])
+        self._matrices: dict = {}       # step -> (alpha_rel, P_k) of matrix()
+        self._kept_bytes = 0
 
     def matrix(self, k: int, alpha_rel):
-        """``P_k = psi_bar_k^T`` of step ``k`` at its angles ``alpha_rel``, factoring the step on first sight."""
+        """``P_k = psi_bar_k^T`` of step ``k`` at its angles ``alpha_rel``, factoring the step on first sight.
+
+        The matrices are kept, up to :data:`KEPT_MATRIX_BYTES` per record, for the next
+        update on the same record (the same drive profile), which asks for them again.
+        """
+        kept = self._matrices.get(k)
+        if kept is not None and (kept[0] is alpha_rel or same_bits(kept[0], alpha_rel)):
+            return kept[1]
         P = self.basis(alpha_rel)
         if not self.factored[k]:
             self._factor(k, P)
+        if self._kept_bytes + P.nbytes <= KEPT_MATRIX_BYTES:
+            P.flags.writeable = False
+            self._matrices[k] = (alpha_rel, P)
+            self._kept_bytes += P.nbytes
         return P
 
     def _factor(self, k: int, P):
