@@ -155,9 +155,10 @@ class StepperRig(Driver):
         limited = np.zeros(alpha.size, dtype=bool)
         for c in CHANNELS:
             lo, hi = self.profile["limits_v"]["clamp" if c.startswith("clamp") else "shear"]
-            over = (v[c] < lo) | (v[c] > hi)
-            if over.any():      # else the channel is recorded as it is (a standard waveform: stored once)
-                limited |= over
+            # a channel within its limits (two reductions tell) is recorded as it is (a standard
+            # waveform: stored once)
+            if v[c].size and (v[c].min() < lo or v[c].max() > hi):
+                limited |= (v[c] < lo) | (v[c] > hi)
                 v[c] = np.clip(v[c], lo, hi)
         rng = rng if rng is not None else np.random.default_rng(0)
         y = self.stepper.simulate(v, alpha, drive_hz, rng, counts=True)
