@@ -34,9 +34,12 @@ class IlcrunError(Exception):
 
     exit_code = EXIT_BAD_INPUT
 
-    def __init__(self, message: str, *, where: str | None = None):
+    def __init__(self, message: str, *, where: str | None = None, key: tuple | None = None):
         self.message = one_line(str(message))
         self.where = None if where is None else one_line(str(where))
+        #: the config key path the error is about (e.g. ``("controller", "n_functions")``), when
+        #: the code that raises it knows it and not the file: the runner adds its file:line
+        self.key = None if key is None else tuple(key)
         super().__init__(self.__str__())
 
     def __str__(self) -> str:

@@ -20,6 +20,7 @@ import yaml
 from ilcrun import trajectories
 from ilcrun._arrays import freeze, shared
 from ilcrun._h5read import open_read
+from ilcrun.config.experiment import config_location
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
@@ -275,10 +276,19 @@ def check_experiment(cfg: dict) -> None:
 
 
 def _prepare(cfg: dict, rig):
-    """The law and the schedule of a run, checked against each other before any trial."""
-    law = make_law(cfg["controller"], rig)
-    schedule = make_schedule(cfg, rig)
-    law.preflight(schedule.distinct_tasks(cfg["iterations"] + 1))
+    """The law and the schedule of a run, checked against each other before any trial.
+
+    An error of the law (its design, or the preflight against the schedule) is located in
+    the config: at the key it names, else at the ``controller`` section.
+    """
+    try:
+        law = make_law(cfg["controller"], rig)
+        schedule = make_schedule(cfg, rig)
+        law.preflight(schedule.distinct_tasks(cfg["iterations"] + 1))
+    except IlcrunError as exc:
+        if exc.where is None:
+            exc.where = config_location(cfg, exc.key or ("controller",))
+        raise
     return law, schedule
 
 

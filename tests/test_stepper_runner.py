@@ -106,6 +106,14 @@ def test_more_basis_functions_than_samples_is_refused_before_the_run(cli, tmp_pa
     assert len(err.strip().splitlines()) == 1
     assert "30 basis functions" in err and "only 20 samples" in err and "500 Hz" in err
     assert not out.exists()
+    # located at the key (else its section) in the config, as a validation error would be
+    lines = (CONFIGS / "aarnoudse2019-walking-high.yaml").read_text().splitlines()
+    at = next(i for i, t in enumerate(lines, 1) if t.strip().startswith("n_functions:"))
+    assert f"aarnoudse2019-walking-high.yaml:{at}: controller.n_functions = 30" in err
+    code, _, err = cli("experiment", CONFIGS / "aarnoudse2019-walking-high.yaml", "--out", out,
+                       "--set", "controller.n_functions=2000")
+    assert code == 2 and err.startswith("ilcrun: error: --set controller.n_functions=2000: controller (2000 ")
+    assert "Gram matrix" in err and len(err.strip().splitlines()) == 1 and not out.exists()
     code, _, err = cli("experiment", CONFIGS / "aarnoudse2019-walking-high.yaml", "--out", out,
                        "--set", "controller.basis=fourier", "--set", "controller.n_functions=31",
                        "--set", "drive.frequencies_hz=[400]")

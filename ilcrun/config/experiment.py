@@ -123,6 +123,8 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
         _set_path(raw, lines, k, v)
     ctx = Context(lines, source)
     cfg = experiment_schema().validate(raw, (), ctx)
+    # where every key came from, for errors found later (building the law: see config_location)
+    cfg["_lines"], cfg["_source"] = lines, source
     if cfg["name"] is None:
         cfg["name"] = Path(source).stem if source and not source.startswith("<") else "experiment"
     # What the iterations track: a position trajectory or a drive-frequency schedule.
@@ -164,6 +166,13 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
     load_profile(rig_ref, where=ctx.where(("rig",)), key="rig")
     cfg["_rig_path"] = rig_ref
     return cfg
+
+
+def config_location(cfg: dict, key: tuple) -> str | None:
+    """``file:line`` of ``key`` (or of the nearest section around it) in the file a resolved
+    config came from; None for a config built in code."""
+    where = Context(cfg.get("_lines"), cfg.get("_source") or "<config>").where(tuple(key))
+    return None if where.startswith("<") else where
 
 
 def _deep_copy(x):

@@ -390,7 +390,7 @@ class AlphaBasisILC(LearningLaw):
                        to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
         except RankDeficientBasisError as exc:
             raise RankDeficientBasisError(f"controller ({cfg['n_functions']} {cfg['basis']} functions, "
-                                          f"eta {cfg['eta']:g}): {exc}") from None
+                                          f"eta {cfg['eta']:g}): {exc}", key=("controller", "n_functions")) from None
 
     def u_of_alpha(self, theta):
         """The continuous input ``u(alpha) = psi(alpha)^T theta`` (eq. 3.4) as a callable."""
@@ -443,7 +443,8 @@ class AlphaBasisILC(LearningLaw):
                     raise RankDeficientBasisError(
                         f"controller.n_functions = {m} basis functions but step {k} of iteration {task.iteration} "
                         f"(drive frequency up to {f:g} Hz) has only {n} samples: the fit of Theorem 3.5 is not "
-                        f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions")
+                        f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
+                        key=("controller", "n_functions"))
                 if fewest is None or n < fewest[0]:
                     fewest = (n, rel, task.iteration, k)
         if fewest is not None:
