@@ -1,5 +1,7 @@
 """Feng 2017 learning laws on small plants whose behaviour is known in closed form."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -202,3 +204,25 @@ def test_model_based_law_needs_a_model(tmp_path):
     rig = open_driver(load_profile("lee2008-12bit")[0])
     with pytest.raises(ConfigError, match="no 'model' section"):
         SPModel.from_rig(rig, True)
+
+
+def test_q_cutoffs_the_filter_cannot_design_are_refused_before_the_run(cli, tmp_path):
+    from ilcrun.filters.ltv import cutoff_problem
+
+    assert cutoff_problem(1249.4, 2500.0) is None and cutoff_problem([100.0, 250.0], 2500.0) is None
+    assert "below the Nyquist frequency" in cutoff_problem(1249.6, 2500.0)      # 1250 once rounded
+    assert cutoff_problem(0.4, 2500.0) is not None and cutoff_problem(0.4, 2500.0, None) is None
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    out = tmp_path / "r.h5"
+    for config, key, value in (("feng2017-c1", "q_cutoff_hz", 2000), ("feng2017-c3", "q_cutoff_hz", 1250),
+                               ("feng2017-c4", "omega_h_hz", 1300), ("feng2017-c4", "omega_l_hz", 5000)):
+        code, _, err = cli("experiment", configs / f"{config}.yaml", "--out", out, "--set", f"controller.{key}={value}")
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert f"--set controller.{key}={value}: controller.{key}: {value} Hz must lie in (0, 1250) Hz" in err
+        assert not out.exists()
+    # a key written in the file is located at its line
+    bad = tmp_path / "c4.yaml"
+    bad.write_text((configs / "feng2017-c4.yaml").read_text().replace("omega_h_hz: 250.0", "omega_h_hz: 1250.0"))
+    line = next(i for i, t in enumerate(bad.read_text().splitlines(), 1) if "omega_h_hz" in t)
+    code, _, err = cli("experiment", bad, "--out", out)
+    assert code == 2 and f"c4.yaml:{line}: controller.omega_h_hz: 1250 Hz" in err and not out.exists()

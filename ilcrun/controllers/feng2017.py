@@ -199,6 +199,17 @@ class _FengLaw(LearningLaw):
     def _model(cls, cfg, rig):
         return SPModel.from_rig(rig, cfg["rig_feedback"])
 
+    @staticmethod
+    def _check_cutoffs(cfg, rig, keys):
+        """Refuse configured Q cutoffs the filter cannot design at the rig's sample rate."""
+        from ilcrun.filters.ltv import cutoff_problem
+
+        for key in keys:
+            v = cfg.get(key)
+            problem = None if v is None else cutoff_problem(v, rig.fs_hz)
+            if problem is not None:
+                raise ConfigError(f"controller.{key}: {v:g} Hz {problem}", key=("controller", key))
+
     def q(self, x):
         """The LTI Q-filter: forward-backward Butterworth with zeros added before and after the record.
 
@@ -226,6 +237,7 @@ class FrequencyIlc(_FengLaw):
 
     @classmethod
     def from_config(cls, cfg, rig):
+        cls._check_cutoffs(cfg, rig, ("q_cutoff_hz",))
         return cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_cutoff_hz"], cfg["q_order"],
                    cfg["zpetc_margin"])
 
@@ -253,6 +265,7 @@ class ProjectionIlc(_FengLaw):
 
     @classmethod
     def from_config(cls, cfg, rig):
+        cls._check_cutoffs(cfg, rig, ("q_cutoff_hz",))
         return cls(*cls._args(cfg, rig))
 
     def start(self, task: Task) -> dict:          # theta_0 = 0: feedback alone in the first iteration
@@ -298,6 +311,7 @@ class WaveletProjectionIlc(ProjectionIlc):
 
     @classmethod
     def from_config(cls, cfg, rig):
+        cls._check_cutoffs(cfg, rig, ("omega_l_hz", "omega_h_hz"))
         return cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
                    cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"], cfg["omega_l_hz"], cfg["omega_h_hz"],
                    cfg["width_samples"], cfg["locations"], cfg["smoothing_hz"], cfg["wavelet"], cfg["dwt_levels"],

@@ -61,12 +61,28 @@ def _fb(sos, x):
     return sosfilt(sos, sosfilt(sos, x)[::-1])[::-1]
 
 
+def quantised_cutoff(cutoff_hz, resolution_hz: float | None = 1.0):
+    """The cutoffs the filter designs: ``cutoff_hz`` rounded to ``resolution_hz`` (None or 0: as given)."""
+    c = np.asarray(cutoff_hz, dtype=float)
+    return np.round(c / resolution_hz) * resolution_hz if resolution_hz is not None and resolution_hz > 0 else c
+
+
+def cutoff_problem(cutoff_hz, fs_hz: float, resolution_hz: float | None = 1.0) -> str | None:
+    """Why a cutoff (or profile) cannot be designed at ``fs_hz`` - outside ``(0, fs / 2)`` once
+    quantised (:func:`quantised_cutoff`) - or None when it can. For checks before filtering."""
+    q = quantised_cutoff(cutoff_hz, resolution_hz)
+    if np.any(q <= 0) or np.any(q >= fs_hz / 2):
+        return (f"must lie in (0, {fs_hz / 2:g}) Hz, below the Nyquist frequency at fs = {fs_hz:g} Hz"
+                + (f", after rounding to {resolution_hz:g} Hz" if resolution_hz else ""))
+    return None
+
+
 def _prepare(n: int, cutoff_hz_profile, fs_hz: float, order: int, window, resolution_hz: float):
     prof = np.broadcast_to(np.asarray(cutoff_hz_profile, dtype=float), (n,))
-    if resolution_hz is not None and resolution_hz > 0:
-        prof = np.round(prof / resolution_hz) * resolution_hz
-    if np.any(prof <= 0) or np.any(prof >= fs_hz / 2):
-        raise ValueError(f"cutoff profile must lie in (0, {fs_hz / 2:g}) Hz after quantisation")
+    problem = cutoff_problem(prof, fs_hz, resolution_hz)
+    if problem is not None:
+        raise ValueError(f"cutoff profile {problem}")
+    prof = quantised_cutoff(prof, resolution_hz)
     if window is None:
         window = default_window(float(prof.min()), fs_hz, order)
     window = int(window)
