@@ -326,6 +326,15 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
                 if i == done[-1]:
                     state = read_state(f["state"])
                     outcome = (_text(f.attrs.get("outcome", "running")), _text(f.attrs.get("outcome_reason", "")))
+        if done and outcome[0] == "failed" and "u_ff" not in state:
+            # the law's update failed after this trial (the trial is on record): resume runs the
+            # iteration again from the state before it (its trial repeats: the noise comes from (seed, i))
+            done, rows, outcome = done[:-1], rows[:-1], ("running", "")
+            state = None
+            if done:
+                i = done[-1]
+                with open_read(iteration_dir(path) / f"{done[-1]:05d}.h5") as f:
+                    state = read_state(f["state"])
     except (OSError, KeyError, ValueError) as exc:
         raise RunFileError(f"{path}: iteration {i} cannot be read for resume ({exc})") from None
     meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
@@ -420,16 +429,22 @@ def _loop(cfg, rig, writer: RunWriter, law, schedule, *, start: int, state, prog
                     status = "converged" if is_conv else "completed"
                 else:
                     status = "running"
+                arrays = {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
+                          "y": trial.y, "e": e}
                 next_state, next_task = None, None
                 if not reason:
                     next_task = schedule.task(i + 1)
-                    next_state = law.update(state, task, rec, next_task)
+                    try:
+                        next_state = law.update(state, task, rec, next_task)
+                    except Exception as exc:
+                        # the trial is recorded before the error goes up: nothing measured is lost
+                        with intr.protect():
+                            writer.write_iteration(i, arrays, m, {}, trial.channels, outcome=("failed", _failure(exc)))
+                        raise
                     m.update(law.extra_metrics(next_state))
                 with intr.protect():
-                    writer.write_iteration(
-                        i, {"t": task.t_s, "r": task.r, "r_um": task.r_um, "u": trial.u, "u_ff": u_ff,
-                            "y": trial.y, "e": e},
-                        m, next_state if next_state is not None else {}, trial.channels, outcome=(status, reason))
+                    writer.write_iteration(i, arrays, m, next_state if next_state is not None else {}, trial.channels,
+                                           outcome=(status, reason))
                     if status == "running" and intr.requested:
                         status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
                     writer.write_index(status, stop_reason=reason, ended=status != "running")
@@ -450,16 +465,18 @@ def _loop(cfg, rig, writer: RunWriter, law, schedule, *, start: int, state, prog
         raise EnvironmentProblem(
             f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
             f"(free some space, then: ilcrun experiment --resume {writer.path})") from None
-    except IlcrunError as exc:
-        _try_index(writer, "failed", f"error while running: {exc}")
-        raise
     except Exception as exc:
-        _try_index(writer, "failed", f"{type(exc).__name__}: {exc}")
+        _try_index(writer, "failed", _failure(exc))
         raise
     finally:
         writer.close()
     return RunResult(writer.path, status, reason, len(writer.rows), rms_pct=rms_pct,
                      rms_um=[v / abs(rig.sensor_gain_per_um) for v in rms_v])
+
+
+def _failure(exc: Exception) -> str:
+    """The stop reason a run that failed with ``exc`` records."""
+    return f"error while running: {exc}" if isinstance(exc, IlcrunError) else f"{type(exc).__name__}: {exc}"
 
 
 def _try_index(writer: RunWriter, status: str, reason: str):

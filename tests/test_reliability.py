@@ -576,3 +576,31 @@ def test_analyze_on_truncated_index_and_iteration_files(tmp_path, small, cli):
             assert code in (0, 2) and "Traceback" not in err, (cut, args, err)
             assert len(err.strip().splitlines()) <= 1, err
         shutil.rmtree(iteration_dir(p))
+
+
+def test_a_failing_update_keeps_its_trial_and_resume_runs_the_iteration_again(tmp_path, reference, monkeypatch):
+    from ilcrun.controllers import law_class
+
+    cfg = load_config(CONFIG, ["iterations=30"])
+    cls = law_class(cfg["controller"]["law"])
+    update = cls.update
+
+    def failing(self, state, task, record, next_task):
+        if task.iteration == 5:
+            raise FloatingPointError("the update overflowed")
+        return update(self, state, task, record, next_task)
+
+    monkeypatch.setattr(cls, "update", failing)
+    out = tmp_path / "failed.h5"
+    with pytest.raises(FloatingPointError):
+        run_experiment(cfg, out)
+    run = open_run(out)
+    assert run.status == "failed" and "FloatingPointError: the update overflowed" in run.attrs["stop_reason"]
+    assert len(run.iterations) == 6          # iteration 5's trial is on record, without a state
+    with h5py.File(iteration_dir(out) / "00005.h5") as f, h5py.File(iteration_dir(reference) / "00005.h5") as g:
+        assert np.array_equal(f["y"][()], g["y"][()]) and len(f["state"]) == 0
+        assert f.attrs["outcome"] == "failed"
+    monkeypatch.undo()
+    res = resume_experiment(out)
+    assert res.status == open_run(reference).status and res.iterations == 31
+    assert_same_run(out, reference)
