@@ -38,6 +38,8 @@ from ilcrun.config.schema import Field, ListOf, Section, Tagged
 from ilcrun.controllers.base import Task
 from ilcrun.controllers.waveform_enhancement import step_windows, tracking_error
 from ilcrun.drivers import schedules as S
+from ilcrun.errors import ConfigError
+from ilcrun.trajectories import MAX_SAMPLES
 
 TWO_PI = 2.0 * np.pi
 
@@ -175,7 +177,17 @@ class DriveSchedule:
         if rid not in self._cache:
             prof = self.profiles[rid]
             n_steps = self.n_steps(prof)
-            t, alpha, f = S.alpha_trajectory(prof, self.fs, n_steps)
+            key = ("drive", "duration_s" if self.d["steps"] is None else "steps")
+            # at least n_steps fs / max |f| samples: refused before they are computed
+            fastest = None if callable(prof) else float(np.max(np.abs(np.atleast_1d(
+                prof if np.isscalar(prof) else prof[1]))))
+            try:
+                if fastest and n_steps * self.fs / fastest > MAX_SAMPLES:
+                    raise ValueError(f"{n_steps} steps need more than {MAX_SAMPLES} samples")
+                t, alpha, f = S.alpha_trajectory(prof, self.fs, n_steps, max_samples=MAX_SAMPLES)
+            except ValueError as exc:        # the profile's steps take more samples than an iteration may
+                raise ConfigError(f"{'.'.join(key)}: {exc} at fs = {self.fs:g} Hz (iteration {i}); an iteration "
+                                  f"takes at most {MAX_SAMPLES} samples", key=key) from None
             c_r_um = self.d["c_r_um_per_rad"] if self.walking else 0.0
             r_um = c_r_um * alpha
             windows = step_windows(alpha)

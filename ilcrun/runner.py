@@ -24,7 +24,7 @@ from ilcrun.config.experiment import config_location
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
-from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+from ilcrun.errors import ConfigError, EnvironmentProblem, IlcrunError, RunFileError
 from ilcrun.store import DiskFull, RunWriter, complete_iterations, iteration_dir, read_state
 
 
@@ -72,6 +72,11 @@ class Schedule:
                 item = self.cfg["schedule"][rid - 1]
                 base = item["trajectory"] or base
                 delay_s, scale = item["delay_s"], item["scale"]
+            problem = trajectories.length_problem(base, self.fs)
+            if problem is not None:
+                key = ("schedule", rid - 1, "trajectory") if rid and self.cfg["schedule"][rid - 1]["trajectory"] \
+                    else ("trajectory",)
+                raise ConfigError(f"{'.'.join(map(str, key))}: {problem}", key=key)
             t = trajectories.sample_times(base, self.fs)
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
@@ -278,13 +283,15 @@ def check_experiment(cfg: dict) -> None:
 def _prepare(cfg: dict, rig):
     """The law and the schedule of a run, checked against each other before any trial.
 
-    An error of the law (its design, or the preflight against the schedule) is located in
-    the config: at the key it names, else at the ``controller`` section.
+    An error of the schedule (a record of no or too many samples) or of the law (its design,
+    or the preflight against the schedule's tasks) is located in the config: at the key it
+    names, else at the ``controller`` section.
     """
     try:
-        law = make_law(cfg["controller"], rig)
         schedule = make_schedule(cfg, rig)
-        law.preflight(schedule.distinct_tasks(cfg["iterations"] + 1))
+        tasks = schedule.distinct_tasks(cfg["iterations"] + 1)
+        law = make_law(cfg["controller"], rig)
+        law.preflight(tasks)
     except IlcrunError as exc:
         if exc.where is None:
             exc.where = config_location(cfg, exc.key or ("controller",))

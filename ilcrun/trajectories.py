@@ -36,10 +36,28 @@ TRAJECTORY_SCHEMA = Tagged("kind", {
 }, doc="reference trajectory")
 
 
+#: The longest iteration ilcrun records, in samples (400 MB per array of float64).
+MAX_SAMPLES = 50_000_000
+
+
+def n_samples(spec: dict, fs_hz: float) -> int:
+    """Samples of one iteration: ``cycles / frequency_hz`` seconds at ``fs_hz``, rounded."""
+    return int(round(spec["cycles"] * fs_hz / spec["frequency_hz"]))
+
+
+def length_problem(spec: dict, fs_hz: float) -> str | None:
+    """Why a trajectory cannot be an iteration at ``fs_hz`` (fewer than 2 samples, or more than
+    :data:`MAX_SAMPLES`), or None."""
+    n = n_samples(spec, fs_hz)
+    if 2 <= n <= MAX_SAMPLES:
+        return None
+    return (f"{spec['cycles']} cycles of {spec['frequency_hz']:g} Hz are {n} samples at fs = {fs_hz:g} Hz; "
+            f"an iteration takes 2 to {MAX_SAMPLES} samples")
+
+
 def sample_times(spec: dict, fs_hz: float) -> np.ndarray:
     """Sample instants t_s (s) of one iteration: cycles/frequency seconds at fs_hz."""
-    n = int(round(spec["cycles"] * fs_hz / spec["frequency_hz"]))
-    return np.arange(n) / fs_hz
+    return np.arange(n_samples(spec, fs_hz)) / fs_hz
 
 
 def shape(spec: dict, t_s: np.ndarray) -> np.ndarray:

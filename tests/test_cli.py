@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import CONFIGS, ROOT
 
 
@@ -39,3 +41,26 @@ def test_drivers_lists_rigs(cli):
 def test_python_dash_m_and_version():
     r = subprocess.run([sys.executable, "-m", "ilcrun", "--version"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0 and "ilcrun" in r.stdout
+
+
+@pytest.mark.parametrize("config, sets, says", [
+    ("aarnoudse2019-walking-10s", ["controller.n_functions=1001"], "controller.n_functions: 1001 is out of range"),
+    ("aarnoudse2019-walking-10s", ["drive.duration_s=1e9"], "drive.duration_s: 1000000000 steps need more than"),
+    ("aarnoudse2019-walking-basis", ["drive.steps=100000000"], "drive.steps: 100000000 steps need more than"),
+    ("feng2017-c1", ["trajectory.frequency_hz=1e9"], "trajectory: 4 cycles of 1e+09 Hz are 0 samples"),
+    ("feng2017-c1", ["trajectory.cycles=1000000000"], "are 125000000000 samples at fs = 2500 Hz"),
+    ("feng2017-c4", ["controller.wavelet=abc"], "controller.wavelet: 'abc' is not a discrete wavelet"),
+    ("feng2017-c4", ["controller.detail_level=9"], "controller.detail_level: cD9 needs a DWT"),
+    ("feng2017-c4", ["trajectory.frequency_hz=1000"], "controller.dwt_levels: 4 levels of db1 need longer iterations"),
+])
+def test_records_and_laws_that_cannot_run_are_refused_before_the_run(cli, tmp_path, config, sets, says):
+    """Sizes and settings a run cannot take are bad input (exit 2, one line, located), found
+    before the first trial: no run file, no traceback, no memory error."""
+    out = tmp_path / "r.h5"
+    args = ["experiment", ROOT / "configs" / f"{config}.yaml", "--out", out]
+    for s in sets:
+        args += ["--set", s]
+    code, _, err = cli(*args)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and says in err, err
+    assert (f"{config}.yaml:" in err) or ("--set" in err)
+    assert not out.exists()

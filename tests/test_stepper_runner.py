@@ -111,8 +111,8 @@ def test_more_basis_functions_than_samples_is_refused_before_the_run(cli, tmp_pa
     at = next(i for i, t in enumerate(lines, 1) if t.strip().startswith("n_functions:"))
     assert f"aarnoudse2019-walking-high.yaml:{at}: controller.n_functions = 30" in err
     code, _, err = cli("experiment", CONFIGS / "aarnoudse2019-walking-high.yaml", "--out", out,
-                       "--set", "controller.n_functions=2000")
-    assert code == 2 and err.startswith("ilcrun: error: --set controller.n_functions=2000: controller (2000 ")
+                       "--set", "controller.n_functions=400")
+    assert code == 2 and err.startswith("ilcrun: error: --set controller.n_functions=400: controller (400 ")
     assert "Gram matrix" in err and len(err.strip().splitlines()) == 1 and not out.exists()
     code, _, err = cli("experiment", CONFIGS / "aarnoudse2019-walking-high.yaml", "--out", out,
                        "--set", "controller.basis=fourier", "--set", "controller.n_functions=31",

@@ -353,7 +353,8 @@ class AlphaBasisILC(LearningLaw):
     CONFIG = Section({
         "basis": Field("str", "inverse_quadratic", "basis kind (Table 3.1, section 3.5.2)",
                        choices=RBF_KINDS + ("fourier", "polynomial")),
-        "n_functions": Field("int", 30, "number of basis functions (fourier: odd, 2 order + 1)", min=1),
+        "n_functions": Field("int", 30, "number of basis functions (fourier: odd, 2 order + 1); at most 1000: "
+                             "the Gram matrices of eq. 3.27 take 4001 quadrature points", min=1, max=1000),
         "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True),
         "W_e": Field("float", 1.0, "error weight of eq. 3.10", min=0),
         "W_u": Field("float", 0.0, "input weight of eq. 3.10", min=0),

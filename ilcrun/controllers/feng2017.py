@@ -312,10 +312,31 @@ class WaveletProjectionIlc(ProjectionIlc):
     @classmethod
     def from_config(cls, cfg, rig):
         cls._check_cutoffs(cfg, rig, ("omega_l_hz", "omega_h_hz"))
+        import pywt
+
+        if cfg["wavelet"] not in pywt.wavelist(kind="discrete"):
+            raise ConfigError(f"controller.wavelet: '{cfg['wavelet']}' is not a discrete wavelet PyWavelets knows "
+                              f"(e.g. db1, db4, sym4, coif1; pywt.wavelist(kind='discrete') lists them)",
+                              key=("controller", "wavelet"))
+        if cfg["detail_level"] > cfg["dwt_levels"]:
+            raise ConfigError(f"controller.detail_level: cD{cfg['detail_level']} needs a DWT of at least that many "
+                              f"levels, dwt_levels is {cfg['dwt_levels']}", key=("controller", "detail_level"))
         return cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
                    cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"], cfg["omega_l_hz"], cfg["omega_h_hz"],
                    cfg["width_samples"], cfg["locations"], cfg["smoothing_hz"], cfg["wavelet"], cfg["dwt_levels"],
                    cfg["detail_level"])
+
+    def preflight(self, tasks):
+        """Refuse references too short for a DWT of ``dwt_levels`` levels of the wavelet."""
+        import pywt
+
+        super().preflight(tasks)
+        w = pywt.Wavelet(self.wavelet)
+        for task in tasks:
+            if pywt.dwt_max_level(task.n, w.dec_len) < self.dwt_levels:
+                raise ConfigError(f"controller.dwt_levels: {self.dwt_levels} levels of {self.wavelet} need longer "
+                                  f"iterations than the {task.n} samples of iteration {task.iteration}'s reference",
+                                  key=("controller", "dwt_levels"))
 
     def locate(self, e) -> np.ndarray:
         """Sample indices of the high-frequency regions of e (sec. III.A-B, eq. 19, Fig. 5)."""
