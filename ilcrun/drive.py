@@ -191,6 +191,11 @@ class DriveSchedule:
             c_r_um = self.d["c_r_um_per_rad"] if self.walking else 0.0
             r_um = c_r_um * alpha
             windows = step_windows(alpha)
+            if sum(rel.size for _, rel, _ in windows) != alpha.size:
+                fastest_hz = float(np.max(np.abs(f)))
+                raise ConfigError(f"drive: the {alpha.size} samples of iteration {i} do not split into whole steps "
+                                  f"(Assumption 2.2): a step at {fastest_hz:g} Hz takes {self.fs / fastest_hz:.3g} "
+                                  f"samples at fs = {self.fs:g} Hz", key=("drive",))
             for _, rel, _ in windows:
                 freeze(rel)
             # read-only: every iteration of this profile shares them (a run stores them once)

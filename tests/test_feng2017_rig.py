@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import yaml
 from scipy import signal
 
 from ilcrun import load_config, open_run, run_experiment
@@ -96,3 +97,36 @@ def test_fig10_reports_max_error_with_and_without_feedback(fig10):
     assert 5.6 < op["max_pct"][0] < 6.2                       # paper 5.86 %
     assert cl["max_pct"][0] < op["max_pct"][0] / 3            # paper 0.95 %
     assert op["clipped"][0] == 0 and cl["clipped"][0] == 0
+
+
+def test_projection_laws_refuse_a_model_whose_closed_loop_is_unstable(rig):
+    prof = load_profile(RIG)[0]
+    cfg = load_config(CONFIGS / "feng2017-c3.yaml")["controller"]
+    assert make_law(cfg, rig).model is not None        # eq. 28 under eq. 29: stable
+    bad = {**prof, "model": {**prof["model"], "plant": {"b": P28[0], "a": [1.0, -4.11, 0.0, -6.382, 2.983, -0.5796]}}}
+    poles = np.roots(SPModel(bad["model"]["plant"]["b"], bad["model"]["plant"]["a"],
+                             (C29[0], C29[1])).spa)
+    assert np.max(np.abs(poles)) > 1
+    for c in ("feng2017-c3", "feng2017-c4"):
+        with pytest.raises(ConfigError, match=r"rig profile 'feng2017-p561-pci6289': model: the modelled closed loop "
+                                              r"S P = P / \(1 \+ C_fb P\) has a pole at \|z\| = "):
+            make_law(load_config(CONFIGS / f"{c}.yaml")["controller"], open_driver(bad))
+    make_law(load_config(CONFIGS / "feng2017-c1.yaml")["controller"], open_driver(bad))   # no S P filtering: allowed
+
+
+def test_plant_sizes_that_would_stall_the_trial_are_refused():
+    """A delay line or Bouc-Wen sub-steps of a size no rig has would take the trial minutes:
+    the profile is refused at the key."""
+    text = load_profile(RIG)[1]
+    raw = yaml.safe_load(text)
+    for path, value, says in ((("plant", "delay_samples"), 1001, "plant.delay_samples: 1001 is out of range"),
+                              (("plant", "hysteresis", "beta"), 2e3, "plant.hysteresis.beta: 2000 is out of range"),
+                              (("plant", "hysteresis", "gamma"), -2e3, "plant.hysteresis.gamma: -2000 is out of range")):
+        bad = yaml.safe_load(text)
+        node = bad
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+        with pytest.raises(ConfigError, match=says):
+            profile_from_text(yaml.safe_dump(bad, sort_keys=False))
+    assert raw["plant"]["hysteresis"]["kind"] == "bouc_wen"

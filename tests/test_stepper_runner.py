@@ -139,10 +139,29 @@ def test_stepper_profile_is_validated_by_its_driver(tmp_path):
     p.write_text(yaml.safe_dump(raw))
     with pytest.raises(ConfigError, match="limits_v.shear.*high must exceed low"):
         load_profile(str(p))
+    raw["limits_v"]["shear"] = [-100.0, 100.0]
+    raw["actuator"]["sitoff_v"] = [200.0, raw["actuator"]["sitoff_v"][1]]     # beyond the clamp waveform
+    p.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match=r"actuator.sitoff_v: clamp 1 never holds the mover: its standard waveform "
+                                          r"\(-150 to 150 V\) does not reach sitoff 200 V"):
+        load_profile(str(p))
     raw["driver"] = "nosuch"
     p.write_text(yaml.safe_dump(raw))
     with pytest.raises(ConfigError, match="unknown driver 'nosuch'"):
         load_profile(str(p))
+
+
+def test_a_sample_rate_too_low_for_whole_steps_is_refused_before_the_run(tmp_path, cli):
+    raw = yaml.safe_load((ROOT / "drivers" / "piezo-stepper.yaml").read_text())
+    raw["fs_hz"] = 0.5
+    (tmp_path / "slow.yaml").write_text(yaml.safe_dump(raw))
+    cfg = yaml.safe_load((CONFIGS / "aarnoudse2019-walking-basis.yaml").read_text())
+    cfg["rig"] = str(tmp_path / "slow.yaml")
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    code, _, err = cli("experiment", tmp_path / "c.yaml", "--out", tmp_path / "r.h5")
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "drive: the " in err and "do not split into whole steps (Assumption 2.2)" in err and "c.yaml:" in err
+    assert not (tmp_path / "r.h5").exists()
 
 
 def test_voltage_limits_clip_and_count_at_the_driver(tmp_path):

@@ -90,6 +90,17 @@ class SPModel:
             raise ConfigError(f"rig '{rig.profile['name']}' closes a feedback but its model has no 'feedback'")
         return cls(model["plant"]["b"], model["plant"]["a"], None if fb is None else (fb["b"], fb["a"]))
 
+    def check_stable(self, rig):
+        """Refuse a model whose ``S P`` has a pole on or outside the unit circle: the projection
+        laws filter the reference through it (eq. 15)."""
+        a = np.trim_zeros(self.spa, "b")
+        poles = np.roots(a) if a.size > 1 and a[0] != 0 else np.array([np.inf])
+        r = float(np.max(np.abs(poles))) if poles.size else 0.0
+        if not r < 1.0:
+            raise ConfigError(f"model: the modelled {'closed loop S P = P / (1 + C_fb P)' if self.cb is not None else 'P'} "
+                              f"has a pole at |z| = {r:.4g}: projection ILC filters the reference through it and "
+                              f"needs it stable", where=f"rig profile '{rig.profile['name']}'")
+
     def sp(self, x):
         """``S P x`` from rest (causal)."""
         return lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
@@ -266,7 +277,9 @@ class ProjectionIlc(_FengLaw):
     @classmethod
     def from_config(cls, cfg, rig):
         cls._check_cutoffs(cfg, rig, ("q_cutoff_hz",))
-        return cls(*cls._args(cfg, rig))
+        law = cls(*cls._args(cfg, rig))
+        law.model.check_stable(rig)
+        return law
 
     def start(self, task: Task) -> dict:          # theta_0 = 0: feedback alone in the first iteration
         return {"u_ff": np.zeros(task.n), "theta": np.zeros(self.fir_order)}
@@ -321,10 +334,12 @@ class WaveletProjectionIlc(ProjectionIlc):
         if cfg["detail_level"] > cfg["dwt_levels"]:
             raise ConfigError(f"controller.detail_level: cD{cfg['detail_level']} needs a DWT of at least that many "
                               f"levels, dwt_levels is {cfg['dwt_levels']}", key=("controller", "detail_level"))
-        return cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
-                   cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"], cfg["omega_l_hz"], cfg["omega_h_hz"],
-                   cfg["width_samples"], cfg["locations"], cfg["smoothing_hz"], cfg["wavelet"], cfg["dwt_levels"],
-                   cfg["detail_level"])
+        law = cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
+                  cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"], cfg["omega_l_hz"], cfg["omega_h_hz"],
+                  cfg["width_samples"], cfg["locations"], cfg["smoothing_hz"], cfg["wavelet"], cfg["dwt_levels"],
+                  cfg["detail_level"])
+        law.model.check_stable(rig)
+        return law
 
     def preflight(self, tasks):
         """Refuse references too short for a DWT of ``dwt_levels`` levels of the wavelet."""

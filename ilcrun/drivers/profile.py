@@ -22,8 +22,8 @@ HYSTERESIS_SCHEMA = Tagged("kind", {
     "none": Section({}),
     "bouc_wen": Section({
         "alpha": Field("float", doc="Bouc-Wen alpha (hysteresis gain, dimensionless)"),
-        "beta": Field("float", doc="Bouc-Wen beta (1/V)"),
-        "gamma": Field("float", doc="Bouc-Wen gamma (1/V)"),
+        "beta": Field("float", doc="Bouc-Wen beta (1/V), |beta| <= 1000", min=-1000, max=1000),
+        "gamma": Field("float", doc="Bouc-Wen gamma (1/V), |gamma| <= 1000", min=-1000, max=1000),
     }, doc="rate-independent Bouc-Wen hysteresis on the amplifier voltage: "
            "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h "
            "(a sample with (beta + |gamma|) |dv| > 1 is split into sub-steps)"),
@@ -49,7 +49,7 @@ RIG_SCHEMA = Section({
         "b": Field("floats", doc="numerator coefficients in z^-1 (b[0] must be 0: strictly proper)"),
         "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0)"),
         "gain": Field("float", 1.0, "scale applied to b (um per amplifier V overall)"),
-        "delay_samples": Field("int", 0, "extra input delay in samples", min=0),
+        "delay_samples": Field("int", 0, "extra input delay in samples (at most 1000)", min=0, max=1000),
         "hysteresis": HYSTERESIS_SCHEMA,
         "extra_modes": Field("any", [], "list of {b, a} discrete TFs added in series (unmodelled dynamics)"),
     }, doc="actuator dynamics from amplifier volts to position um"),

@@ -391,6 +391,11 @@ def _contact_events(p: StepperParams, direction: int, n: int):
         off = np.flatnonzero(np.diff(c.astype(int)) == -1) + 1
         on = on[second[on]]
         off = off[second[off]]
+        if not (on.size and off.size):
+            w_g = w[f"clamp{g}"]
+            raise ValueError(f"clamp {g} never {'holds' if not on.size else 'releases'} the mover: its standard "
+                             f"waveform ({w_g.min():g} to {w_g.max():g} V) does not reach sitoff "
+                             f"{p.sitoff_v[g - 1]:g} V and liftoff {p.liftoff_v[g - 1]:g} V every step")
         out[f"sitoff{g}"] = float(np.mod(a[on[0]], TWO_PI))
         out[f"liftoff{g}"] = float(np.mod(a[off[0]], TWO_PI))
     return tuple(out.items())

@@ -27,7 +27,7 @@ import numpy as np
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.waveform_enhancement import trend_line_rms
 from ilcrun.drivers.base import Driver, Trial
-from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, experiment_voltages
+from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, contact_events, experiment_voltages
 
 _PAIR = lambda doc: Field("floats", doc=doc, length=2)  # noqa: E731
 
@@ -107,6 +107,14 @@ class StepperRig(Driver):
                             "(the disturbance repeats every step)")
         if len(a["hysteresis_radii_v"]) != len(a["hysteresis_weights"]):
             raise ctx.error(("actuator", "hysteresis_weights"), "needs one weight per radius")
+        try:
+            params = params_from_profile(prof)
+        except ValueError as exc:
+            raise ctx.error(("actuator",), str(exc)) from None
+        try:        # both clamps must hold and release the mover once per step (Fig. 1.3)
+            contact_events(params, +1)
+        except ValueError as exc:
+            raise ctx.error(("actuator", "sitoff_v"), str(exc)) from None
         return prof
 
     def __init__(self, profile: dict):
