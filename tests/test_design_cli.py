@@ -382,6 +382,7 @@ def test_identify_bad_input(tmp_path, cli):
         (["--rig", "lee2008-12bit", "--order", "3,1", "--amplitude-v", "4"], "command limits"),
         (["--rig", "lee2008-12bit", "--order", "3,1", "--amplitude-v", "-1"], "positive"),
         (["--rig", "lee2008-12bit", "--order", "3,1", "--duration-s", "0.1"], "settle"),
+        (["--rig", "piezo-stepper", "--order", "3,1"], "has no single command channel"),
     ]
     for extra, word in cases:
         code, _, err = cli(*base, *extra)
@@ -407,3 +408,14 @@ def test_design_bad_input(tmp_path, cli):
         code, _, err = cli(*base, *extra)
         one_line_error(code, err)
         assert word in err, (extra, err)
+
+
+def test_design_needs_a_small_signal_chain_or_a_model(tmp_path, cli):
+    """A rig without an amplifier -> plant -> sensor chain (the piezo-stepper) has no nominal
+    model to design against: one line asking for --model."""
+    for args in (["bsn", "--rig", "piezo-stepper", "-L", "-5", "-K", "-5", "--half-width", "4"],
+                 ["q-filter", "--rig", "piezo-stepper", "--cutoff-hz", "100"]):
+        code, _, err = cli("design", *args, "--out", tmp_path)
+        one_line_error(code, err)
+        assert "rig 'piezo-stepper' (driver stepper) has no amplifier -> plant -> sensor chain" in err
+        assert "--model MODEL.yaml" in err

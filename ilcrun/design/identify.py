@@ -291,6 +291,10 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     if excitation not in ("chirp", "multisine"):
         raise ConfigError(f"--excitation must be chirp or multisine, got '{excitation}'")
     profile, _ = load_profile(str(rig))
+    if "limits" not in profile or "command_v" not in profile["limits"]:
+        raise ConfigError(f"rig '{profile['name']}' (driver {profile.get('driver', 'sim')}) has no single command "
+                          f"channel with command limits to excite: identify works on rigs driven through one DAC "
+                          f"channel, as the sim driver's are (e.g. lee2008-12bit)")
     band_hz, amplitude_v, offset_v = default_excitation(profile, band_hz, amplitude_v, offset_v)
     _check_excitation(profile, band_hz, amplitude_v, offset_v, float(duration_s), float(settle_s))
     fs = float(profile["fs_hz"])

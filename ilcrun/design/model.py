@@ -98,6 +98,10 @@ def nominal_model(profile: dict):
     """The nominal small-signal model of a simulated rig's chain, DAC V -> sensor V, as ``(b, a)``."""
     from ilcrun.drivers.kernel import Chain
 
+    if "plant" not in profile or "amplifier" not in profile or "sensor" not in profile:
+        raise ConfigError(f"rig '{profile.get('name', '?')}' (driver {profile.get('driver', 'sim')}) has no "
+                          f"amplifier -> plant -> sensor chain to take a small-signal model from; give --model "
+                          f"MODEL.yaml (as 'ilcrun identify' writes)")
     chain = Chain.from_profile(profile)
     k = profile["amplifier"]["gain"] * profile["sensor"]["gain_v_per_um"]
     return _trim(k * chain.b), _trim(chain.a)
