@@ -21,6 +21,7 @@ from ilcrun import trajectories
 from ilcrun._arrays import freeze, shared
 from ilcrun._h5read import open_read
 from ilcrun.config.experiment import config_location
+from ilcrun.config.schema import _path_str
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
@@ -76,7 +77,12 @@ class Schedule:
             if problem is not None:
                 key = ("schedule", rid - 1, "trajectory") if rid and self.cfg["schedule"][rid - 1]["trajectory"] \
                     else ("trajectory",)
-                raise ConfigError(f"{'.'.join(map(str, key))}: {problem}", key=key)
+                raise ConfigError(f"{_path_str(key)}: {problem}", key=key)
+            n = trajectories.n_samples(base, self.fs)
+            if int(round(delay_s * self.fs)) >= n:
+                key = ("schedule", rid - 1, "delay_s")
+                raise ConfigError(f"{_path_str(key)}: {delay_s:g} s delays the reference past the end of its "
+                                  f"{n}-sample record ({n / self.fs:g} s)", key=key)
             t = trajectories.sample_times(base, self.fs)
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])

@@ -51,7 +51,8 @@ def test_python_dash_m_and_version():
     ("feng2017-c1", ["trajectory.cycles=1000000000"], "are 125000000000 samples at fs = 2500 Hz"),
     ("feng2017-c4", ["controller.wavelet=abc"], "controller.wavelet: 'abc' is not a discrete wavelet"),
     ("feng2017-c4", ["controller.detail_level=9"], "controller.detail_level: cD9 needs a DWT"),
-    ("feng2017-c4", ["trajectory.frequency_hz=1000"], "controller.dwt_levels: 4 levels of db1 need longer iterations"),
+    ("feng2017-c4", ["trajectory.frequency_hz=1000", "schedule=[]"],
+     "controller.dwt_levels: 4 levels of db1 need longer iterations"),
 ])
 def test_records_and_laws_that_cannot_run_are_refused_before_the_run(cli, tmp_path, config, sets, says):
     """Sizes and settings a run cannot take are bad input (exit 2, one line, located), found
@@ -64,3 +65,21 @@ def test_records_and_laws_that_cannot_run_are_refused_before_the_run(cli, tmp_pa
     assert code == 2 and len(err.strip().splitlines()) == 1 and says in err, err
     assert (f"{config}.yaml:" in err) or ("--set" in err)
     assert not out.exists()
+
+
+def test_schedule_entries_and_set_options_that_cannot_run_are_located(cli, tmp_path):
+    out = tmp_path / "r.h5"
+    text = (ROOT / "configs" / "feng2017-c4.yaml").read_text()
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "{iteration: 11, delay_s: 0.01}" in t)
+    for entry, says in (("{iteration: 11, delay_s: 0.2}", "schedule[0].delay_s: 0.2 s delays the reference past "
+                                                           "the end of its 500-sample record (0.2 s)"),
+                        ("{iteration: 11, trajectory: {kind: triangle, frequency_hz: 1e9, stroke_um: 2}}",
+                         "schedule[0].trajectory: 5 cycles of 1e+09 Hz are 0 samples")):
+        cfg = tmp_path / "c.yaml"
+        cfg.write_text(text.replace("{iteration: 11, delay_s: 0.01}", entry))
+        code, _, err = cli("experiment", cfg, "--out", out)
+        assert code == 2 and f"c.yaml:{line}: {says}" in err and len(err.strip().splitlines()) == 1, err
+        assert not out.exists()
+    # a section an option makes up is located at that option, not in the file
+    code, _, err = cli("experiment", ROOT / "configs" / "feng2017-c4.yaml", "--out", out, "--set", "controler.q_order=3")
+    assert code == 2 and "--set controler.q_order=3: controler: unknown key 'controler'" in err

@@ -90,16 +90,19 @@ def _set_path(raw: dict, lines: dict, dotted: str, value_text: str):
         value, _ = parse_yaml(value_text, "--set")
     except ConfigError:
         value = value_text
+    label = f"--set {dotted}={value_text}"
+    label = label if label.isprintable() else repr(label)
     node = raw
     path = ()
     for k in keys[:-1]:
         path += (k,)
         if not isinstance(node.get(k), dict):
+            if k not in node:
+                lines.setdefault(path, label)   # a section the option made: an error in it points here
             node[k] = {}
         node = node[k]
     node[keys[-1]] = value
-    label = f"--set {dotted}={value_text}"
-    lines[tuple(keys)] = label if label.isprintable() else repr(label)
+    lines[tuple(keys)] = label
 
 
 def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=(), *,
