@@ -22,6 +22,26 @@ def test_lfilter_is_scipys_bit_for_bit(rng, kernel_path, b, a):
     assert np.array_equal(dsp.lfilter(b, a, x), signal.lfilter(b, a, x))
 
 
+@pytest.mark.parametrize("b, a", [([0.1, 0.2, 0.3], [1.0, -0.5, 0.2]), ([0.5, 0.1], [2.0, -0.3, 0.1, 0.05]),
+                                  ([0.3, 0.1], [1.0]), ([0.7], [1.0])])
+def test_lfilter_initial_delays_are_scipys_and_filter_block_by_block(rng, kernel_path, b, a):
+    x = rng.standard_normal(3000)
+    n = max(len(a), len(b)) - 1
+    zi = rng.standard_normal(n)
+    y, zf = dsp.lfilter(b, a, x, zi=zi)
+    y_s, zf_s = signal.lfilter(b, a, x, zi=zi) if n else (signal.lfilter(b, a, x), np.zeros(0))
+    np.testing.assert_allclose(y, y_s, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(zf, zf_s, rtol=1e-13, atol=1e-13)
+    z = np.zeros(n)
+    parts = []
+    for k0 in range(0, 3000, 700):
+        yk, z = dsp.lfilter(b, a, x[k0:k0 + 700], zi=z)
+        parts.append(yk)
+    assert np.array_equal(np.concatenate(parts), dsp.lfilter(b, a, x))
+    with pytest.raises(ValueError, match="delays"):
+        dsp.lfilter(b, a, x, zi=np.zeros(n + 1))
+
+
 def test_lfilter_along_an_axis(rng):
     x = rng.standard_normal((400, 3))
     b, a = [0.2, 0.1], [1.0, -0.7, 0.1]

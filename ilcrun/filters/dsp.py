@@ -71,8 +71,13 @@ sosfilt_jit = compiled(sosfilt_kernel, size_arg=1, aot=[("f8[:, ::1]", "f8[::1]"
 
 
 # -- filtering ------------------------------------------------------------------------------------
-def lfilter(b, a, x, axis=-1):
-    """Filter ``x`` along ``axis`` with ``b(z^-1) / a(z^-1)`` from rest (``scipy.signal.lfilter(b, a, x, axis)``)."""
+def lfilter(b, a, x, axis=-1, zi=None):
+    """Filter ``x`` along ``axis`` with ``b(z^-1) / a(z^-1)`` from rest (``scipy.signal.lfilter(b, a, x, axis)``).
+
+    ``zi`` (1-D ``x`` only): the initial delays, ``max(len(a), len(b)) - 1`` of them, as
+    scipy's; then ``(y, zf)`` is returned, ``zf`` the final delays, so that a signal can
+    be filtered block by block.
+    """
     b = np.atleast_1d(np.asarray(b, dtype=float))
     a = np.atleast_1d(np.asarray(a, dtype=float))
     x = np.asarray(x, dtype=float)
@@ -80,6 +85,22 @@ def lfilter(b, a, x, axis=-1):
         raise ValueError("b and a must be non-empty 1-D coefficient arrays")
     if a[0] == 0:
         raise ValueError("a[0] must not be zero")
+    if zi is not None:
+        if x.ndim != 1:
+            raise ValueError("zi is supported for 1-D x only")
+        n = max(a.size, b.size)
+        z = np.array(zi, dtype=float).reshape(-1)
+        if z.size != n - 1:
+            raise ValueError(f"zi must hold {n - 1} delays, got {z.size}")
+        bb = np.zeros(n)
+        aa = np.zeros(n)
+        bb[:b.size] = b / a[0]
+        aa[:a.size] = a / a[0]
+        y = np.empty(x.size)
+        if n == 1:
+            return x * bb[0], z
+        lfilter_jit(bb, aa, np.ascontiguousarray(x), y, z)
+        return y, z
     if x.ndim != 1:
         rows = np.ascontiguousarray(np.moveaxis(x, axis, -1))    # one copy, not one per row
         out = np.empty(rows.shape)
