@@ -38,8 +38,12 @@ plant:
   # (0.1 V/um), so the stage block is P / (10 x 0.1) = P itself: gain 1.0. In z^-1 the
   # numerator gets a leading zero (relative degree 1).
   # Note: with the published 3-4 digit coefficients the DC gain of eq. (28) is
-  # 0.0045 / 0.0014 = 3.21 sensor V per DAC V (3.2 um per amplifier volt), a number
-  # the rounding makes uncertain to ~10 %; we simulate the coefficients as published.
+  # 0.0045 / 0.0014 = 3.21 sensor V per DAC V (3.2 um per amplifier volt). The rounding
+  # does not determine it: the denominator sum 0.0014 is smaller than the half-units of
+  # its printed digits add up to (0.005 + 0.005 + 0.0005 + 0.0005 + 0.00005 = 0.011), so
+  # coefficients that print the same give any DC gain, or an unstable P. The chain of
+  # sec. IV (x10 amplifier, 100 um per 100 V, 0.1 V/um) would give about 1. We simulate
+  # the coefficients as published, as the model the laws use.
   b: [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]
   a: [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]
   gain: 1.0
