@@ -37,6 +37,10 @@ print("Table II, iteration 10 (r1), 20 (r2), 30 (r3) (RMS / MAX nm)")
 for i in (10, 20, 30):
     print(f"  it {i}: " + "  ".join(f"{c} {1000 * runs[c].summary['rms_um'][i]:.1f} / {1000 * runs[c].summary['max_um'][i]:.1f}"
                                 for c in ("c1", "c2", "c3", "c4")))
+for c in ("c3", "c4"):
+    with h5py.File(runs[c].path) as f:
+        leads = [int(f[f"iterations/{i:05d}/state/fir_lead"][()].ravel()[0]) for i in range(len(runs[c].iterations))]
+    print(f"{c} FIR lead (eq. 9 least residual) per update: {leads}")
 with h5py.File(runs["c4"].path) as f:
     for i in (7, 14, 15, 28):
         loc = f[f"iterations/{i:05d}/state/hf_locations"][:]

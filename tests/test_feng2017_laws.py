@@ -9,7 +9,7 @@ from scipy import signal
 from ilcrun.controllers import LAWS, Record, Task, law_class
 from ilcrun.controllers.feng2017 import (FrequencyIlc, ProjectionIlc, SPModel, StaticFeedforward,
                                          WaveletProjectionIlc, bandwidth_profile, characteristic_polynomial,
-                                         fir_basis, gaussian_smooth)
+                                         fir_basis, gaussian_smooth, least_residual_lead)
 from ilcrun.errors import ConfigError
 
 FS = 2500.0
@@ -94,12 +94,70 @@ def test_projection_is_a_least_squares_projection():
     rng = np.random.default_rng(3)
     r = triangle()
     target = rng.standard_normal(500) * 0.01 + r
-    law = ProjectionIlc(m, FS, rig_feedback=False, q_cutoff_hz=None)
-    theta, u = law.project(target, task(r), task(r))
+    law = ProjectionIlc(m, FS, rig_feedback=False, q_cutoff_hz=None, fir_lead_samples=5)
+    theta, u, lead = law.project(target, task(r), task(r))
+    assert lead == 5
     A = m.sp(fir_basis(r, 10, 5))
     res = m.sp(target) - A @ theta
     assert np.max(np.abs(A.T @ res)) < 1e-8 * np.max(np.abs(A.T @ m.sp(target)))
     np.testing.assert_allclose(u, fir_basis(r, 10, 5) @ theta)
+
+
+def _brute_lead(m, y, r, n, leads, rcond=None):
+    """argmin over leads of the eq. (9) residual, each basis filtered and solved on its own."""
+    J = []
+    for L in leads:
+        A = m.sp(fir_basis(r, n, L))
+        theta, *_ = np.linalg.lstsq(A, y, rcond=rcond)
+        J.append(np.sum((y - A @ theta) ** 2))
+    return list(leads)[int(np.argmin(J))], np.array(J)
+
+
+@pytest.mark.parametrize("rcond", [None, 1e-3])
+def test_least_residual_lead_is_the_argmin_of_eq9_over_leads(rcond):
+    m = SPModel(PB, PA, (CB, CA))
+    rng = np.random.default_rng(11)
+    r = triangle()
+    picks = []
+    for k in range(12):
+        y = m.sp(r * rng.uniform(0.5, 2) + 0.02 * rng.standard_normal(r.size) + np.roll(r, rng.integers(-30, 30)))
+        want, J = _brute_lead(m, y, r, 10, range(21), rcond)
+        got = least_residual_lead(m, y, r, 10, range(21), rcond)
+        # the same lead, or one whose residual is the minimum to 1e-6 (a tie at the Gram matrix's precision)
+        assert got == want or J[got] <= J.min() * (1 + 1e-6)
+        picks.append(got)
+    assert len(set(picks)) > 1                       # the choice depends on the record
+
+
+def test_least_residual_lead_past_the_settling_of_s_p():
+    """Records longer than a block: the columns are the shifted filtering once S P has settled."""
+    m = SPModel([0.0, 0.5, 0.2], [1.0, -0.6, 0.1])   # fast poles: settles in ~80 samples
+    rng = np.random.default_rng(5)
+    N = 70_000
+    r = np.cumsum(rng.standard_normal(N)) * 1e-3
+    r[0] = 0.3                                       # a start that is not at rest
+    for true_lead in (0, 3, 8):
+        theta = rng.standard_normal(4)
+        y = m.sp(fir_basis(r, 4, true_lead) @ theta) + 1e-6 * rng.standard_normal(N)
+        want, J = _brute_lead(m, y, r, 4, range(0, 9))
+        assert least_residual_lead(m, y, r, 4, range(0, 9)) == want == true_lead
+
+
+def test_projection_finds_the_lead_of_an_exact_fit():
+    """fir_lead_samples null: a target in the span of one lead's basis is projected on that basis exactly."""
+    m = SPModel(PB, PA, (CB, CA))
+    law = ProjectionIlc(m, FS, q_cutoff_hz=None, fir_order=10)
+    assert law.fir_lead is None
+    r = triangle()
+    rng = np.random.default_rng(2)
+    for lead in (0, 7, 13, 20):
+        theta = rng.standard_normal(10)
+        target = fir_basis(r, 10, lead) @ theta
+        got_theta, u, got_lead = law.project(target, task(r), task(r))
+        assert got_lead == lead
+        np.testing.assert_allclose(u, target, atol=1e-8 * np.max(np.abs(target)))
+    s = law.update(law.start(task(r)), task(r), trial(m, r, np.zeros(500)), task(r, 1))
+    assert 0 <= int(s["fir_lead"]) <= 20
 
 
 def test_fir_basis_columns_are_shifts():

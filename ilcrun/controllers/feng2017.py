@@ -31,7 +31,10 @@ The FIR of eq. (12), ``C_ff = sum_{j=1..n} theta_j z^-j``, is causal: it cannot
 represent the inverse of a strictly proper plant, which needs preview. The
 references are planned in advance (sec. III.D), so the basis is shifted by
 ``fir_lead_samples``: ``C_ff = z^lead sum_j theta_j z^-j``; ``lead = 0`` is eq. (12)
-as printed.
+as printed. By default (``fir_lead_samples: null``) every update takes the lead
+``0 <= lead <= 2 n`` whose basis leaves the least residual of eq. (9),
+``J = || S P uff_{i+1} - psi_{SP r_i} theta* ||^2`` (:func:`least_residual_lead`):
+eq. (9)-(15) minimised over the window position as well as over theta.
 """
 
 from __future__ import annotations
@@ -145,17 +148,77 @@ def fir_basis(r, n: int, lead: int = 0) -> np.ndarray:
     return np.ascontiguousarray(win[:, ::-1])
 
 
-def project(model: SPModel, u_target, r_i, r_next, n: int, lead: int, rcond: float | None = None):
-    """eq. (15)-(16): theta from ``S P u_target ~ psi_{SP r_i} theta``; return (theta, C_ff(theta) r_next).
+def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | None = None) -> int:
+    """The lead whose FIR basis leaves the least eq. (9) residual ``min_theta ||y - psi_{SP r_i} theta||^2``.
 
+    ``y = S P uff_{i+1}``. The bases of all leads (:func:`fir_basis`) share
+    ``n + max(leads) - min(leads)`` distinct columns, shifts of one another, and the residual
+    of each lead's ``n`` columns comes from their Gram matrix. Each column filtered by ``S P``
+    from rest is the one filtering of the most delayed column, shifted, less a zero-input
+    response that decays with the poles of ``S P``: the columns are filtered one by one only
+    until that response is below 1e-16 (all ``N`` samples if it never is), then taken from the
+    shifted filtering. ``O(N (n + m)^2)`` time for ``m`` leads, no ``N x n`` matrix per lead.
+    ``rcond`` as in :func:`project`: the residual of the truncated-SVD solution. Ties go to
+    the smaller lead.
+    """
+    leads = sorted({int(x) for x in leads})
+    lo, hi = leads[0], leads[-1]
+    r = np.asarray(r_i, float)
+    y = np.asarray(y, float)
+    N = r.size
+    if N == 0:
+        return lo
+    W = n + hi - lo
+    # the columns of fir_basis(r, W, hi): r(k - j + hi), j = 1..W; lead L takes j = hi - L + 1 .. hi - L + n
+    pre, post = max(W - hi, 0), max(hi - 1, 0)
+    ext = np.concatenate([np.full(pre, r[0]), r, np.full(post, r[-1])])
+    first = pre - W + hi                 # ext index of column j = W at k = 0
+    base = lfilter(model.spb, model.spa, ext[first:first + N + W - 1])   # row c at k is base[k + c] + transient
+    radius = float(np.max(np.abs(np.roots(model.spa)))) if model.spa.size > 1 else 0.0
+    order = max(model.spa.size, model.spb.size) - 1
+    settle = N if radius >= 1 else min(N, 2 * int(np.ceil(np.log(1e-16) / np.log(max(radius, 1e-3)))) + 4 * order)
+    z = np.zeros((W, order))
+    G = np.zeros((W, W))
+    b = np.zeros(W)
+    block = 1 << 15
+    for k0 in range(0, N, block):
+        k1 = min(k0 + block, N)
+        if k0 < settle:                  # row c: column j = W - c, filtered by S P from rest
+            raw = np.lib.stride_tricks.sliding_window_view(ext[first + k0:first + k1 + W - 1], k1 - k0)
+            cols = np.empty(raw.shape)
+            for c in range(W):
+                cols[c], z[c] = lfilter(model.spb, model.spa, raw[c], zi=z[c])
+        else:
+            cols = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(base[k0:k1 + W - 1], k1 - k0))
+        G += cols @ cols.T
+        b += cols @ y[k0:k1]
+    yy = float(y @ y)
+    best, best_j = leads[0], np.inf
+    for L in leads:
+        i = W - (hi - L + n)             # row of column j = hi - L + n
+        g, bw = G[i:i + n, i:i + n], b[i:i + n]
+        w, V = np.linalg.eigh(g)
+        keep = w > w[-1] * (rcond ** 2 if rcond else 1e-13 * n)     # singular values of the basis: sqrt(w)
+        J = yy - float(np.sum((V[:, keep].T @ bw) ** 2 / w[keep]))
+        if J < best_j:
+            best, best_j = L, J
+    return best
+
+
+def project(model: SPModel, u_target, r_i, r_next, n: int, lead: int | None, rcond: float | None = None):
+    """eq. (15)-(16): theta from ``S P u_target ~ psi_{SP r_i} theta``; return (theta, C_ff(theta) r_next, lead).
+
+    ``lead``: samples of preview of the basis (:func:`fir_basis`); None takes the lead
+    ``0 .. 2 n`` of least eq. (9) residual (:func:`least_residual_lead`).
     ``rcond``: singular values of ``psi_{SP r_i}`` below ``rcond`` x the largest are
     dropped (truncated-SVD least squares); None keeps all (eq. 15 exactly).
     """
-    psi = fir_basis(r_i, n, lead)
-    A = model.sp(psi)                                        # columns S P psi_j r_i
     y = model.sp(u_target)                                   # S P uff_{i+1}
+    if lead is None:
+        lead = least_residual_lead(model, y, r_i, n, range(0, 2 * n + 1), rcond)
+    A = model.sp(fir_basis(r_i, n, lead))                    # columns S P psi_j r_i
     theta, *_ = np.linalg.lstsq(A, y, rcond=rcond)           # eq. (15), N x n
-    return theta, fir_basis(r_next, n, lead) @ theta         # eq. (16)
+    return theta, fir_basis(r_next, n, lead) @ theta, lead   # eq. (16)
 
 
 def bandwidth_profile(n: int, locations, omega_l_hz: float, omega_h_hz: float, width: int) -> np.ndarray:
@@ -189,8 +252,9 @@ _LEARN = {
 _PROJ = {
     **_LEARN,
     "fir_order": Field("int", 10, "order n of the FIR C_ff(z, theta) (eq. 12)", min=1, max=200),
-    "fir_lead_samples": Field("int", 5, "preview of the FIR basis: C_ff = z^lead sum theta_j z^-j (0: eq. 12 "
-                              "as printed)", min=0, max=200),
+    "fir_lead_samples": Field("int", None, "preview of the FIR basis: C_ff = z^lead sum theta_j z^-j (0: eq. 12 "
+                              "as printed); null: at each update the lead 0..2n of least eq. (9) residual",
+                              nullable=True, min=0, max=200),
     "lstsq_rcond": Field("float", None, "eq. (15) as truncated-SVD least squares: drop singular values of the "
                          "regression below this x the largest; null: keep all", nullable=True, min=0, max=1),
 }
@@ -263,10 +327,10 @@ class ProjectionIlc(_FengLaw):
     CONFIG = Section(dict(_PROJ))
 
     def __init__(self, model, fs_hz, rig_feedback=True, q_cutoff_hz=None, q_order=4, zpetc_margin=0.0,
-                 fir_order: int = 10, fir_lead_samples: int = 5, lstsq_rcond: float | None = None):
+                 fir_order: int = 10, fir_lead_samples: int | None = None, lstsq_rcond: float | None = None):
         super().__init__(model, fs_hz, rig_feedback, q_cutoff_hz, q_order, zpetc_margin)
         self.fir_order = int(fir_order)
-        self.fir_lead = int(fir_lead_samples)
+        self.fir_lead = None if fir_lead_samples is None else int(fir_lead_samples)
         self.rcond = lstsq_rcond
 
     @classmethod
@@ -282,14 +346,14 @@ class ProjectionIlc(_FengLaw):
         return law
 
     def start(self, task: Task) -> dict:          # theta_0 = 0: feedback alone in the first iteration
-        return {"u_ff": np.zeros(task.n), "theta": np.zeros(self.fir_order)}
+        return {"u_ff": np.zeros(task.n), "theta": np.zeros(self.fir_order), "fir_lead": np.int64(0)}
 
     def project(self, u_target, task: Task, next_task: Task):
         return project(self.model, u_target, task.r, next_task.r, self.fir_order, self.fir_lead, self.rcond)
 
     def update(self, state, task: Task, record: Record, next_task: Task) -> dict:
-        theta, u_next = self.project(self.learn(state, record), task, next_task)
-        return {"u_ff": u_next, "theta": theta}
+        theta, u_next, lead = self.project(self.learn(state, record), task, next_task)
+        return {"u_ff": u_next, "theta": theta, "fir_lead": np.int64(lead)}
 
 
 class WaveletProjectionIlc(ProjectionIlc):
@@ -312,7 +376,7 @@ class WaveletProjectionIlc(ProjectionIlc):
     })
 
     def __init__(self, model, fs_hz, rig_feedback=True, q_order=4, zpetc_margin=0.0, fir_order=10,
-                 fir_lead_samples=5, lstsq_rcond=None, omega_l_hz=100.0, omega_h_hz=250.0, width_samples=20,
+                 fir_lead_samples=None, lstsq_rcond=None, omega_l_hz=100.0, omega_h_hz=250.0, width_samples=20,
                  locations=5, smoothing_hz=150.0, wavelet="db1", dwt_levels=4, detail_level=2):
         super().__init__(model, fs_hz, rig_feedback, None, q_order, zpetc_margin, fir_order, fir_lead_samples,
                          lstsq_rcond)
@@ -371,8 +435,8 @@ class WaveletProjectionIlc(ProjectionIlc):
         om = self.profile(record.e.size, loc)
         from ilcrun.filters.ltv import ltv_zero_phase_butter as ltv
         u_target = self.learn(state, record, q=lambda x: ltv(x, om, self.fs_hz, order=self.q_order))  # eq. (24)
-        theta, u_next = self.project(u_target, task, next_task)
-        return {"u_ff": u_next, "theta": theta, "hf_locations": loc, "bandwidth_hz": om}
+        theta, u_next, lead = self.project(u_target, task, next_task)
+        return {"u_ff": u_next, "theta": theta, "fir_lead": np.int64(lead), "hf_locations": loc, "bandwidth_hz": om}
 
 
 class StaticFeedforward(LearningLaw):
