@@ -7,6 +7,9 @@
   (``fir_lead_samples: null``: each update takes the lead of least eq. (9) residual,
   printed per update): RMS error at iterations 1, 5, 10, 11 and 12, and the eq. (9)
   residual of the first update (relative to ``||S P uff_1||^2``) for every lead 0..20.
+* C3 with its Q cutoff at 80, 120, 180 and 240 Hz and without Q: RMS and MAX error at
+  iterations 17-20 (converged on r2), how much the Q-filter's bandwidth matters once the
+  10-tap FIR is what limits the feedforward.
 * C1 (configs/feng2017-c1.yaml): the error's RMS in 50-sample blocks at iteration 10
   (r1, which rises from sample 0) and 20 (r2, which holds still for 25 samples): the
   start from rest, carried through the record by the loop's 29 Hz pole.
@@ -57,6 +60,12 @@ def main():
                     theta, *_ = np.linalg.lstsq(A, y, rcond=law.rcond)
                     J.append(np.sum((y - A @ theta) ** 2) / np.sum(y ** 2))
                 print("  eq. (9) residual of the first update, lead 0..20:", " ".join(f"{j:.2e}" for j in J))
+        print("C3 by Q cutoff, iterations 17-20 (r2), nm")
+        for q in (80, 120, 180, 240, "null"):
+            cfg = load_config(CONFIGS / "feng2017-c3.yaml", [f"controller.q_cutoff_hz={q}", "iterations=20"])
+            s = open_run(run_experiment(cfg, Path(tmp) / f"c3-q{q}.h5").path).summary
+            print(f"  q_cutoff_hz {q:>4}: RMS " + " ".join(f"{1000 * v:5.1f}" for v in s["rms_um"][17:21])
+                  + "   MAX " + " ".join(f"{1000 * v:6.1f}" for v in s["max_um"][17:21]))
         cfg = load_config(CONFIGS / "feng2017-c1.yaml", ["iterations=20"])
         prof, _ = load_profile(cfg["_rig_path"])
         rig = open_driver(prof)
