@@ -157,7 +157,8 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     from rest is the one filtering of the most delayed column, shifted, less a zero-input
     response that decays with the poles of ``S P``: the columns are filtered one by one only
     until that response is below 1e-16 (all ``N`` samples if it never is), then taken from the
-    shifted filtering. ``O(N (n + m)^2)`` time for ``m`` leads, no ``N x n`` matrix per lead.
+    shifted filtering. ``O(N (n + m)^2 + m n^3)`` time for ``m`` leads, no ``N x n`` matrix
+    per lead.
     ``rcond`` as in :func:`project`: the residual of the truncated-SVD solution. Ties go to
     the smaller lead.
     """
@@ -196,13 +197,26 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     best, best_j = leads[0], np.inf
     for L in leads:
         i = W - (hi - L + n)             # row of column j = hi - L + n
-        g, bw = G[i:i + n, i:i + n], b[i:i + n]
-        w, V = np.linalg.eigh(g)
-        keep = w > w[-1] * (rcond ** 2 if rcond else 1e-13 * n)     # singular values of the basis: sqrt(w)
-        J = yy - float(np.sum((V[:, keep].T @ bw) ** 2 / w[keep]))
+        J = yy - _explained(G[i:i + n, i:i + n], b[i:i + n], rcond)
         if J < best_j:
             best, best_j = L, J
     return best
+
+
+def _explained(g, bw, rcond):
+    """``b^T g^+ b``: the part of ``||y||^2`` that least squares on columns of Gram matrix ``g``
+    explains; with ``rcond``, of the truncated-SVD solution (singular values ``sqrt(eig g)``)."""
+    if rcond is None:
+        try:
+            c = np.linalg.cholesky(g)
+        except np.linalg.LinAlgError:   # singular: the eigen-decomposition below
+            pass
+        else:
+            from scipy.linalg import solve_triangular
+            return float(np.sum(solve_triangular(c, bw, lower=True, check_finite=False) ** 2))
+    w, V = np.linalg.eigh(g)
+    keep = w > w[-1] * (rcond ** 2 if rcond else 1e-13 * g.shape[0])
+    return float(np.sum((V[:, keep].T @ bw) ** 2 / w[keep]))
 
 
 def project(model: SPModel, u_target, r_i, r_next, n: int, lead: int | None, rcond: float | None = None):
