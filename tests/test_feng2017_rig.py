@@ -108,7 +108,7 @@ def test_projection_laws_refuse_a_model_whose_closed_loop_is_unstable(rig):
                              (C29[0], C29[1])).spa)
     assert np.max(np.abs(poles)) > 1
     for c in ("feng2017-c3", "feng2017-c4"):
-        with pytest.raises(ConfigError, match=r"rig profile 'feng2017-p561-pci6289': model: the modelled closed loop "
+        with pytest.raises(ConfigError, match=r"feng2017-p561-pci6289\.yaml:\d+: model: the modelled closed loop "
                                               r"S P = P / \(1 \+ C_fb P\) has a pole at \|z\| = "):
             make_law(load_config(CONFIGS / f"{c}.yaml")["controller"], open_driver(bad))
     make_law(load_config(CONFIGS / "feng2017-c1.yaml")["controller"], open_driver(bad))   # no S P filtering: allowed

@@ -84,25 +84,30 @@ class SPModel:
 
     @classmethod
     def from_rig(cls, rig, use_feedback: bool) -> "SPModel":
+        from ilcrun.drivers.profile import profile_location
+
         model = rig.profile.get("model")
         if not model:
             raise ConfigError(f"rig '{rig.profile['name']}' has no 'model' section (identified P(z) and C_fb); "
-                              "model-based laws need it")
+                              "model-based laws need it", where=profile_location(rig.profile, ()))
         fb = model.get("feedback") if use_feedback else None
         if use_feedback and fb is None and rig.profile.get("feedback"):
-            raise ConfigError(f"rig '{rig.profile['name']}' closes a feedback but its model has no 'feedback'")
+            raise ConfigError(f"rig '{rig.profile['name']}' closes a feedback but its model has no 'feedback'",
+                              where=profile_location(rig.profile, ("model",)))
         return cls(model["plant"]["b"], model["plant"]["a"], None if fb is None else (fb["b"], fb["a"]))
 
     def check_stable(self, rig):
         """Refuse a model whose ``S P`` has a pole on or outside the unit circle: the projection
         laws filter the reference through it (eq. 15)."""
+        from ilcrun.drivers.profile import profile_location
+
         a = np.trim_zeros(self.spa, "b")
         poles = np.roots(a) if a.size > 1 and a[0] != 0 else np.array([np.inf])
         r = float(np.max(np.abs(poles))) if poles.size else 0.0
         if not r < 1.0:
             raise ConfigError(f"model: the modelled {'closed loop S P = P / (1 + C_fb P)' if self.cb is not None else 'P'} "
                               f"has a pole at |z| = {r:.4g}: projection ILC filters the reference through it and "
-                              f"needs it stable", where=f"rig profile '{rig.profile['name']}'")
+                              f"needs it stable", where=profile_location(rig.profile, ("model", "plant")))
 
     def sp(self, x):
         """``S P x`` from rest (causal)."""

@@ -118,8 +118,16 @@ def _validate(raw, lines, source) -> dict:
     if not isinstance(driver, str):
         raise ctx.error(("driver",), f"expected a driver name, got {driver!r}")
     schema, check = profile_schema(driver, where=ctx.where(("driver",)))
-    prof = schema.validate(raw, (), ctx)
-    return check(prof, ctx)
+    prof = check(schema.validate(raw, (), ctx), ctx)
+    prof["_source"], prof["_lines"] = source, lines      # for profile_location
+    return prof
+
+
+def profile_location(profile: dict, key: tuple) -> str:
+    """``file:line`` of ``key`` (or of the nearest section around it) in the rig profile a
+    validated profile came from; the profile's name when it was built in code."""
+    where = Context(profile.get("_lines"), profile.get("_source") or "<rig>").where(tuple(key))
+    return f"rig profile '{profile.get('name', '?')}'" if where.startswith("<") else where
 
 
 def _check_chain(prof: dict, ctx) -> dict:
@@ -214,4 +222,4 @@ def profile_from_text(text: str, source: str = "<rig>") -> dict:
     return _validate(raw, lines, source)
 
 
-__all__ = ["RIG_SCHEMA", "load_profile", "profile_from_text", "builtin_profiles", "builtin_dir", "read_yaml"]
+__all__ = ["RIG_SCHEMA", "load_profile", "profile_from_text", "profile_location", "builtin_profiles", "builtin_dir", "read_yaml"]
