@@ -21,6 +21,7 @@ _LAZY = {
     "dwt_locations": "ilcrun.analysis.run:dwt_locations",
     "sweep_convergence": "ilcrun.analysis.run:sweep_convergence",
     "compare_runs": "ilcrun.analysis.run:compare_runs",
+    "errors_at": "ilcrun.analysis.run:errors_at",
 }
 
 __all__ = ["__version__", *_LAZY]

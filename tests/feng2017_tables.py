@@ -1,4 +1,4 @@
-"""Print the Feng 2017 comparison (Tables I-II, Fig. 10, Fig. 12 locations) from fresh runs, and draw Fig. 13.
+"""Print the Feng 2017 comparison (Tables I-II, Fig. 10, Fig. 12 locations) from fresh runs, and draw Fig. 13-14.
 
     python tests/feng2017_tables.py [OUTDIR]
 """
@@ -51,4 +51,10 @@ from ilcrun.analysis.run_plots import plot_sweep  # noqa: E402
 
 fig = plot_sweep(compare_runs([runs[c] for c in ("c1", "c2", "c3", "c4")]), out / "fig13.png",
                  title="Feng 2017 Fig. 13 on the simulated rig: RMS error of C1-C4 over the reference changes")
+print(f"wrote {fig}")
+from ilcrun.analysis.run import errors_at  # noqa: E402
+from ilcrun.analysis.run_plots import plot_errors  # noqa: E402
+
+fig = plot_errors(errors_at([runs[c] for c in ("c1", "c3", "c4")], 20), out / "fig14.png",
+                  title="Feng 2017 Fig. 14 on the simulated rig: errors of r2 at iteration 20")
 print(f"wrote {fig}")

@@ -10,6 +10,7 @@ import pytest
 from conftest import CONFIGS
 
 from ilcrun import dwt_locations, dwt_report, rms_convergence, wvd_report
+from ilcrun.errors import IlcrunError
 
 
 def _not_blank(path):
@@ -232,6 +233,47 @@ def test_compare_runs_like_lee_fig12(lee_runs, schedule_run, cli, tmp_path):
     assert _snapshot(scilc) == before                          # read only
     for args, needle in [((scilc, cite, "wvd"), "works on one run"), ((scilc, cite, "--csv"), "--csv is for one"),
                          ((scilc, tmp_path), "is a folder")]:
+        code, _, err = cli("analyze", *args)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
+
+
+def test_errors_at_one_iteration_like_feng_fig14(lee_runs, cli, tmp_path):
+    from ilcrun import errors_at, open_run
+
+    scilc, cite = lee_runs["lee2008-scilc-bsn"], lee_runs["lee2008-cite-bsn"]
+    before = _snapshot(scilc)
+    data = errors_at([scilc, cite], 3)
+    assert data["iteration"] == 3 and [r["name"] for r in data["rows"]] == ["lee2008-scilc-bsn", "lee2008-cite-bsn"]
+    for r, path in zip(data["rows"], (scilc, cite)):
+        run = open_run(path)
+        assert r["rms_um"] == pytest.approx(run.summary["rms_um"][3], rel=1e-9)     # the summary's own number
+        assert r["max_um"] == pytest.approx(run.summary["max_um"][3], rel=1e-9)
+        assert r["e_um"].shape == r["t_s"].shape == run.iterations[3].e.shape
+    t0, t1 = data["zoom_s"]                       # default: around the largest error of any run
+    big = max(data["rows"], key=lambda r: np.max(np.abs(r["e_um"])))
+    assert t0 <= big["t_s"][np.argmax(np.abs(big["e_um"]))] <= t1 and t1 > t0
+    assert errors_at([scilc], 3, (0.1, 0.2))["zoom_s"] == (0.1, 0.2)
+    with pytest.raises(IlcrunError, match="iteration 99 is not in"):
+        errors_at([scilc, cite], 99)
+    with pytest.raises(IlcrunError, match="end must come after"):
+        errors_at([scilc], 3, (0.2, 0.1))
+
+    code, out, err = cli("analyze", scilc, cite, "--errors-at", 3, "--zoom", "0.1:0.3", "--out-dir", tmp_path)
+    assert code == 0, err
+    assert out.startswith("tracking errors at iteration 3") and "lee2008-cite-bsn" in out
+    _not_blank(tmp_path / "errors-3.png")
+    nums = json.loads((tmp_path / "errors-3.json").read_text())
+    assert nums["zoom_s"] == [0.1, 0.3] and nums["runs"][1]["max_um"] == pytest.approx(data["rows"][1]["max_um"])
+    assert np.allclose(np.load(tmp_path / "errors-3.npz")["e_um_0"], data["rows"][0]["e_um"])
+    code, out, err = cli("analyze", scilc, "--errors-at", 3, "--json", "--no-figure")
+    assert code == 0 and json.loads(out)["runs"][0]["rms_um"] == pytest.approx(data["rows"][0]["rms_um"])
+    assert _snapshot(scilc) == before                          # read only
+    for args, needle in [((scilc, "--zoom", "0:1"), "--zoom is for --errors-at"),
+                         ((scilc, "--errors-at", 3, "--zoom", "abc"), "expected T0:T1"),
+                         ((scilc, "--errors-at", 3, "wvd"), "exclude each other"),
+                         ((scilc, "--errors-at", 3, "--csv"), "--csv is for"),
+                         ((scilc, "--errors-at", 99), "iteration 99 is not in"),
+                         ((scilc, tmp_path, "--errors-at", 1), "is a folder")]:
         code, _, err = cli("analyze", *args)
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, (args, err)
 

@@ -12,7 +12,7 @@ import importlib
 # routines does not import the time-frequency ones, which import scipy.signal.
 _WHERE = {
     "compare_runs": "run", "dwt_locations": "run", "dwt_report": "run", "rms_convergence": "run",
-    "sweep_convergence": "run", "wvd_report": "run",
+    "sweep_convergence": "run", "wvd_report": "run", "errors_at": "run",
     "analytic_signal": "tfr", "energy_bands": "tfr", "energy_density": "tfr", "instantaneous_frequency": "tfr",
     "wigner_ville": "tfr",
     "coefficient_to_sample": "wavelet", "dwt_details": "wavelet", "high_frequency_locations": "wavelet",
@@ -50,4 +50,5 @@ __all__ = [
     "dwt_locations",
     "sweep_convergence",
     "compare_runs",
+    "errors_at",
 ]

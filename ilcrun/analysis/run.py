@@ -16,6 +16,7 @@ them and draws the figures.  Nothing here writes to the run file.
 * :func:`sweep_convergence` - every point of a sweep folder: its RMS error per
   iteration, final RMS and MAX, status and ``--check`` verdict.
 * :func:`compare_runs` - the same for runs side by side (Lee Fig. 12a-c, Feng Fig. 13).
+* :func:`errors_at` - the errors of runs at one iteration, side by side (Feng Fig. 14).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_freq
 from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
-__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs"]
+__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs", "errors_at"]
 
 DEFAULT_MAX_TIMES = 1024
 DEFAULT_N_FREQ = 1024
@@ -348,3 +349,44 @@ def compare_runs(runs) -> dict:
         changes |= {int(i) for i in conv["reference_changes"]} | {int(i) for i in conv["frequency_changes"]}
     return {"name": None, "spec": None, "parameters": [], "checks": [], "rows": rows,
             "reference_changes": sorted(changes)}
+
+
+def errors_at(runs, iteration: int, zoom_s=None) -> dict:
+    """The tracking errors of runs at one iteration, side by side (Feng et al. 2017, Fig. 14; Table II).
+
+    ``runs``: paths or :class:`ilcrun.reader.Run` objects; every one must hold
+    ``iteration``. ``zoom_s``: ``(t0, t1)`` in s, the window of the zoomed view; by
+    default a tenth of the longest record (at least 20 samples) centred on the largest
+    ``|e|`` of any run. Returns ``iteration``, ``zoom_s`` and ``rows``, one per run:
+    ``name``, ``path``, ``reference_id``, ``t_s``, ``e_um`` (the error in um, the
+    sensor reading over the rig's gain) and its ``rms_um`` and ``max_um``.
+    """
+    rows = []
+    for run in runs:
+        run = _open(run)
+        it = _iteration(run, iteration)
+        gain = _float_or_none(run.attrs.get("sensor_gain_v_per_um"))
+        if not gain:
+            raise IlcrunError(f"{run.path} records no sensor gain (sensor_gain_v_per_um): no error in um")
+        e_um = np.asarray(it.e, dtype=float) / gain
+        rows.append({"name": run.name, "path": str(run.path), "reference_id": int(it.metrics.get("reference_id", 0)),
+                     "t_s": np.asarray(it.t, dtype=float), "e_um": e_um,
+                     "rms_um": float(np.sqrt(np.mean(e_um ** 2))) if e_um.size else math.nan,
+                     "max_um": float(np.max(np.abs(e_um))) if e_um.size else math.nan})
+    if not rows:
+        raise IlcrunError("no runs to compare")
+    if zoom_s is None:
+        k = int(np.argmax([np.max(np.abs(r["e_um"])) if r["e_um"].size else -1.0 for r in rows]))
+        t = rows[k]["t_s"]
+        if t.size:
+            dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+            span = max(max(r["t_s"][-1] - r["t_s"][0] if r["t_s"].size else 0.0 for r in rows) / 10, 20 * dt)
+            centre = float(t[int(np.argmax(np.abs(rows[k]["e_um"])))])
+            zoom_s = (centre - span / 2, centre + span / 2)
+        else:
+            zoom_s = (0.0, 0.0)
+    t0, t1 = (float(x) for x in zoom_s)
+    if not t1 > t0:
+        raise IlcrunError(f"zoom window {t0:g}:{t1:g} s: the end must come after the start")
+    return {"iteration": int(iteration), "zoom_s": (t0, t1), "rows": rows}
+

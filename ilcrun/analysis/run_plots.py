@@ -1,6 +1,7 @@
 """Figures of a run's analysis: convergence (Lee et al. 2008, Fig. 12) and
-high-frequency locations over iterations (Feng et al. 2017, Fig. 15); and of a
-sweep: every point's convergence and its final error.
+high-frequency locations over iterations (Feng et al. 2017, Fig. 15); of runs side
+by side: their errors at one iteration (Fig. 14); and of a sweep: every point's
+convergence and its final error.
 
 Like :mod:`ilcrun.analysis.plots`: Agg canvas without pyplot, format from the
 extension of ``path``; each function returns the path written.
@@ -12,7 +13,7 @@ import numpy as np
 
 from ilcrun.analysis.plots import _figure, _save
 
-__all__ = ["plot_convergence", "plot_locations", "plot_sweep"]
+__all__ = ["plot_convergence", "plot_locations", "plot_sweep", "plot_errors"]
 
 
 def plot_convergence(conv, path, log=False, title=None):
@@ -168,3 +169,40 @@ def plot_sweep(conv, path, title=None):
         title = f"sweep {conv['name']}: {len(rows)} points" if conv.get("name") else f"{len(rows)} runs"
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def plot_errors(data, path, title=None):
+    """The errors of runs at one iteration, like Feng et al. (2017) Fig. 14: (a) the whole
+    record, the zoomed window shaded, (b) the zoomed view.
+
+    ``data`` is the output of :func:`~ilcrun.analysis.run.errors_at`; the legend gives
+    each run's RMS and MAX error in nm.
+    """
+    rows = data["rows"]
+    t0, t1 = data["zoom_s"]
+    fig = _figure((11, 4.5))
+    ax, bx = fig.subplots(1, 2, width_ratios=[3, 2])
+    colors = [f"C{k}" for k in range(len(rows))] if len(rows) <= 10 else _cmap(len(rows))
+    for k, r in enumerate(rows):
+        label = f"{r['name']}: RMS {1000 * r['rms_um']:.4g} nm, MAX {1000 * r['max_um']:.4g} nm"
+        for x in (ax, bx):
+            x.plot(r["t_s"], 1000 * r["e_um"], lw=0.9, color=colors[k], label=label if x is ax else None)
+    ax.axvspan(t0, t1, color="0.85", zorder=0, label="zoomed in (b)")
+    inside = [1000 * r["e_um"][(r["t_s"] >= t0) & (r["t_s"] <= t1)] for r in rows]
+    inside = np.concatenate(inside) if inside else np.zeros(0)
+    bx.set_xlim(t0, t1)
+    from matplotlib.ticker import MaxNLocator
+
+    bx.xaxis.set_major_locator(MaxNLocator(5))
+    if inside.size:
+        lo, hi = float(inside.min()), float(inside.max())
+        pad = 0.05 * (hi - lo) or 1.0
+        bx.set_ylim(lo - pad, hi + pad)
+    it = data["iteration"]
+    ax.set(xlabel="time [s]", ylabel="tracking error [nm]", title=title or f"(a) tracking errors at iteration {it}")
+    bx.set(xlabel="time [s]", ylabel="tracking error [nm]", title=f"(b) zoomed in: {t0:.4g}-{t1:.4g} s")
+    for x in (ax, bx):
+        x.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    return _save(fig, path)
+

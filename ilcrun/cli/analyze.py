@@ -150,8 +150,14 @@ class _AnalyzeGroup(click.Group):
 @_figure_options
 @click.option("--csv", "as_csv", is_flag=True, help="Print the per-iteration table as CSV.")
 @click.option("--log", "log_scale", is_flag=True, help="Logarithmic RMS axis in the convergence plot.")
+@click.option("--errors-at", "errors_at", type=click.IntRange(min=0), metavar="K",
+              help="The runs' tracking errors at iteration K, side by side with a zoomed view "
+                   "(Feng 2017 Fig. 14), and their RMS and MAX (Table II).")
+@click.option("--zoom", metavar="T0:T1",
+              help="With --errors-at: the zoomed window in s [default: a tenth of the record around the "
+                   "largest error].")
 @click.pass_context
-def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_scale):
+def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_scale, errors_at, zoom):
     """Analyse the tracking errors recorded in RUN.
 
     Without a subcommand: per-iteration RMS and MAX (sensor V, um, % of
@@ -178,11 +184,30 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
 
     \b
       ilcrun analyze runs/c1.h5 runs/c2.h5 runs/c3.h5 runs/c4.h5
+
+    `--errors-at K` draws the errors of the RUNs (one or several) at iteration
+    K instead, the whole record and a zoomed view (Feng 2017 Fig. 14; default
+    figure FIRST-RUN-stem.analysis/errors-K.png), and prints each run's RMS and
+    MAX error there:
+
+    \b
+      ilcrun analyze runs/c1.h5 runs/c3.h5 runs/c4.h5 --errors-at 20
     """
     from ilcrun.reader import open_run
 
     if ctx.meta.get("ilcrun.analyze.help"):
         return 0
+    if zoom is not None and errors_at is None:
+        raise IlcrunError("--zoom is for --errors-at K")
+    if errors_at is not None:
+        if ctx.invoked_subcommand is not None:
+            raise IlcrunError(f"--errors-at and 'analyze ... {ctx.invoked_subcommand}' exclude each other")
+        if as_csv or log_scale:
+            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for the convergence table, not --errors-at")
+        folders = [r for r in runs if Path(r).is_dir()]
+        if folders:
+            raise IlcrunError(f"{folders[0]} is a folder: --errors-at compares run files")
+        return _analyze_errors_at(runs, errors_at, _zoom_window(zoom), as_json, out, figure, out_dir, no_figure)
     if len(runs) > 1:
         if ctx.invoked_subcommand is not None:
             raise IlcrunError(f"'analyze ... {ctx.invoked_subcommand}' works on one run; {len(runs)} were given")
@@ -252,6 +277,47 @@ def _analyze_many(runs, as_json, out, figure, out_dir, no_figure):
     conv = compare_runs(opened)
     outs = _Outputs(opened[0].path, out_dir, bool(no_figure))
     return _points_report(conv, outs, outs.path(figure, "compare"), as_json, out, f"{len(runs)} runs")
+
+
+def _zoom_window(text):
+    if text is None:
+        return None
+    try:
+        t0, t1 = (float(x) for x in str(text).split(":"))
+    except ValueError:
+        raise IlcrunError(f"--zoom {text}: expected T0:T1 in seconds, e.g. 0.05:0.07") from None
+    if not (math.isfinite(t0) and math.isfinite(t1)):
+        raise IlcrunError(f"--zoom {text}: expected finite times")
+    return t0, t1
+
+
+def _analyze_errors_at(runs, iteration, zoom, as_json, out, figure, out_dir, no_figure):
+    from ilcrun.analysis.run import errors_at
+    from ilcrun.reader import open_run
+
+    _check_figure_path(figure)
+    opened = [open_run(r) for r in runs]
+    data = errors_at(opened, iteration, zoom)
+    outs = _Outputs(opened[0].path, out_dir, bool(no_figure))
+    from ilcrun.analysis.run_plots import plot_errors
+
+    numbers = {"iteration": data["iteration"], "zoom_s": list(data["zoom_s"]),
+               "runs": [{k: r[k] for k in ("name", "path", "reference_id", "rms_um", "max_um")} for r in data["rows"]]}
+    arrays = {}
+    for k, r in enumerate(data["rows"]):
+        arrays[f"t_s_{k}"], arrays[f"e_um_{k}"] = r["t_s"], r["e_um"]
+    outs.write(outs.path(figure, f"errors-{iteration}"), lambda p: plot_errors(data, p), numbers, arrays)
+    if as_json:
+        _emit(json.dumps(jsonable(dict(numbers, figures=[str(p) for p in outs.written])), indent=2), out)
+    else:
+        lines = [f"tracking errors at iteration {iteration}",
+                 f"{'RMS nm':>10s} {'MAX nm':>10s} {'ref':>4s}  run"]
+        for r in data["rows"]:
+            lines.append(f"{1000 * r['rms_um']:10.2f} {1000 * r['max_um']:10.2f} {r['reference_id']:4d}  "
+                         f"{r['name']} ({r['path']})")
+        _emit("\n".join(lines), out)
+    outs.report(not as_json or out is not None)
+    return 0
 
 
 def _points_report(conv, outs, fig_path, as_json, out, heading):
