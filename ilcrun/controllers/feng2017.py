@@ -157,15 +157,16 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     """The lead whose FIR basis leaves the least eq. (9) residual ``min_theta ||y - psi_{SP r_i} theta||^2``.
 
     ``y = S P uff_{i+1}``. The bases of all leads (:func:`fir_basis`) share
-    ``n + max(leads) - min(leads)`` distinct columns, shifts of one another, and the residual
-    of each lead's ``n`` columns comes from their Gram matrix. Each column filtered by ``S P``
-    from rest is the one filtering of the most delayed column, shifted, less a zero-input
-    response that decays with the poles of ``S P``: the columns are filtered one by one only
-    until that response is below 1e-16 (all ``N`` samples if it never is), then taken from the
-    shifted filtering. ``O(N (n + m)^2 + m n^3)`` time for ``m`` leads, no ``N x n`` matrix
-    per lead.
-    ``rcond`` as in :func:`project`: the residual of the truncated-SVD solution. Ties go to
-    the smaller lead.
+    ``W = n + max(leads) - min(leads)`` distinct columns, shifts of one another, and the
+    residual of each lead's ``n`` columns comes from their Gram matrix. Column ``c`` filtered
+    by ``S P`` from rest is the one filtering ``s`` of the most delayed column, shifted, less
+    the response to the ``c`` samples the shift moved before the start:
+    ``s(k + c) - sum_{j=1..c} h(k + j) x(c - j)``, ``h`` the impulse response of ``S P``. That
+    correction is one product of a ``K x W`` and a ``W x W`` matrix, over the ``K`` samples
+    until ``h`` has decayed below 1e-16 (all ``N`` if it never does); past them the Gram
+    matrix of the shifts of ``s`` is ``W`` lagged products of ``s`` with end corrections.
+    ``O(K W^2 + N W + m n^3)`` time for ``m`` leads, no ``N x n`` matrix per lead. ``rcond`` as in :func:`project`: the residual of the
+    truncated-SVD solution. Ties go to the smaller lead.
     """
     leads = sorted({int(x) for x in leads})
     lo, hi = leads[0], leads[-1]
@@ -178,50 +179,53 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     # the columns of fir_basis(r, W, hi): r(k - j + hi), j = 1..W; lead L takes j = hi - L + 1 .. hi - L + n
     pre, post = max(W - hi, 0), max(hi - 1, 0)
     ext = np.concatenate([np.full(pre, r[0]), r, np.full(post, r[-1])])
-    first = pre - W + hi                 # ext index of column j = W at k = 0
-    base = lfilter(model.spb, model.spa, ext[first:first + N + W - 1])   # row c at k is base[k + c] + transient
+    x = ext[pre - W + hi:]                  # x(c + k): column c (j = W - c) at sample k
+    s = lfilter(model.spb, model.spa, x[:N + W - 1])
     radius = float(np.max(np.abs(np.roots(model.spa)))) if model.spa.size > 1 else 0.0
     order = max(model.spa.size, model.spb.size) - 1
     settle = N if radius >= 1 else min(N, 2 * int(np.ceil(np.log(1e-16) / np.log(max(radius, 1e-3)))) + 4 * order)
-    z = np.zeros((W, order))
-    G = np.zeros((W, W))
-    b = np.zeros(W)
-    block = 1 << 15
-    for k0 in range(0, N, block):
-        k1 = min(k0 + block, N)
-        if k0 < settle:                  # row c: column j = W - c, filtered by S P from rest
-            raw = np.lib.stride_tricks.sliding_window_view(ext[first + k0:first + k1 + W - 1], k1 - k0)
-            cols = np.empty(raw.shape)
-            for c in range(W):
-                cols[c], z[c] = lfilter(model.spb, model.spa, raw[c], zi=z[c])
-        else:
-            cols = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(base[k0:k1 + W - 1], k1 - k0))
-        G += cols @ cols.T
-        b += cols @ y[k0:k1]
-    yy = float(y @ y)
-    best, best_j = leads[0], np.inf
-    for L in leads:
-        i = W - (hi - L + n)             # row of column j = hi - L + n
-        J = yy - _explained(G[i:i + n, i:i + n], b[i:i + n], rcond)
-        if J < best_j:
-            best, best_j = L, J
-    return best
+    impulse = np.zeros(settle + W)
+    impulse[0] = 1.0
+    h = lfilter(model.spb, model.spa, impulse)
+    E = np.zeros((W, W))                    # E[j, c] = x(c - j) for 1 <= j <= c
+    for j in range(1, W):
+        E[j, j:] = x[:W - j]
+    window = np.lib.stride_tricks.sliding_window_view
+    top = window(s[:settle + W - 1], W) - window(h[:settle + W], W)[:settle] @ E    # settle x W, rows = samples
+    G = top.T @ top
+    b = top.T @ y[:settle]
+    if settle < N:                          # h has decayed: column c is s(k + c) itself, and
+        m0 = settle                         # sum_{k=m0}^{N-1} s(k+p) s(k+p+d) = C_d less / plus p end terms
+        C = [float(s[m0:N] @ s[m0 + d:N + d]) for d in range(W)]
+        for p in range(W):
+            for d in range(W - p):
+                v = C[d] - float(s[m0:m0 + p] @ s[m0 + d:m0 + d + p]) + float(s[N:N + p] @ s[N + d:N + d + p])
+                G[p, p + d] += v
+                if d:
+                    G[p + d, p] += v
+        b += [float(s[m0 + c:N + c] @ y[m0:N]) for c in range(W)]
+    start = [W - (hi - L + n) for L in leads]          # column c of j = hi - L + n
+    g = np.stack([G[i:i + n, i:i + n] for i in start])
+    bw = np.stack([b[i:i + n] for i in start])
+    J = float(y @ y) - _explained(g, bw, rcond)
+    return leads[int(np.argmin(J))]
 
 
 def _explained(g, bw, rcond):
-    """``b^T g^+ b``: the part of ``||y||^2`` that least squares on columns of Gram matrix ``g``
-    explains; with ``rcond``, of the truncated-SVD solution (singular values ``sqrt(eig g)``)."""
+    """``b^T g^+ b`` for a stack of Gram matrices ``g`` (m x n x n) and ``b`` (m x n): the part of
+    ``||y||^2`` that least squares on those columns explains; with ``rcond``, of the
+    truncated-SVD solution (singular values ``sqrt(eig g)``)."""
     if rcond is None:
         try:
             c = np.linalg.cholesky(g)
-        except np.linalg.LinAlgError:   # singular: the eigen-decomposition below
+        except np.linalg.LinAlgError:       # one of them singular: the eigen-decomposition below
             pass
         else:
-            from scipy.linalg import solve_triangular
-            return float(np.sum(solve_triangular(c, bw, lower=True, check_finite=False) ** 2))
+            return np.sum(np.linalg.solve(c, bw[..., None])[..., 0] ** 2, axis=1)
     w, V = np.linalg.eigh(g)
-    keep = w > w[-1] * (rcond ** 2 if rcond else 1e-13 * g.shape[0])
-    return float(np.sum((V[:, keep].T @ bw) ** 2 / w[keep]))
+    keep = w > w[:, -1:] * (rcond ** 2 if rcond else 1e-13 * g.shape[1])
+    proj = np.einsum("mij,mi->mj", V, bw)
+    return np.sum(np.where(keep, proj ** 2 / np.where(keep, w, 1.0), 0.0), axis=1)
 
 
 def project(model: SPModel, u_target, r_i, r_next, n: int, lead: int | None, rcond: float | None = None):
