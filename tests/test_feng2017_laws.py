@@ -129,9 +129,11 @@ def test_least_residual_lead_is_the_argmin_of_eq9_over_leads(rcond):
     assert len(set(picks)) > 1                       # the choice depends on the record
 
 
-def test_least_residual_lead_past_the_settling_of_s_p():
-    """Records longer than a block: the columns are the shifted filtering once S P has settled."""
-    m = SPModel([0.0, 0.5, 0.2], [1.0, -0.6, 0.1])   # fast poles: settles in ~80 samples
+@pytest.mark.parametrize("plant", [([0.0, 0.5, 0.2], [1.0, -0.6, 0.1]),    # settles in ~100 samples
+                                   ([0.0, 0.01], [1.0, -0.99995])])         # not within the record
+def test_least_residual_lead_past_the_settling_of_s_p(plant):
+    """Records longer than a block: lagged products once S P has settled, blocks while it has not."""
+    m = SPModel(*plant)
     rng = np.random.default_rng(5)
     N = 70_000
     r = np.cumsum(rng.standard_normal(N)) * 1e-3

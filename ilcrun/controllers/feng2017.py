@@ -165,8 +165,9 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     correction is one product of a ``K x W`` and a ``W x W`` matrix, over the ``K`` samples
     until ``h`` has decayed below 1e-16 (all ``N`` if it never does); past them the Gram
     matrix of the shifts of ``s`` is ``W`` lagged products of ``s`` with end corrections.
-    ``O(K W^2 + N W + m n^3)`` time for ``m`` leads, no ``N x n`` matrix per lead. ``rcond`` as in :func:`project`: the residual of the
-    truncated-SVD solution. Ties go to the smaller lead.
+    ``O(K W^2 + N W + m n^3)`` time for ``m`` leads, no ``N x n`` matrix per lead.
+    ``rcond`` as in :func:`project`: the residual of the truncated-SVD solution. Ties go to
+    the smaller lead.
     """
     leads = sorted({int(x) for x in leads})
     lo, hi = leads[0], leads[-1]
@@ -191,9 +192,13 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     for j in range(1, W):
         E[j, j:] = x[:W - j]
     window = np.lib.stride_tricks.sliding_window_view
-    top = window(s[:settle + W - 1], W) - window(h[:settle + W], W)[:settle] @ E    # settle x W, rows = samples
-    G = top.T @ top
-    b = top.T @ y[:settle]
+    G = np.zeros((W, W))
+    b = np.zeros(W)
+    for k0 in range(0, settle, 1 << 15):    # the columns while h lasts, in blocks of samples x W
+        k1 = min(k0 + (1 << 15), settle)
+        top = window(s[k0:k1 + W - 1], W) - window(h[k0:k1 + W], W)[:k1 - k0] @ E
+        G += top.T @ top
+        b += top.T @ y[k0:k1]
     if settle < N:                          # h has decayed: column c is s(k + c) itself, and
         m0 = settle                         # sum_{k=m0}^{N-1} s(k+p) s(k+p+d) = C_d less / plus p end terms
         C = [float(s[m0:N] @ s[m0 + d:N + d]) for d in range(W)]
