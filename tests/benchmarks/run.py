@@ -27,6 +27,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -550,17 +551,48 @@ def bench_stepper():
         finally:
             for cls, name, fn in saved:
                 setattr(cls, name, fn)
-        # and as a user runs it, not pinned (the commit thread on another core)
+        # and as a user runs it, not pinned (the commit thread on another core); with the CPU time of
+        # the commit thread (of it, HDF5's object creation, which holds the interpreter lock), and
+        # the same runs without iteration files: what is left to the simulation and the law
+        from recording_probe import no_iteration_files
+
+        from ilcrun import _h5image
+
         pinned = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-        wall_all = float("inf")
+        wall_all, bare_all, commit = float("inf"), float("inf"), None
+        cpu = {"commit": 0.0, "objects": 0.0}
+        real_write, real_fill = store._atomic_write, _h5image.Plan.fill
+
+        def thread_cpu(fn, part):
+            def call(*a, **k):
+                t0 = time.thread_time()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    if threading.current_thread() is not threading.main_thread():
+                        cpu[part] += time.thread_time() - t0
+            return call
+
         try:
             if pinned is not None:
                 os.sched_setaffinity(0, range(os.cpu_count() or 1))
+            store._atomic_write = thread_cpu(real_write, "commit")
+            _h5image.Plan.fill = thread_cpu(real_fill, "objects")
             for k in range(3):
+                cpu.update(commit=0.0, objects=0.0)
                 t0 = time.perf_counter()
                 run_experiment(cfg, Path(d) / f"r{k}.h5", force=True)
-                wall_all = min(wall_all, time.perf_counter() - t0)
+                dt = time.perf_counter() - t0
+                if dt < wall_all:
+                    wall_all, commit = dt, dict(cpu)
+            store._atomic_write, _h5image.Plan.fill = real_write, real_fill
+            no_iteration_files()
+            for k in range(3):
+                t0 = time.perf_counter()
+                run_experiment(cfg, Path(d) / "bare.h5", force=True)
+                bare_all = min(bare_all, time.perf_counter() - t0)
         finally:
+            store._atomic_write, _h5image.Plan.fill = real_write, real_fill
             if pinned is not None:
                 os.sched_setaffinity(0, pinned)
         with __import__("h5py").File(Path(d) / "r0.h5") as f:
@@ -569,6 +601,8 @@ def bench_stepper():
     split["other"] = wall - sum(split.values())
     return {"config": cfgs[0].stem, "iterations": res.iterations, "wall": wall, "sim_s": n / fs,
             "ratio": n / fs / wall, "wall_all": wall_all, "ratio_all": n / fs / wall_all,
+            "bare_all": bare_all, "ratio_bare": n / fs / bare_all, "commit_cpu": commit["commit"],
+            "objects_cpu": commit["objects"], "files": res.iterations,
             "ns_per_sample": {k: 1e9 * v / n for k, v in split.items()}, "fs": fs}, ""
 
 
@@ -766,8 +800,10 @@ def report(args):
     st, why = bench_stepper()
     first, _ = stepper_first
     if st is not None and first is not None:
-        st = dict(st, wall_all=min(st["wall_all"], first["wall_all"]),
-                  ratio_all=max(st["ratio_all"], first["ratio_all"]))
+        if first["wall_all"] < st["wall_all"]:
+            st.update({k: first[k] for k in ("wall_all", "ratio_all", "commit_cpu", "objects_cpu")})
+        if first["bare_all"] < st["bare_all"]:
+            st.update({k: first[k] for k in ("bare_all", "ratio_bare")})
         if first["wall"] < st["wall"]:
             st.update({k: first[k] for k in ("wall", "ratio", "ns_per_sample")})
     if st is None:
@@ -777,8 +813,11 @@ def report(args):
                       f"{st['ratio']:,.0f}x real time",
                       f"{st['iterations']} iterations, {st['sim_s']:.0f} s simulated in {fmt_s(st['wall'])} (fastest of "
                       "3 at the start of the report and 3 at its end); "
-                      f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x; per sample (1000x real time "
-                      f"leaves {1e6 / st['fs']:.0f} ns): "
+                      f"not pinned: {fmt_s(st['wall_all'])}, {st['ratio_all']:,.0f}x, the commit thread spending "
+                      f"{fmt_s(st['commit_cpu'])} of CPU on the {st['files']} iteration files (HDF5's object creation, "
+                      f"which holds the interpreter lock: {fmt_s(st['objects_cpu'])}); without iteration files, not "
+                      f"pinned: {fmt_s(st['bare_all'])}, {st['ratio_bare']:,.0f}x; per sample, pinned (1000x real "
+                      f"time leaves {1e6 / st['fs']:.0f} ns): "
                       + ", ".join(f"{k} {v:.0f} ns" for k, v in st["ns_per_sample"].items())])
     an, why = bench_analysis(2 ** 12 if args.quick else 2 ** 14)
     if why:
