@@ -22,7 +22,7 @@ import importlib
 import warnings
 
 #: the modules whose kernels are compiled ahead of time
-KERNEL_MODULES = ("ilcrun.drivers.kernel", "ilcrun.drivers.stepper", "ilcrun.controllers.waveform_enhancement", "ilcrun.bases", "ilcrun.filters.dsp", "ilcrun._linalg")
+KERNEL_MODULES = ("ilcrun.drivers.kernel", "ilcrun.drivers.stepper", "ilcrun.controllers.waveform_enhancement", "ilcrun.bases")
 
 
 def _numba_type(code: str):

@@ -423,7 +423,8 @@ def test_trend_line_rms_is_the_rms_of_the_deviation():
 
 
 def test_surely_conditioned_never_contradicts_the_singular_value_test():
-    from ilcrun._linalg import upper_triangular_inverse
+    from scipy.linalg.lapack import dtrtri
+
     from ilcrun.controllers.alpha_basis import StepFactors, surely_conditioned
 
     rng = np.random.default_rng(7)
@@ -436,7 +437,7 @@ def test_surely_conditioned_never_contradicts_the_singular_value_test():
                 R = np.linalg.cholesky(P.T @ P).T
             except np.linalg.LinAlgError:
                 continue            # not factored at all (StepFactors leaves it to fit_error)
-            Ri, info = upper_triangular_inverse(R)
+            Ri, info = dtrtri(R, lower=0)
             sv = np.linalg.svd(R, compute_uv=False)
             for mc in (1e3, 1e5, 2e6, 1e8):
                 if info == 0 and surely_conditioned(R, Ri, mc):
@@ -453,26 +454,3 @@ def test_surely_conditioned_never_contradicts_the_singular_value_test():
             f.matrix(k, a)
             sv = np.linalg.svd(np.linalg.cholesky(b(a).T @ b(a)).T, compute_uv=False)
             assert f.direct[k] == (sv[-1] > sv[0] / mc)
-
-
-def test_upper_triangular_inverse_is_lapacks_to_rounding(kernel_path):
-    from scipy.linalg.lapack import dtrtrs
-
-    from ilcrun._linalg import upper_triangular_inverse
-
-    rng = np.random.default_rng(11)
-    b = RBFBasis("inverse_quadratic", 30, 1.0)
-    for n in (40, 300, 3000):
-        P = b(np.sort(rng.uniform(0, TWO_PI, n)))
-        R = np.linalg.cholesky(P.T @ P).T
-        got, info = upper_triangular_inverse(R)
-        want, winfo = dtrtrs(R, np.eye(30), lower=0)
-        assert info == winfo == 0
-        assert np.allclose(np.tril(got, -1), 0.0)
-        # both are backward stable: equal to a few units of rounding times the condition number
-        assert np.max(np.abs(got - want)) <= 1e-12 * np.linalg.cond(R) * np.max(np.abs(want))
-        resid = lambda X: np.max(np.abs(R @ X - np.eye(30)))   # noqa: E731
-        assert resid(got) <= 10 * resid(want) + 1e-14
-    R = np.triu(rng.standard_normal((5, 5))) + 5 * np.eye(5)
-    R[2, 2] = 0.0
-    assert upper_triangular_inverse(R)[1] == 3 == dtrtrs(R, np.eye(5), lower=0)[1]

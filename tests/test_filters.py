@@ -55,3 +55,23 @@ def test_zero_phase_butter_passes_low_and_stops_high():
     assert np.argmax(y[250:450]) == np.argmax(lo[250:450])
     with pytest.raises(ValueError):
         zero_phase_butter(lo, 600.0, fs)
+
+
+@pytest.mark.parametrize("f_hz", [10.0, 30.0, 50.0, 70.0, 100.0])
+def test_zero_phase_butter_gain_is_the_squared_butterworth_magnitude(f_hz):
+    """Forward-backward: ``|H(f)|^2 = 1 / (1 + (tan(pi f / fs) / tan(pi f_c / fs))^(2 N))`` (digital
+    Butterworth by the bilinear transform), 1/2 at the cutoff."""
+    fs, fc, order = 1000.0, 50.0, 4
+    t = np.arange(20000) / fs
+    y = zero_phase_butter(np.sin(2 * np.pi * f_hz * t), fc, fs, order)
+    amplitude = np.sqrt(2 * np.mean(y[2000:-2000] ** 2))          # whole periods
+    h2 = 1 / (1 + (np.tan(np.pi * f_hz / fs) / np.tan(np.pi * fc / fs)) ** (2 * order))
+    assert amplitude == pytest.approx(h2, rel=1e-9)
+
+
+@pytest.mark.parametrize("n", [2, 5, 15, 16, 200])
+def test_zero_phase_butter_keeps_a_constant_to_the_ends_of_any_record(n):
+    """Odd extension and each pass started in the steady state of its first sample: a constant
+    record comes out unchanged, also records shorter than the usual extension (15 samples)."""
+    y = zero_phase_butter(np.full(n, 3.0), 50.0, 1000.0)
+    np.testing.assert_allclose(y, 3.0, rtol=0, atol=1e-12)

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import numpy as np
 import pywt
-from ilcrun.filters import dsp as _signal   # hilbert, find_peaks as scipy.signal's, without its import
 
 __all__ = [
     "subband_ranges",
@@ -199,8 +198,10 @@ def modulus_maximum_curve(e, fs, level=2, band=None, envelope=True, wavelet="db1
     else:
         curve = np.interp(k, idx, c[idx])
     if envelope and curve.size > 1:
+        from scipy.signal import hilbert
+
         mean = curve.mean()
-        curve = mean + np.abs(_signal.hilbert(curve - mean))
+        curve = mean + np.abs(hilbert(curve - mean))
     return coefficient_to_sample(k, q, wavelet), curve, q
 
 
@@ -225,6 +226,8 @@ def high_frequency_locations(e, fs, level=2, band=None, count=5, envelope=True, 
     ndarray of int
         Up to ``count`` sample indices into ``e``, sorted in time.
     """
+    from scipy.signal import find_peaks
+
     e = np.asarray(e, dtype=float)
     n_samples, curve, q = modulus_maximum_curve(e, fs, level=level, band=band, envelope=envelope,
                                                 wavelet=wavelet,
@@ -236,7 +239,7 @@ def high_frequency_locations(e, fs, level=2, band=None, count=5, envelope=True, 
         min_separation = 4 * 2**q
     distance = max(1, int(np.ceil(min_separation / 2**q)))
     span = float(np.ptp(curve)) if curve.size else 0.0
-    peaks, _ = _signal.find_peaks(curve, distance=distance, prominence=min_prominence * span)
+    peaks, _ = find_peaks(curve, distance=distance, prominence=min_prominence * span)
     if peaks.size == 0:
         peaks = np.array([int(np.argmax(curve))])
     peaks = peaks[np.argsort(curve[peaks])[::-1][:count]]

@@ -47,7 +47,6 @@ from __future__ import annotations
 import numpy as np
 
 from ilcrun._arrays import frozen, same_bits
-from ilcrun._linalg import upper_triangular_inverse
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task
@@ -117,6 +116,8 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     condition number makes them unreliable) the caller falls back to CholeskyQR2 and
     then to the SVD.
     """
+    from scipy.linalg.lapack import dtrtri
+
     try:
         R = np.linalg.cholesky(P.T @ P).T
     except np.linalg.LinAlgError:
@@ -125,7 +126,7 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
         return None
 
-    Ri, info = upper_triangular_inverse(R)   # R^-1, so each solve is two products
+    Ri, info = dtrtri(R, lower=0)   # R^-1, so each solve is two products
     if info != 0:
         return None
     G_inv = Ri @ Ri.T
@@ -273,13 +274,14 @@ class StepFactors:
         return P
 
     def _factor(self, k: int, P):
+        from scipy.linalg.lapack import dtrtri
+
         self.factored[k] = True
         try:
             R = np.linalg.cholesky(P.T @ P).T
         except np.linalg.LinAlgError:
             return
-        # R^-1 from the triangular solve R X = I (back substitution, as LAPACK's trtrs)
-        Ri, info = upper_triangular_inverse(R)
+        Ri, info = dtrtri(R, lower=0)       # R^-1 (LAPACK's triangular inverse)
         if info != 0 or not surely_conditioned(R, Ri, self.max_condition):
             sv = np.linalg.svd(R, compute_uv=False)
             if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition or info != 0:

@@ -44,7 +44,6 @@ import numpy as np
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.errors import ConfigError
-from ilcrun.filters.dsp import gaussian_filter1d, lfilter
 
 
 
@@ -111,6 +110,8 @@ class SPModel:
 
     def sp(self, x):
         """``S P x`` from rest (causal)."""
+        from scipy.signal import lfilter
+
         return lfilter(self.spb, self.spa, np.asarray(x, float), axis=0)
 
     def dc_gain(self) -> float:
@@ -124,6 +125,8 @@ class SPModel:
         cb, ca = self.cb, self.ca
 
         def apply(e):
+            from scipy.signal import lfilter
+
             out = f.apply(e)
             if cb is not None:
                 out = out + lfilter(cb, ca, e)
@@ -169,6 +172,8 @@ def least_residual_lead(model: SPModel, y, r_i, n: int, leads, rcond: float | No
     ``rcond`` as in :func:`project`: the residual of the truncated-SVD solution. Ties go to
     the smaller lead.
     """
+    from scipy.signal import lfilter
+
     leads = sorted({int(x) for x in leads})
     lo, hi = leads[0], leads[-1]
     r = np.asarray(r_i, float)
@@ -260,6 +265,8 @@ def bandwidth_profile(n: int, locations, omega_l_hz: float, omega_h_hz: float, w
 
 def gaussian_smooth(x, cutoff_hz: float, fs_hz: float) -> np.ndarray:
     """Zero-phase Gaussian low-pass with -3 dB at ``cutoff_hz``: sigma = sqrt(ln 2) / (2 pi f_c)."""
+    from scipy.ndimage import gaussian_filter1d
+
     sigma = np.sqrt(np.log(2.0)) / (2 * np.pi * cutoff_hz) * fs_hz
     return gaussian_filter1d(np.asarray(x, float), sigma, mode="nearest")
 

@@ -200,7 +200,7 @@ def open_loop(chain: Chain, u_ff, noise):
         v_amp = v_amp - bouc_wen(v_amp, c.hyst[1], c.hyst[2], c.hyst[3])
     elif c.hyst[0] == 2.0:
         v_amp = play_hysteresis(v_amp, c.hyst)
-    from ilcrun.filters.dsp import lfilter
+    from scipy.signal import lfilter
 
     x_um = lfilter(c.b, c.a, v_amp)
     v_s = c.sensor_offset + c.sensor_gain * x_um + noise

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun.filters.dsp import butter_sos, sosfiltfilt
-
 
 def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
     """Low-pass ``x`` with a Butterworth filter run forward and backward.
@@ -20,12 +18,15 @@ def zero_phase_butter(x, cutoff_hz: float, fs_hz: float, order: int = 4):
     order : int
         One-way filter order (the forward-backward magnitude is |H|^2, order 2*order).
 
-    Uses second-order sections and odd extension at the ends (``scipy.signal.sosfiltfilt``),
-    as MATLAB's ``filtfilt`` does.
+    ``scipy.signal.sosfiltfilt`` on second-order sections: odd extension at the ends, each
+    pass started in the steady state of its first sample, as MATLAB's ``filtfilt``. The
+    extension is ``3 (2 n_sections + 1)`` samples, shortened to ``N - 1`` for short records.
     """
+    from scipy import signal
+
     if not 0 < cutoff_hz < fs_hz / 2:
         raise ValueError(f"cutoff_hz must lie in (0, {fs_hz / 2:g}) Hz, got {cutoff_hz!r}")
-    sos = butter_sos(int(order), cutoff_hz, fs_hz)
+    sos = signal.butter(int(order), cutoff_hz, fs=fs_hz, output="sos")
     x = np.asarray(x, dtype=float)
     padlen = min(3 * (2 * len(sos) + 1), x.size - 1)
-    return sosfiltfilt(sos, x, padlen=max(padlen, 0))
+    return signal.sosfiltfilt(sos, x, padlen=max(padlen, 0))

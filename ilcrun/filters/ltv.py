@@ -35,15 +35,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun.filters.dsp import butter_sos, sosfilt
-
 
 def _sos(cutoff_hz: float, fs_hz: float, order: int):
-    return butter_sos(int(order), cutoff_hz, fs_hz)
+    from scipy.signal import butter
+
+    return butter(int(order), cutoff_hz, fs=fs_hz, output="sos")
 
 
 def default_window(min_cutoff_hz: float, fs_hz: float, order: int = 4, rel_tol: float = 1e-10) -> int:
     """Odd window length twice the decay time of the slowest filter (|h| < rel_tol * peak) plus one."""
+    from scipy.signal import sosfilt
+
     sos = _sos(min_cutoff_hz, fs_hz, order)
     n = 64
     while True:
@@ -58,6 +60,8 @@ def default_window(min_cutoff_hz: float, fs_hz: float, order: int = 4, rel_tol: 
 
 def _fb(sos, x):
     """Forward-backward from rest: ``T^T T x``."""
+    from scipy.signal import sosfilt
+
     return sosfilt(sos, sosfilt(sos, x)[::-1])[::-1]
 
 

@@ -27,10 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilcrun.filters.dsp import lfilter
-
-
-
 
 @dataclass(frozen=True)
 class Zpetc:
@@ -91,6 +87,8 @@ class Zpetc:
         advance taps of ``z^d B_u(z) / B_u(1)^2`` and ``v = 0`` past the end; so the
         last ``preview`` samples of ``y`` lack their future input.
         """
+        from scipy.signal import lfilter
+
         x = np.asarray(x, dtype=float)
         v = lfilter(self.a, self.b_acc, x)
         g = self._advance_taps()
@@ -103,6 +101,8 @@ class Zpetc:
         (the advance). Toeplitz matrices satisfy ``T^T = J T J`` (J the flip), so
         ``apply^T x = J T J (U^T x)`` with ``U^T`` the causal FIR of taps ``g``.
         """
+        from scipy.signal import lfilter
+
         x = np.asarray(x, dtype=float)
         w = lfilter(self._advance_taps(), [1.0], x)
         return lfilter(self.a, self.b_acc, w[::-1])[::-1]

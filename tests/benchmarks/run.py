@@ -613,13 +613,8 @@ def bench_kernels(n):
     from ilcrun.drivers import kernel as K
     from ilcrun.drivers import stepper as S
     from ilcrun.drivers.profile import load_profile
-    from ilcrun import _linalg as L
-    from ilcrun.filters import dsp as D
 
     rng = np.random.default_rng(0)
-    sos = D.butter_sos(4, 120.0, 2500.0)
-    P30 = B.RBFBasis("inverse_quadratic", 30, 1.0)(np.linspace(0.0, 2 * np.pi, 3000))
-    R30 = np.ascontiguousarray(np.linalg.cholesky(P30.T @ P30).T)
     a = np.cumsum(np.full(n, S.TWO_PI * 5 / 1e4))
     xp, fp = S.waveform_tables(S.StepperParams())
     n_knots = np.array([x.size for x in xp])
@@ -651,10 +646,6 @@ def bench_kernels(n):
         ("rbf_matrix_kernel (30 functions)", B.rbf_matrix_jit, (a % (2 * np.pi), cent, 1.0, 3, np.empty((n, 30)))),
         ("rbf_combination_kernel (30 functions)", B.rbf_combination_jit,
          (a % (2 * np.pi), cent, 1.0, 3, rng.normal(size=30), np.empty(n))),
-        ("lfilter_kernel (Feng plant)", D.lfilter_jit, (chain.b, chain.a, u, np.empty(n), np.zeros(chain.b.size - 1))),
-        ("sosfilt_kernel (4th-order Butterworth)", D.sosfilt_jit, (sos, u.copy(), np.zeros((sos.shape[0], 2)))),
-        ("local_maxima_kernel (find_peaks)", D.local_maxima_jit, (x, np.empty(n // 2 + 1, dtype=np.int64))),
-        ("upper_triangular_inverse_kernel (30 x 30, per call)", L.upper_triangular_inverse_jit, (R30, np.empty((30, 30)))),
     ]
     rows = []
     for name, lazy, args in cases:
