@@ -9,7 +9,7 @@ their modules on first use.
 import importlib
 
 # Names resolve on first use (PEP 562): a learning law that needs only the wavelet
-# routines does not import the time-frequency ones, which import scipy.signal.
+# routines does not import the time-frequency ones.
 _WHERE = {
     "compare_runs": "run", "dwt_locations": "run", "dwt_report": "run", "rms_convergence": "run",
     "sweep_convergence": "run", "wvd_report": "run", "errors_at": "run",

@@ -13,11 +13,12 @@ are "the highest" is left to noise).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 
 def band_envelope(e, fs_hz: float, band_hz, order: int = 4) -> np.ndarray:
     """Hilbert envelope of ``e`` band-passed to ``band_hz`` (zero-phase Butterworth, zeros added at the ends)."""
+    from scipy import signal
+
     e = np.asarray(e, float)
     lo, hi = band_hz
     sos = signal.butter(int(order), [lo, min(hi, 0.999 * fs_hz / 2)], btype="band", fs=fs_hz, output="sos")
@@ -35,6 +36,8 @@ def envelope_peaks(e, fs_hz: float, level: int = 2, count: int | None = 5, min_s
     this fraction of the highest (None: no such limit). Peaks are ``min_separation``
     samples apart at least.
     """
+    from scipy import signal
+
     band = (fs_hz * 2.0 ** -(level + 1), fs_hz * 2.0 ** -level)
     env = band_envelope(e, fs_hz, band, order)
     peaks, _ = signal.find_peaks(env, distance=max(1, int(min_separation)))

@@ -44,7 +44,6 @@ is not renormalised where it overhangs the record).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal as _signal
 
 __all__ = [
     "analytic_signal",
@@ -66,23 +65,27 @@ def analytic_signal(x):
     ``N``-point DFT grid) and doubled at positive ones, so its energy is
     twice that of a zero-mean real ``x``.  Complex input is returned as is.
     """
+    from scipy import signal
+
     x = np.asarray(x)
     if x.ndim != 1:
         raise ValueError(f"x must be one-dimensional, got shape {x.shape}")
     if np.iscomplexobj(x):
         return x.astype(complex)
-    return _signal.hilbert(x.astype(float))
+    return signal.hilbert(x.astype(float))
 
 
 def _window(w, name):
     """Odd, symmetric smoothing window from an int length (Hamming) or an array."""
+    from scipy import signal
+
     if w is None:
         return None
     if np.isscalar(w):
         length = int(w)
         if length < 1 or length % 2 == 0:
             raise ValueError(f"{name} length must be a positive odd integer, got {w!r}")
-        return _signal.windows.hamming(length, sym=True)
+        return signal.windows.hamming(length, sym=True)
     w = np.asarray(w, dtype=float)
     if w.ndim != 1 or w.size % 2 == 0:
         raise ValueError(f"{name} must be a 1-D array of odd length, got shape {w.shape}")
@@ -162,6 +165,8 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     missed and the marginal over time must be weighted by the step (see
     :func:`energy_density`).
     """
+    from scipy import signal
+
     if kind not in ("wvd", "pwvd", "spwvd"):
         raise ValueError(f"kind must be 'wvd', 'pwvd' or 'spwvd', got {kind!r}")
     fs = float(fs)
@@ -191,7 +196,7 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     else:
         hw = _window(freq_window, "freq_window")
         if hw is None:
-            hw = _signal.windows.hamming(_default_length(m_bins, 4))
+            hw = signal.windows.hamming(_default_length(m_bins, 4))
         if hw.size > m_bins:
             raise ValueError(f"freq_window ({hw.size} points) is longer than n_freq ({m_bins})")
         lag_max = (hw.size - 1) // 2
@@ -202,7 +207,7 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
     if kind == "spwvd":
         g = _window(time_window, "time_window")
         if g is None:
-            g = _signal.windows.hamming(_default_length(m_bins, 10))
+            g = signal.windows.hamming(_default_length(m_bins, 10))
         g = g / g.sum()
     else:
         g = np.ones(1)
@@ -235,7 +240,7 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
             span = np.arange(lo - lg, hi + lg + 1) + pad
             raw = zp[span[:, None] + lags] * np.conj(zp[span[:, None] - lags])
             # Time smoothing, eq. (39): convolution with v along time, per lag.
-            smooth = _signal.oaconvolve(raw, g[:, None].astype(complex), mode="valid", axes=0)
+            smooth = signal.oaconvolve(raw, g[:, None].astype(complex), mode="valid", axes=0)
             kern = smooth[tb - lo]
         kern = kern * h
         # Hermitian in the lag: W = 2 Re FFT(one-sided) - R[0].

@@ -57,7 +57,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize
 
 from ilcrun.design._tf import as_tf, tf_response
 from ilcrun.filters.bsn import bsn_frequency_response
@@ -129,6 +128,8 @@ def _first_reach(fun, f_grid, values):
     found by maximising ``fun`` over the two cells around each grid local maximum
     that comes within ``0.05`` of zero. Returns 0.5 when ``fun < 0`` throughout.
     """
+    from scipy import optimize
+
     v = values
     above = np.flatnonzero(v[1:] >= 0.0) + 1
     k_cross = above[0] if above.size else None
@@ -215,6 +216,8 @@ def bsn_cutoff(half_width: int, a_frac, threshold_db: float = -8.0, n_grid: int 
     ``|H| - 10^(threshold_db/20)``; 0.5 if ``|H|`` never falls that low.
     Returns a float for scalar ``a_frac``, else an array.
     """
+    from scipy import optimize
+
     if threshold_db >= 0:
         raise ValueError("threshold_db must be negative (an attenuation)")
     level = 10.0 ** (threshold_db / 20.0)

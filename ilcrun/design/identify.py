@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from ilcrun.design._tf import tf_response
 from ilcrun.errors import ConfigError, IlcrunError
@@ -87,6 +86,8 @@ def fit_arx(u, y, nb: int, na: int, constant: bool = True):
 
 def simulate(b, a, u, y0: float = 0.0):
     """Output ``y0 + B/A u`` from rest."""
+    from scipy import signal
+
     return y0 + signal.lfilter(b, a, np.asarray(u, float))
 
 
@@ -96,6 +97,7 @@ def refine_oe(u, y, b, a, y0: float = 0.0, max_nfev: int = 200):
     Starts from the given estimate (e.g. :func:`fit_arx`, ``y0 = c / A(1)``).
     Returns ``(b, a, y0)``; the starting point when the optimiser does not improve it.
     """
+    from scipy import signal
     from scipy.optimize import least_squares
 
     u = np.asarray(u, float)
@@ -151,6 +153,8 @@ def empirical_tf(u, y, fs_hz: float, nperseg: int | None = None):
     Returns ``(f_hz, h, coherence)``; Hann windows, 50 % overlap, ``nperseg`` default
     a power of two near N/8 (at most 4096).
     """
+    from scipy import signal
+
     u = np.asarray(u, float) - np.mean(u)
     y = np.asarray(y, float) - np.mean(y)
     if nperseg is None:

@@ -37,7 +37,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from ilcrun.design._tf import as_tf, process_sensitivity, tf_response
 from ilcrun.filters.ltv import ltv_zero_phase_butter, ltv_zero_phase_butter_adjoint
@@ -109,6 +108,8 @@ class _Learning:
 
     def apply_lsp(self, x):
         """``L S P x`` on a finite record (zero initial state)."""
+        from scipy import signal
+
         spx = signal.lfilter(*self.sp, x)
         if self.kind in ("zpetc", "zpetc-object"):
             out = self.zpetc.apply(spx)
@@ -124,6 +125,8 @@ class _Learning:
 
     def apply_lsp_adjoint(self, x):
         """``(L S P)^T x``: causal Toeplitz parts transpose as flip-filter-flip."""
+        from scipy import signal
+
         def sp_t(v):
             return signal.lfilter(*self.sp, v[::-1])[::-1]
         if self.kind in ("zpetc", "zpetc-object"):
@@ -147,6 +150,8 @@ def _check_q(q_order, q_cutoff_hz, fs_hz):
 
 def zero_phase_butter_response(f_hz, cutoff_hz: float, fs_hz: float, order: int = 4):
     """``|H_butter(e^{j 2 pi f/fs})|^2``: the frequency response of forward-backward Butterworth filtering."""
+    from scipy import signal
+
     sos = signal.butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
     _, h = signal.sosfreqz(sos, worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=fs_hz)
     return np.abs(h) ** 2
