@@ -1,9 +1,13 @@
-"""Time-frequency and wavelet analysis of tracking errors.
+"""Analysis of tracking errors: time-frequency and wavelet routines, per-run reports, the analyses of ``ilcrun analyze``.
 
-Pure functions (arrays in, arrays out).  Plotting lives in
-:mod:`ilcrun.analysis.plots` and is not imported here, so importing this
-package does not import matplotlib; the functions below are imported from
-their modules on first use.
+* :mod:`ilcrun.analysis.tfr`, :mod:`ilcrun.analysis.wavelet`: pure functions, arrays in, arrays out.
+* :mod:`ilcrun.analysis.run`: the same applied to a recorded run, plain dicts of numbers and arrays.
+* :mod:`ilcrun.analysis.report`: one function per ``ilcrun analyze`` form (:func:`analyze`,
+  :func:`analyze_wvd`, :func:`analyze_dwt`, ...): numbers, the printed table and the figure files.
+
+Plotting lives in :mod:`ilcrun.analysis.plots` and :mod:`ilcrun.analysis.run_plots` and is
+imported only when a figure is drawn, so importing this package does not import matplotlib;
+the names below are imported from their modules on first use.
 """
 
 import importlib
@@ -13,6 +17,10 @@ import importlib
 _WHERE = {
     "compare_runs": "run", "dwt_locations": "run", "dwt_report": "run", "rms_convergence": "run",
     "sweep_convergence": "run", "wvd_report": "run", "errors_at": "run",
+    "analyze": "report", "analyze_compare": "report", "analyze_dwt": "report", "analyze_errors_at": "report",
+    "analyze_sweep": "report", "analyze_wvd": "report", "AnalysisReport": "report", "convergence_csv": "report",
+    "convergence_table": "report", "detail_energies": "report", "jsonable": "report", "parse_iterations": "report",
+    "parse_zoom": "report", "write_figure_bundle": "report",
     "analytic_signal": "tfr", "energy_bands": "tfr", "energy_density": "tfr", "instantaneous_frequency": "tfr",
     "wigner_ville": "tfr",
     "coefficient_to_sample": "wavelet", "dwt_details": "wavelet", "high_frequency_locations": "wavelet",
@@ -51,4 +59,18 @@ __all__ = [
     "sweep_convergence",
     "compare_runs",
     "errors_at",
+    "analyze",
+    "analyze_sweep",
+    "analyze_compare",
+    "analyze_errors_at",
+    "analyze_wvd",
+    "analyze_dwt",
+    "AnalysisReport",
+    "convergence_table",
+    "convergence_csv",
+    "detail_energies",
+    "parse_iterations",
+    "parse_zoom",
+    "jsonable",
+    "write_figure_bundle",
 ]
