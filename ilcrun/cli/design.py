@@ -1,4 +1,4 @@
-"""ilcrun design bsn / design q-filter / identify."""
+"""ilcrun design bsn / design q-filter / identify: each prints what one function of ilcrun.design returns."""
 
 from __future__ import annotations
 
@@ -50,44 +50,6 @@ def _fields_help(fields: dict) -> str:
     return "\b\nJSON fields:\n" + "\n".join(f"  {k}: {v}" for k, v in fields.items())
 
 
-def _model(rig, model):
-    from ilcrun.design.model import load_model, model_from_profile
-    from ilcrun.drivers.profile import load_profile
-    from ilcrun.errors import ConfigError
-
-    if bool(rig) == bool(model):
-        raise ConfigError("give exactly one of --rig PROFILE or --model MODEL.yaml")
-    if model:
-        return load_model(model)
-    profile, _ = load_profile(rig)
-    return model_from_profile(profile)
-
-
-def _model_dict(m) -> dict:
-    return {"source": m.source, "name": m.name, "fs_hz": m.fs_hz, "b": [float(x) for x in m.b],
-            "a": [float(x) for x in m.a]}
-
-
-def _out_dir(out):
-    from ilcrun.errors import EnvironmentProblem
-
-    d = Path(out)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise EnvironmentProblem(f"cannot create output folder: {exc}", where=str(d)) from None
-    return d
-
-
-def _write_json(path: Path, data: dict):
-    from ilcrun.errors import EnvironmentProblem
-
-    try:
-        path.write_text(json.dumps(data, indent=1), encoding="utf-8")
-    except OSError as exc:
-        raise EnvironmentProblem(f"cannot write: {exc}", where=str(path)) from None
-
-
 @click.group()
 def design():
     """Size learning filters before an experiment (Lee 2008 BSN, Feng 2017 Q-filter)."""
@@ -130,78 +92,13 @@ def bsn(rig, model_path, learning_gain, feedback_gain, half_width, law, threshol
     Example (Lee 2008 section 7.1, picks B = 4):
       ilcrun design bsn --rig lee2008-12bit -L -5 -K -5 --half-width 3 4 5 6 --band 0.08 0.15
     """
-    import numpy as np
+    from ilcrun.design.report import design_bsn
 
-    from ilcrun.design import bsn_design, select_half_width
-    from ilcrun.errors import ConfigError
-
-    m = _model(rig, model_path)
-    if threshold_db >= 0:
-        raise ConfigError(f"--threshold-db must be negative (an attenuation), got {threshold_db:g}")
-    if band and from_run:
-        raise ConfigError("give --band or --from-run, not both")
-    if iteration is not None and not from_run:
-        raise ConfigError("--iteration goes with --from-run")
-    selection = None
-    pre_lines = []
-    if band:
-        lo, hi = band
-        if not 0 < lo < hi <= 0.5:
-            raise ConfigError(f"--band needs 0 < LOW < HIGH <= 0.5 cycles/sample (Nyquist), got {lo:g} {hi:g}")
-        selection = {"band_cps": [lo, hi], "from": "band", "wvd_bands": None}
-    elif from_run:
-        from ilcrun.design.wvd import bands_from_run
-        from ilcrun.reader import open_run
-
-        k = iteration if iteration is not None else len(open_run(from_run).iterations) - 1
-        lo, hi, bands, pre_lines = bands_from_run(from_run, k, threshold=wvd_threshold)
-        if hi is None:
-            raise ConfigError(f"iteration {k} of {from_run}: the error's energy shows a single band "
-                              f"(up to {lo:.4f} cycles/sample), no separate disturbance band; give --band")
-        pre_lines.append(f"signal band up to {lo:.4f}, disturbance band from {hi:.4f} cycles/sample "
-                         f"(iteration {k} of {from_run})")
-        selection = {"band_cps": [lo, hi], "from": f"{from_run} iteration {k}",
-                     "wvd_bands": [list(b) for b in bands]}
-    a_grid = np.linspace(0.0, 1.0, a_points)
-    try:
-        d = bsn_design(m.tf, learning_gain, feedback_gain, list(half_width), a_grid=a_grid,
-                       threshold_db=threshold_db, law=law)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    reasons = []
-    if selection is not None:
-        chosen, reasons = select_half_width(d, *selection["band_cps"])
-        selection.update(half_width=chosen, reasons=pre_lines + reasons)
-    out = _out_dir(out_dir)
-    data = {"model": _model_dict(m), **d.to_dict(), "selection": selection}
-    plots = []
-    if not no_plots:
-        from ilcrun.design import plots as P
-
-        for b in d.half_widths:
-            plots.append(str(P.plot_convergence_rate(d, b, out / f"bsn-rho-B{b}.png")))
-            plots.append(str(P.plot_bsn_response(d, b, out / f"bsn-H-B{b}.png")))
-        plots.append(str(P.plot_convergence_bandwidth(d, out / "bsn-fb.png")))
-        sel = selection["band_cps"] if selection else (None, None)
-        plots.append(str(P.plot_cutoff(d, out / "bsn-fc.png", *sel)))
-    json_path = out / "bsn.json"
-    data["files"] = {"json": str(json_path), "plots": plots}
-    _write_json(json_path, data)
-    if as_json:
-        click.echo(json.dumps(data, indent=1))
-        return 0
-    click.echo(f"model    {m.source}: b = {[round(float(x), 6) for x in m.b]}, a = {[round(float(x), 6) for x in m.a]}")
-    click.echo(f"law      {law}  L = {learning_gain:g}  K = {feedback_gain:g}  f_c at {threshold_db:g} dB  "
-               f"(cycles/sample, over {a_points} values of a)")
-    click.echo(f"{'B':>4} {'min f_b':>8} {'max f_b':>8} {'min f_c':>8} {'max f_c':>8}  eq.35")
-    for i, b in enumerate(d.half_widths):
-        click.echo(f"{b:>4} {d.f_b_min[i]:8.4f} {d.f_b_max[i]:8.4f} {d.f_c_min[i]:8.4f} {d.f_c_max[i]:8.4f}  "
-                   f"{'holds' if d.condition_35[i] else 'FAILS'}")
-    if selection is not None:
-        click.echo(f"selection (band {selection['band_cps'][0]:.4f} / {selection['band_cps'][1]:.4f}):")
-        for line in selection["reasons"]:
-            click.echo(f"  {line}")
-    click.echo(f"wrote    {json_path}" + (f" and {len(plots)} plots in {out}" if plots else ""))
+    rep = design_bsn(rig, model_path, learning_gain=learning_gain, feedback_gain=feedback_gain,
+                     half_width=half_width, law=law, threshold_db=threshold_db, a_points=a_points, band=band,
+                     from_run=from_run, iteration=iteration, wvd_threshold=wvd_threshold, out_dir=out_dir,
+                     no_plots=no_plots)
+    click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 
 
@@ -245,96 +142,13 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
       ilcrun design q-filter --model feng.yaml --cutoff-hz 100 150 --ltv 120 400 20 \\
           --locations 500,1500 --samples 2500
     """
-    import numpy as np
+    from ilcrun.design.report import design_q_filter
 
-    from ilcrun.design import ltv_condition, qfilter_condition
-    from ilcrun.errors import ConfigError
-
-    m = _model(rig, model_path)
-    fs = m.fs_hz
-    fb = None if no_feedback else m.feedback
-    if not cutoff_hz and not ltv and not profile_from:
-        raise ConfigError("give --cutoff-hz F [F ...] and/or an LTV profile (--ltv ... or --profile-from FILE)")
-    if ltv and profile_from:
-        raise ConfigError("give --ltv or --profile-from, not both")
-    if (locations or samples) and not ltv:
-        raise ConfigError("--locations and --samples go with --ltv")
-    for f in cutoff_hz:
-        if not 0 < f < fs / 2:
-            raise ConfigError(f"--cutoff-hz {f:g} must lie between 0 and the Nyquist frequency {fs / 2:g} Hz")
-    try:
-        lti = [qfilter_condition(m.tf, fb, order, f, fs, learning=learning) for f in cutoff_hz]
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    ltv_out = None
-    if ltv or profile_from:
-        if ltv:
-            from ilcrun.design.bandwidth import bandwidth_profile
-
-            w_l, w_h, width = ltv
-            if locations is None or samples is None:
-                raise ConfigError("--ltv needs --locations k1,k2,... and --samples N")
-            try:
-                locs = [int(x) for x in locations.split(",") if x.strip()]
-            except ValueError:
-                raise ConfigError(f"--locations must be comma-separated sample indices, got '{locations}'") from None
-            if any(not 0 <= k < samples for k in locs):
-                raise ConfigError(f"--locations must lie in 0 ... {samples - 1}")
-            for name, v in (("OMEGA_L", w_l), ("OMEGA_H", w_h)):
-                if not 0 < v < fs / 2:
-                    raise ConfigError(f"--ltv {name} = {v:g} Hz must lie between 0 and Nyquist {fs / 2:g} Hz")
-            if width < 0 or width != int(width):
-                raise ConfigError(f"--ltv W must be a whole number of samples >= 0, got {width:g}")
-            if smooth_hz < 0:
-                raise ConfigError("--smooth-hz must be >= 0")
-            prof = bandwidth_profile(samples, locs, w_l, w_h, int(width), fs, smooth_hz or None)
-            pinfo = {"source": "--ltv", "samples": int(samples), "omega_l_hz": w_l, "omega_h_hz": w_h,
-                     "width": int(width), "locations": locs, "smooth_hz": smooth_hz}
-        else:
-            from ilcrun.design.bandwidth import load_bandwidth_profile
-
-            prof = load_bandwidth_profile(profile_from)
-            if np.max(prof) >= fs / 2:
-                raise ConfigError(f"profile cutoffs must stay below Nyquist {fs / 2:g} Hz", where=profile_from)
-            pinfo = {"source": str(profile_from), "samples": int(prof.size)}
-        pinfo.update(min_hz=float(prof.min()), max_hz=float(prof.max()))
-        try:
-            res = ltv_condition(m.tf, fb, prof, fs, q_order=order, learning=learning, trim=trim, n_iter=max_iter)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-        ltv_out = {"profile": pinfo, **res.to_dict()}
-        ltv_res, ltv_prof = res, prof
-    out = _out_dir(out_dir)
-    plots = []
-    if not no_plots:
-        from ilcrun.design.plots import plot_qfilter_condition
-
-        for c in lti:
-            plots.append(str(plot_qfilter_condition(c, out / f"qfilter-{c.q_cutoff_hz:g}hz.png")))
-        if ltv_out is not None:
-            from ilcrun.design.plots import plot_ltv_condition
-
-            plots.append(str(plot_ltv_condition(ltv_prof, ltv_res, fs, out / "qfilter-ltv.png")))
-    fb_dict = None if fb is None else {"b": [float(x) for x in fb[0]], "a": [float(x) for x in fb[1]]}
-    json_path = out / "qfilter.json"
-    data = {"model": _model_dict(m), "feedback": fb_dict, "fs_hz": fs, "q_order": order, "learning": learning,
-            "lti": [c.to_dict() for c in lti], "ltv": ltv_out, "files": {"json": str(json_path), "plots": plots}}
-    _write_json(json_path, data)
-    if as_json:
-        click.echo(json.dumps(data, indent=1))
-        return 0
-    click.echo(f"model    {m.source}, fs = {fs:g} Hz; C_fb: {'none' if fb is None else 'order ' + str(len(fb[1]) - 1)}")
-    for c in lti:
-        bands = ", ".join(f"{lo:.0f}-{hi:.0f} Hz" for lo, hi in c.fail_bands_hz)
-        click.echo(f"LTI Q {c.q_cutoff_hz:g} Hz (order {order}): ||Q(1 - L S P)||_inf = {c.norm_inf:.4f} at "
-                   f"{c.f_peak_hz:.1f} Hz: {'holds' if c.holds else 'FAILS'}" + (f" (>= 1 at {bands})" if bands else ""))
-    if ltv_out is not None:
-        p = ltv_out["profile"]
-        click.echo(f"LTV Q {p['min_hz']:.1f}...{p['max_hz']:.1f} Hz over {p['samples']} samples"
-                   f"{', trim ' + str(trim) if trim else ''}: sigma_max(Q_LTV (I - L S P)) = {ltv_out['sigma_max']:.4f}"
-                   f" ({'converged' if ltv_out['converged'] else 'not converged'} after {ltv_out['iterations']} "
-                   f"iterations): {'holds' if ltv_out['holds'] else 'FAILS'}")
-    click.echo(f"wrote    {json_path}" + (f" and {len(plots)} plots in {out}" if plots else ""))
+    rep = design_q_filter(rig, model_path, order=order, cutoff_hz=cutoff_hz, learning=learning,
+                          no_feedback=no_feedback, ltv=ltv, locations=locations, samples=samples,
+                          smooth_hz=smooth_hz, profile_from=profile_from, trim=trim, max_iter=max_iter,
+                          out_dir=out_dir, no_plots=no_plots)
+    click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 
 
