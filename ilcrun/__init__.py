@@ -3,6 +3,14 @@
 Public API (imported lazily, so ``ilcrun --help`` starts fast)::
 
     from ilcrun import load_config, run_experiment, resume_experiment, open_run
+
+Every command of the CLI is a thin shell over one of these functions, so a notebook
+can do what the CLI does: ``ilcrun inspect`` is :func:`inspect_run`, ``ilcrun analyze``
+(with ``wvd``, ``dwt``, ``--errors-at``, several runs, a sweep folder) is :func:`analyze`
+(:func:`analyze_wvd`, :func:`analyze_dwt`, :func:`analyze_errors_at`, :func:`analyze_compare`,
+:func:`analyze_sweep`), ``ilcrun design bsn`` / ``design q-filter`` are :func:`design_bsn` /
+:func:`design_q_filter`, ``ilcrun identify`` is :func:`identify`, ``ilcrun sweep`` is
+:func:`run_sweep`.
 """
 
 __version__ = "0.1.0"
@@ -22,6 +30,19 @@ _LAZY = {
     "sweep_convergence": "ilcrun.analysis.run:sweep_convergence",
     "compare_runs": "ilcrun.analysis.run:compare_runs",
     "errors_at": "ilcrun.analysis.run:errors_at",
+    "inspect_run": "ilcrun.analysis.summary:inspect_run",
+    "analyze": "ilcrun.analysis.report:analyze",
+    "analyze_wvd": "ilcrun.analysis.report:analyze_wvd",
+    "analyze_dwt": "ilcrun.analysis.report:analyze_dwt",
+    "analyze_errors_at": "ilcrun.analysis.report:analyze_errors_at",
+    "analyze_compare": "ilcrun.analysis.report:analyze_compare",
+    "analyze_sweep": "ilcrun.analysis.report:analyze_sweep",
+    "write_figure_bundle": "ilcrun.analysis.report:write_figure_bundle",
+    "parse_iterations": "ilcrun.analysis.report:parse_iterations",
+    "design_bsn": "ilcrun.design.report:design_bsn",
+    "design_q_filter": "ilcrun.design.report:design_q_filter",
+    "identify": "ilcrun.design.identify:identify",
+    "run_sweep": "ilcrun.sweep.execute:run_sweep",
 }
 
 __all__ = ["__version__", *_LAZY]

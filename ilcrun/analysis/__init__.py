@@ -20,7 +20,7 @@ _WHERE = {
     "analyze": "report", "analyze_compare": "report", "analyze_dwt": "report", "analyze_errors_at": "report",
     "analyze_sweep": "report", "analyze_wvd": "report", "AnalysisReport": "report", "convergence_csv": "report",
     "convergence_table": "report", "detail_energies": "report", "jsonable": "report", "parse_iterations": "report",
-    "parse_zoom": "report", "write_figure_bundle": "report",
+    "parse_zoom": "report", "write_figure_bundle": "report", "inspect_run": "summary", "InspectReport": "summary",
     "analytic_signal": "tfr", "energy_bands": "tfr", "energy_density": "tfr", "instantaneous_frequency": "tfr",
     "wigner_ville": "tfr",
     "coefficient_to_sample": "wavelet", "dwt_details": "wavelet", "high_frequency_locations": "wavelet",
@@ -73,4 +73,6 @@ __all__ = [
     "parse_zoom",
     "jsonable",
     "write_figure_bundle",
+    "inspect_run",
+    "InspectReport",
 ]
