@@ -137,7 +137,7 @@ def _out_dir(run_path, out_dir) -> Path:
     return Path(out_dir) if out_dir else run_path.with_name(run_path.stem + ".analysis")
 
 
-def write_figure_bundle(fig_path, draw, numbers: dict, arrays: dict | None = None) -> list:
+def write_figure_bundle(fig_path, draw, numbers: dict, arrays: dict | None = None, also=()) -> list:
     """Draw a figure and write its numbers beside it: ``NAME.ext``, ``NAME.json`` and ``NAME.npz``.
 
     Parameters
@@ -145,12 +145,13 @@ def write_figure_bundle(fig_path, draw, numbers: dict, arrays: dict | None = Non
     fig_path : str or Path
         The figure file; its folder is created. The extension picks the format.
     draw : callable
-        ``draw(fig_path)`` draws and saves the figure; it may return a list of
-        further figure files it wrote (listed after ``fig_path``).
+        ``draw(fig_path)`` draws and saves the figure (and those of ``also``).
     numbers : dict
         Written as strict JSON (:func:`jsonable`) to ``NAME.json``.
     arrays : dict of array_like, optional
         Written to ``NAME.npz`` (``numpy.savez_compressed``); nothing when empty.
+    also : sequence of path
+        Further figure files ``draw`` writes, listed after ``fig_path``.
 
     Returns
     -------
@@ -169,10 +170,10 @@ def write_figure_bundle(fig_path, draw, numbers: dict, arrays: dict | None = Non
     try:
         fig_path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            more = draw(fig_path)
+            draw(fig_path)
         except ValueError as exc:
             raise IlcrunError(f"{fig_path}: {exc}") from None
-        written += [fig_path, *(Path(p) for p in more or ())]
+        written += [fig_path, *(Path(p) for p in also)]
         js = fig_path.with_suffix(".json")
         js.write_text(json.dumps(jsonable(numbers), indent=2) + "\n")
         written.append(js)
@@ -598,22 +599,21 @@ def _dwt_one(run, k, level, depth, count, wavelet, figure, out_dir, no_figure):
     arrays = {"t": rep["t"], "e_v": rep["e_v"], "cA": rep["cA"], "curve_n": rep["curve_n"],
               "curve": rep["curve"], "locations": rep["locations"], **rep["details"]}
     title = f"{rep['name']} - iteration {k}"
+    fig = figure_path(figure, out_dir, f"dwt-{k:05d}")
+    maxima = fig.with_name(fig.stem + "-maxima" + fig.suffix)
 
     def draw(p):
         from ilcrun.analysis.plots import plot_dwt, plot_modulus_maxima
 
         plot_dwt(rep["details"], rep["ranges_hz"], p,
                  title=f"{title}: {depth}-level DWT ({wavelet}) detail coefficients of the error [V]")
-        mp = p.with_name(p.stem + "-maxima" + p.suffix)
         q = rep["level"]
         lo, hi = rep["ranges_hz"][f"cD{q}"]
-        plot_modulus_maxima((rep["curve_n"], rep["curve"], q), rep["locations"], mp,
+        plot_modulus_maxima((rep["curve_n"], rep["curve"], q), rep["locations"], maxima,
                             title=f"{title}: smoothed modulus-maximum curve of cD{q} ({lo:g}-{hi:g} Hz)",
                             ylabel=f"|cD{q}| at modulus maxima [V]", reference=rep["envelope_peaks_half"])
-        return [mp]
 
-    files = [] if no_figure else write_figure_bundle(figure_path(figure, out_dir, f"dwt-{k:05d}"), draw, numbers,
-                                                     arrays)
+    files = [] if no_figure else write_figure_bundle(fig, draw, numbers, arrays, also=[maxima])
     fs = rep["fs_hz"]
     lines = [f"run {run.path}  iteration {k}  wavelet {wavelet}  depth {depth}  fs={fs:g} Hz",
              "detail   f_lo Hz   f_hi Hz   coefficients   energy V^2"]
