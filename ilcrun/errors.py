@@ -1,12 +1,12 @@
 """Errors a user can cause, and the exit codes the CLI maps them to.
 
-Exit codes (documented in the README and in ``ilcrun --help``):
+Exit codes (listed by ``ilcrun --help``):
 
 ====  =====================================================================
 0     completed (or converged)
 1     the experiment ran but was stopped: diverged, aborted, failed check
 2     bad input: config, rig profile, run file, command-line arguments
-3     the environment: output path not writable, disk full, driver missing
+3     the environment: output path not writable, disk full, Dask missing or unreachable
 ====  =====================================================================
 """
 

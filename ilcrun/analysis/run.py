@@ -1,8 +1,9 @@
 """Analysis of a recorded run: convergence, WVD and DWT reports per iteration.
 
 These functions take a run (a :class:`ilcrun.reader.Run` or a path to one)
-and return plain dicts of numbers and arrays; ``ilcrun analyze`` only wraps
-them and draws the figures.  Nothing here writes to the run file.
+and return plain dicts of numbers and arrays; the analyses of ``ilcrun analyze``
+(:mod:`ilcrun.analysis.report`) call them and draw the figures.  Nothing here
+writes to the run file.
 
 * :func:`rms_convergence` - per-iteration RMS / MAX (Lee et al. 2008, Fig. 12),
   the reference id and drive frequency of each iteration and where they changed.

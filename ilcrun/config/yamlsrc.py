@@ -24,10 +24,6 @@ Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-class Located(dict):
-    """A plain dict of values plus ``lines``: key path tuple -> "file:line"."""
-
-
 def _where(source: str, node) -> str:
     return f"{source}:{node.start_mark.line + 1}"
 

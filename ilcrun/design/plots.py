@@ -8,9 +8,12 @@
 * :func:`plot_cutoff` - ``f_c(a)`` vs a for each B, with the signal/disturbance band
   edges if given (Fig. 11).
 * :func:`plot_qfilter_condition` - ``|Q(1 - L S P)|`` vs frequency (Feng 2017 eq. 5).
+* :func:`plot_ltv_condition` - the bandwidth profile ``Omega(k)`` (eq. 20) and the power
+  iteration of ``sigma_max(Q_LTV (I - L S P))`` (eq. 27).
 
 Each takes a result of :func:`~ilcrun.design.bsn_design` or
-:func:`~ilcrun.design.qfilter_condition`, writes ``path`` and returns it.
+:func:`~ilcrun.design.qfilter_condition` / :func:`~ilcrun.design.ltv_condition`, writes
+``path`` and returns it.
 """
 
 from __future__ import annotations
