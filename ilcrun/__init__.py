@@ -9,7 +9,7 @@ can do what the CLI does: ``ilcrun inspect`` is :func:`inspect_run`, ``ilcrun an
 (with ``wvd``, ``dwt``, ``--errors-at``, several runs, a sweep folder) is :func:`analyze`
 (:func:`analyze_wvd`, :func:`analyze_dwt`, :func:`analyze_errors_at`, :func:`analyze_compare`,
 :func:`analyze_sweep`), ``ilcrun design bsn`` / ``design q-filter`` are :func:`design_bsn` /
-:func:`design_q_filter`, ``ilcrun identify`` is :func:`identify`, ``ilcrun sweep`` is
+:func:`design_q_filter`, ``ilcrun identify`` is :func:`identify_rig`, ``ilcrun sweep`` is
 :func:`run_sweep`.
 """
 
@@ -41,7 +41,7 @@ _LAZY = {
     "parse_iterations": "ilcrun.analysis.report:parse_iterations",
     "design_bsn": "ilcrun.design.report:design_bsn",
     "design_q_filter": "ilcrun.design.report:design_q_filter",
-    "identify": "ilcrun.design.identify:identify",
+    "identify_rig": "ilcrun.design.report:identify_rig",
     "run_sweep": "ilcrun.sweep.execute:run_sweep",
 }
 

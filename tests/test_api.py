@@ -255,3 +255,16 @@ def test_design_bsn_selects_b4_for_lee(tmp_path):
     with pytest.raises(ConfigError, match="negative"):
         design_bsn("lee2008-12bit", learning_gain=-5, feedback_gain=-5, half_width=[4], threshold_db=3,
                    out_dir=tmp_path)
+
+
+def test_identify_rig_saves_the_model(tmp_path):
+    from ilcrun.design import identify_rig, load_model
+
+    run = tmp_path / "id.h5"
+    rep = identify_rig("lee2008-12bit", "3,1", duration_s=2.0, out=run, model_out=tmp_path / "m.yaml", no_plot=True)
+    saved = load_model(tmp_path / "m.yaml")
+    np.testing.assert_allclose(saved.b, rep.data["model"]["b"])
+    assert rep.data["files"] == {"run": str(run), "model": str(tmp_path / "m.yaml"), "plot": None}
+    assert rep.text.splitlines()[-1] == f"wrote    {tmp_path / 'm.yaml'}"
+    with pytest.raises(ConfigError, match="already exists"):
+        identify_rig("lee2008-12bit", "3,1", out=run, model_out=tmp_path / "m.yaml")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import click
 
@@ -202,42 +201,10 @@ def identify_cmd(rig, order, excitation, band, amplitude_v, offset_v, duration_s
     Example (Lee 2008 rig, recovers Gp of section 7.1.2):
       ilcrun identify --rig lee2008-12bit --order 3,1 --refine
     """
-    from ilcrun.design.identify import identify, plot_identification
-    from ilcrun.design.model import save_model
-    from ilcrun.drivers.profile import load_profile
-    from ilcrun.errors import ConfigError, EnvironmentProblem
+    from ilcrun.design.report import identify_rig
 
-    profile, _ = load_profile(rig)
-    name = profile["name"]
-    out = out or str(Path("runs") / f"identify-{name}.h5")
-    model_out = Path(model_out or Path("models") / f"{name}.yaml")
-    if Path(out).exists() and not force:
-        raise ConfigError(f"{out} already exists (use --force to overwrite it, or --out another run file)")
-    if amplitude_v is not None and not amplitude_v > 0:
-        raise ConfigError(f"--amplitude-v must be positive, got {amplitude_v:g}")
-    res = identify(rig, order, excitation=excitation, band_hz=band, amplitude_v=amplitude_v, offset_v=offset_v,
-                   duration_s=duration_s, settle_s=settle_s, refine=refine, out=out, seed=seed, force=force)
-    try:
-        save_model(res.model, model_out)
-        plot = None if no_plot else str(plot_identification(res, model_out.with_suffix(".png")))
-    except OSError as exc:
-        raise EnvironmentProblem(f"cannot write: {exc}", where=str(model_out)) from None
-    data = res.to_dict()
-    data["files"] = {"run": str(res.run_path), "model": str(model_out), "plot": plot}
-    if as_json:
-        click.echo(json.dumps(data, indent=1))
-        return 0
-    exc = res.excitation
-    click.echo(f"run      {res.run_path}  ({exc['kind']} {exc['band_hz'][0]:g}...{exc['band_hz'][1]:g} Hz, "
-               f"{exc['amplitude_v']:g} V about {exc['offset_v']:g} V, {exc['duration_s']:g} s)")
-    click.echo(f"model    order {res.order[0]},{res.order[1]} {res.method}: b = "
-               f"{[float(f'{x:.6g}') for x in res.model.b]}, a = {[float(f'{x:.6g}') for x in res.model.a]}")
-    click.echo(f"fit      NRMSE {res.nrmse_pct:.3f} % of the simulated output (fit {100 - res.nrmse_pct:.2f} %)"
-               + (f"; ARX alone {res.nrmse_arx_pct:.3f} %" if refine else ""))
-    if "max_deviation_db" in data:
-        dv = data["max_deviation_db"]
-        click.echo(f"nominal  max |fitted| - |nominal| deviation up to {dv['f_max_hz']:g} Hz: {dv['db']:.3f} dB")
-    for w in res.warnings:
-        click.echo(f"warning  {w}")
-    click.echo(f"wrote    {model_out}" + (f" and {plot}" if plot else ""))
+    rep = identify_rig(rig, order, excitation=excitation, band=band, amplitude_v=amplitude_v, offset_v=offset_v,
+                       duration_s=duration_s, settle_s=settle_s, refine=refine, seed=seed, out=out, force=force,
+                       model_out=model_out, no_plot=no_plot)
+    click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0

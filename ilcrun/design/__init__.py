@@ -8,8 +8,9 @@
 * Plant models and identification: :func:`plant_model` (a rig profile's model),
   :func:`load_model` / :func:`save_model` (model YAML), :func:`identify` (one recorded
   excitation run, ARX and output-error fit), :func:`fit_arx`.
-* The commands ``ilcrun design bsn`` / ``design q-filter`` as functions: :func:`design_bsn`,
-  :func:`design_q_filter` (the JSON they write, the summary they print, their plots).
+* The commands ``ilcrun design bsn`` / ``design q-filter`` / ``identify`` as functions:
+  :func:`design_bsn`, :func:`design_q_filter`, :func:`identify_rig` (the JSON they give, the
+  summary they print, the files they write).
 * Plots live in :mod:`ilcrun.design.plots` (matplotlib is imported only there, lazily).
 """
 
@@ -19,7 +20,7 @@ from ilcrun.design.qfilter import (FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_P
                                    QFilterCondition, ltv_condition, qfilter_condition, zero_phase_butter_response)
 from ilcrun.design.identify import IdentifyResult, fit_arx, identify, refine_oe
 from ilcrun.design.model import PlantModel, load_model, nominal_model, plant_model, save_model
-from ilcrun.design.report import DesignReport, design_bsn, design_model, design_q_filter
+from ilcrun.design.report import DesignReport, design_bsn, design_model, design_q_filter, identify_rig
 
 __all__ = [
     "PlantModel",
@@ -50,4 +51,5 @@ __all__ = [
     "design_model",
     "design_bsn",
     "design_q_filter",
+    "identify_rig",
 ]

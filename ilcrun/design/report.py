@@ -4,9 +4,11 @@
   SCILC / CITE-ILC for each half width B (Lee et al. 2008 eqs. 19, 32, 34, 35) and,
   given the two bands, the choice of B (section 7.1.4);
 * :func:`design_q_filter` - ``ilcrun design q-filter``: the Q-filter convergence
-  conditions of Feng et al. 2017, eq. (5) for LTI Q and eq. (27) for LTV Q.
+  conditions of Feng et al. 2017, eq. (5) for LTI Q and eq. (27) for LTV Q;
+* :func:`identify_rig` - ``ilcrun identify``: :func:`~ilcrun.design.identify` on one
+  excitation run, the model YAML saved and its frequency response plotted.
 
-Both take the plant as ``rig=`` (a rig profile) or ``model=`` (a model YAML path or a
+The designs take the plant as ``rig=`` (a rig profile) or ``model=`` (a model YAML path or a
 :class:`~ilcrun.design.PlantModel`), write ``DIR/bsn.json`` / ``DIR/qfilter.json`` and
 the plots to ``out_dir``, and return a :class:`DesignReport`. Bad arguments raise
 :class:`~ilcrun.errors.ConfigError` (exit 2), unwritable output
@@ -23,7 +25,7 @@ import numpy as np
 
 from ilcrun.errors import ConfigError, EnvironmentProblem
 
-__all__ = ["DesignReport", "design_model", "design_bsn", "design_q_filter", "parse_locations"]
+__all__ = ["DesignReport", "design_model", "design_bsn", "design_q_filter", "identify_rig", "parse_locations"]
 
 
 @dataclass
@@ -335,3 +337,70 @@ def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learn
                      f"iterations): {'holds' if ltv_out['holds'] else 'FAILS'}")
     lines.append(f"wrote    {json_path}" + (f" and {len(plots)} plots in {out}" if plots else ""))
     return DesignReport(data, "\n".join(lines), [str(json_path), *plots])
+
+
+def identify_rig(rig, order, *, excitation="chirp", band=None, amplitude_v=None, offset_v=None,
+                 duration_s: float = 10.0, settle_s: float = 0.2, refine: bool = False, seed: int = 0, out=None,
+                 force: bool = False, model_out=None, no_plot: bool = False) -> DesignReport:
+    """``ilcrun identify``: identify a rig's model from one recorded excitation run, save it and plot it.
+
+    Runs :func:`ilcrun.design.identify` (ARX least squares on one excitation run,
+    optionally refined to output error), writes the model YAML
+    (:func:`ilcrun.design.save_model`) and the frequency-response overlay beside it
+    (:func:`ilcrun.design.identify.plot_identification`).
+
+    Parameters
+    ----------
+    rig : str
+        Rig profile (built-in name or YAML path).
+    order : "nb,na" or (nb, na)
+        Numerator taps from z^-1 and poles.
+    excitation, band, amplitude_v, offset_v, duration_s, settle_s, refine, seed
+        As :func:`ilcrun.design.identify` takes them (``band`` is its ``band_hz``).
+    out : path, optional
+        Run file of the excitation (default ``runs/identify-RIG.h5``); an existing
+        one is refused unless ``force``.
+    model_out : path, optional
+        Model YAML to write (default ``models/RIG.yaml``); the plot goes beside it (.png).
+    no_plot : bool
+        No frequency-response plot.
+
+    Returns
+    -------
+    DesignReport
+        ``data`` is :meth:`IdentifyResult.to_dict` with ``files`` {run, model, plot}.
+    """
+    from ilcrun.design.identify import identify, plot_identification
+    from ilcrun.design.model import save_model
+    from ilcrun.drivers.profile import load_profile
+
+    profile, _ = load_profile(rig)
+    name = profile["name"]
+    out = out or str(Path("runs") / f"identify-{name}.h5")
+    model_out = Path(model_out or Path("models") / f"{name}.yaml")
+    if Path(out).exists() and not force:
+        raise ConfigError(f"{out} already exists (use --force to overwrite it, or --out another run file)")
+    if amplitude_v is not None and not amplitude_v > 0:
+        raise ConfigError(f"--amplitude-v must be positive, got {amplitude_v:g}")
+    res = identify(rig, order, excitation=excitation, band_hz=band, amplitude_v=amplitude_v, offset_v=offset_v,
+                   duration_s=duration_s, settle_s=settle_s, refine=refine, out=out, seed=seed, force=force)
+    try:
+        save_model(res.model, model_out)
+        plot = None if no_plot else str(plot_identification(res, model_out.with_suffix(".png")))
+    except OSError as exc:
+        raise EnvironmentProblem(f"cannot write: {exc}", where=str(model_out)) from None
+    data = res.to_dict()
+    data["files"] = {"run": str(res.run_path), "model": str(model_out), "plot": plot}
+    exc = res.excitation
+    lines = [f"run      {res.run_path}  ({exc['kind']} {exc['band_hz'][0]:g}...{exc['band_hz'][1]:g} Hz, "
+             f"{exc['amplitude_v']:g} V about {exc['offset_v']:g} V, {exc['duration_s']:g} s)",
+             f"model    order {res.order[0]},{res.order[1]} {res.method}: b = "
+             f"{[float(f'{x:.6g}') for x in res.model.b]}, a = {[float(f'{x:.6g}') for x in res.model.a]}",
+             f"fit      NRMSE {res.nrmse_pct:.3f} % of the simulated output (fit {100 - res.nrmse_pct:.2f} %)"
+             + (f"; ARX alone {res.nrmse_arx_pct:.3f} %" if refine else "")]
+    if "max_deviation_db" in data:
+        dv = data["max_deviation_db"]
+        lines.append(f"nominal  max |fitted| - |nominal| deviation up to {dv['f_max_hz']:g} Hz: {dv['db']:.3f} dB")
+    lines += [f"warning  {w}" for w in res.warnings]
+    lines.append(f"wrote    {model_out}" + (f" and {plot}" if plot else ""))
+    return DesignReport(data, "\n".join(lines), [str(model_out), *([plot] if plot else [])])
