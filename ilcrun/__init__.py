@@ -10,7 +10,7 @@ can do what the CLI does: ``ilcrun inspect`` is :func:`inspect_run`, ``ilcrun an
 (:func:`analyze_wvd`, :func:`analyze_dwt`, :func:`analyze_errors_at`, :func:`analyze_compare`,
 :func:`analyze_sweep`), ``ilcrun design bsn`` / ``design q-filter`` are :func:`design_bsn` /
 :func:`design_q_filter`, ``ilcrun identify`` is :func:`identify_rig`, ``ilcrun sweep`` is
-:func:`run_sweep`.
+:func:`run_sweep` and what it prints :func:`sweep_report`.
 """
 
 __version__ = "0.1.0"
@@ -43,6 +43,7 @@ _LAZY = {
     "design_q_filter": "ilcrun.design.report:design_q_filter",
     "identify_rig": "ilcrun.design.report:identify_rig",
     "run_sweep": "ilcrun.sweep.execute:run_sweep",
+    "sweep_report": "ilcrun.sweep.report:sweep_report",
 }
 
 __all__ = ["__version__", *_LAZY]

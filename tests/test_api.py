@@ -268,3 +268,49 @@ def test_identify_rig_saves_the_model(tmp_path):
     assert rep.text.splitlines()[-1] == f"wrote    {tmp_path / 'm.yaml'}"
     with pytest.raises(ConfigError, match="already exists"):
         identify_rig("lee2008-12bit", "3,1", out=run, model_out=tmp_path / "m.yaml")
+
+
+# -- sweep ----------------------------------------------------------------------------------------
+
+SWEEP = """\
+name: two
+base:
+  rig: lee2008-12bit
+  trajectory: {kind: sine, frequency_hz: 10, stroke_um: 32, cycles: 2}
+  iterations: 2
+  controller: {law: scilc, learning_gain: -5, feedback_gain: -5, filter: {kind: bsn, half_width: 4}}
+grid:
+  controller.filter.half_width: [3, 5]
+check:
+  - final_rms_pct < 1
+"""
+
+
+def test_sweep_report(tmp_path):
+    from ilcrun import sweep_report
+    from ilcrun.sweep import SweepResult, expand, load_sweep
+
+    (tmp_path / "two.yaml").write_text(SWEEP)
+    sw = load_sweep(tmp_path / "two.yaml")
+    points = expand(sw)
+    rows = [{"index": p.index, "name": p.name, "params": p.params, "status": s, "final_rms_pct": v,
+             "iterations": 2, "error": e} for p, s, v, e in
+            zip(points, ("converged", "failed"), (0.5, None), ("", "rig said no"))]
+    failed = SweepResult(tmp_path, rows, [(rows[1], ["final_rms_pct < 1: no value"])], checked=True)
+    rep = sweep_report(failed, sw, points, out_dir="o")
+    head = rep.lines[0].split()
+    assert head[:3] == ["#", "half_width", "status"]
+    assert rep.lines[1].split()[:5] == ["0", "3", "converged", "-", "0.500"]
+    assert rep.lines[2].split()[:4] == ["1", "5", "failed", "-"]
+    assert "summary  o/summary.csv  o/summary.json" in rep.lines
+    assert "points   1 converged, 1 failed" in rep.lines
+    assert rep.lines[-2:] == ["check    FAILED on 1 of 2 points:",
+                              f"  #1 {points[1].name} (failed): final_rms_pct < 1: no value"]
+    assert rep.errors == [f"  {points[1].name}: failed: rig said no"] and rep.exit_code == 1
+
+    passed = SweepResult(tmp_path, rows[:1], checked=True, interrupted=True)
+    rep = sweep_report(passed, sw, points, table=False)
+    assert rep.lines == [f"summary  {tmp_path / 'summary.csv'}  {tmp_path / 'summary.json'}",
+                         "points   1 converged  (stopped by Ctrl-C)", "check    passed on all 1 points (1 assertions)"]
+    assert rep.errors == [] and rep.exit_code == 1      # interrupted
+    assert sweep_report(SweepResult(tmp_path, rows[:1]), sw, points, table=False).lines[-1].startswith("points")

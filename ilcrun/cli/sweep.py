@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 
-def _bar(total_hint: int):
+def _bar():
     """A one-line progress bar over points on a terminal (stderr); nothing otherwise."""
     if not sys.stderr.isatty():
         return None, lambda: None
@@ -26,25 +26,6 @@ def _bar(total_hint: int):
         click.echo(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total}  {el:5.0f} s  {tail}\x1b[K", err=True, nl=False)
 
     return show, lambda: click.echo("", err=True)
-
-
-def _fmt(v, spec=".4f"):
-    if v is None or v == "":
-        return "-"
-    return format(v, spec) if isinstance(v, float) else str(v)
-
-
-def _table(rows, param_keys) -> list[str]:
-    short = [k.split(".")[-1] for k in param_keys]
-    head = ["#", *short, "status", "RMS um", "RMS %", "MAX um", "MAX %", "conv@", "iters", "wall s"]
-    body = []
-    for r in rows:
-        body.append([str(r["index"]), *(_fmt(r["params"].get(k), "g") for k in param_keys), r["status"],
-                     _fmt(r.get("final_rms_um")), _fmt(r.get("final_rms_pct"), ".3f"),
-                     _fmt(r.get("final_max_um")), _fmt(r.get("final_max_pct"), ".3f"),
-                     _fmt(r.get("converged_at")), _fmt(r.get("iterations")), _fmt(r.get("wall_s"), ".1f")])
-    widths = [max(len(x) for x in col) for col in zip(head, *body)]
-    return ["  ".join(x.rjust(w) for x, w in zip(line, widths)) for line in [head, *body]]
 
 
 @click.command()
@@ -102,28 +83,15 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
         click.echo(f"{len(points)} points, valid")
         return 0
     executor = "dask" if dask_address else sw.executor
-    show, end = (None, lambda: None) if quiet else _bar(len(points))
+    show, end = (None, lambda: None) if quiet else _bar()
     result = run_sweep(sw, out_dir, jobs=jobs, executor=executor, check=check, dask_address=dask_address,
                        progress=show, points=points)
     end()
-    if not quiet:
-        click.echo("\n".join(_table(result.rows, list(points[0].params) if points else [])))
-    # as given (run_sweep works on the resolved folder, which workers elsewhere need)
-    click.echo(f"summary  {out_dir / result.summary_csv.name}  {out_dir / result.summary_json.name}")
-    counts: dict = {}
-    for r in result.rows:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
-    click.echo("points   " + ", ".join(f"{n} {s}" for s, n in counts.items())
-               + ("  (stopped by Ctrl-C)" if result.interrupted else ""))
-    for r in result.rows:
-        if r["status"] not in ("completed", "converged", "diverged") and r.get("error"):
-            click.echo(f"  {r['name']}: {r['status']}: {r['error']}", err=True)
-    if check:
-        if result.failures:
-            click.echo(f"check    FAILED on {len(result.failures)} of {len(result.rows)} points:")
-            for r, why in result.failures:
-                click.echo(f"  #{r['index']} {r['name']} ({r['status']}): " + "; ".join(why))
-        else:
-            click.echo(f"check    passed on all {len(result.rows)} points ({len(sw.checks)} assertions)")
+    from ilcrun.sweep import sweep_report
+
+    rep = sweep_report(result, sw, points, out_dir, table=not quiet)
+    click.echo(rep.text)
+    for line in rep.errors:
+        click.echo(line, err=True)
     mark("sweep command done")
-    return result.exit_code
+    return rep.exit_code

@@ -6,6 +6,7 @@
     points = expand(sweep)                 # [Point(index, params, name, config, hash)]
     result = run_sweep(sweep, "runs/sweeps/gains", jobs=2, check=True)
     result.rows, result.failures, result.exit_code
+    print(sweep_report(result, sweep, points).text)   # what `ilcrun sweep` prints
 
 The names are imported on first use: ``ilcrun sweep --jobs N`` starts its worker
 processes (:func:`ilcrun.sweep._workers.start_workers_early`) before it imports the
@@ -23,6 +24,9 @@ _LAZY = {
     "builtin_sweeps": "ilcrun.sweep.spec",
     "find_sweep": "ilcrun.sweep.spec",
     "json_schema": "ilcrun.sweep.spec",
+    "sweep_report": "ilcrun.sweep.report",
+    "SweepReport": "ilcrun.sweep.report",
+    "summary_table": "ilcrun.sweep.report",
 }
 
 __all__ = list(_LAZY)
