@@ -36,7 +36,7 @@ import yaml  # noqa: E402
 
 from ilcrun import load_config, open_run, run_experiment  # noqa: E402
 from ilcrun.analysis.hf_peaks import band_envelope, envelope_peaks, match_offsets  # noqa: E402
-from ilcrun.analysis.wavelet import high_frequency_locations  # noqa: E402
+from ilcrun.filters.wavelet import high_frequency_locations  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = ROOT / "drivers" / "feng2017-p561-pci6289.yaml"

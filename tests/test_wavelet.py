@@ -10,7 +10,7 @@ from ilcrun.analysis import (
     modulus_maximum_curve,
     subband_ranges,
 )
-from ilcrun.analysis.wavelet import coefficient_to_sample
+from ilcrun.filters.wavelet import coefficient_to_sample
 
 FS = 2500.0
 CENTRES = np.array([150, 333, 517, 702, 880])

@@ -1,6 +1,7 @@
 """Analysis of tracking errors: time-frequency and wavelet routines, per-run reports, the analyses of ``ilcrun analyze``.
 
-* :mod:`ilcrun.analysis.tfr`, :mod:`ilcrun.analysis.wavelet`: pure functions, arrays in, arrays out.
+* :mod:`ilcrun.analysis.tfr`, and the wavelet routines of :mod:`ilcrun.filters.wavelet` (which the
+  Feng 2017 laws use too): pure functions, arrays in, arrays out.
 * :mod:`ilcrun.analysis.run`: the same applied to a recorded run, plain dicts of numbers and arrays.
 * :mod:`ilcrun.analysis.report`: one function per ``ilcrun analyze`` form (:func:`analyze`,
   :func:`analyze_wvd`, :func:`analyze_dwt`, ...): numbers, the printed table and the figure files.
@@ -23,14 +24,15 @@ _WHERE = {
     "parse_zoom": "report", "write_figure_bundle": "report", "inspect_run": "summary", "InspectReport": "summary",
     "analytic_signal": "tfr", "energy_bands": "tfr", "energy_density": "tfr", "instantaneous_frequency": "tfr",
     "wigner_ville": "tfr",
-    "coefficient_to_sample": "wavelet", "dwt_details": "wavelet", "high_frequency_locations": "wavelet",
-    "modulus_maxima": "wavelet", "modulus_maximum_curve": "wavelet", "subband_ranges": "wavelet",
+    **dict.fromkeys(["coefficient_to_sample", "dwt_details", "high_frequency_locations", "modulus_maxima",
+                     "modulus_maximum_curve", "subband_ranges"], "ilcrun.filters.wavelet"),
 }
 
 
 def __getattr__(name):
     if name in _WHERE:
-        value = getattr(importlib.import_module(f"ilcrun.analysis.{_WHERE[name]}"), name)
+        where = _WHERE[name]
+        value = getattr(importlib.import_module(where if "." in where else f"ilcrun.analysis.{where}"), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'ilcrun.analysis' has no attribute {name!r}")

@@ -28,7 +28,7 @@ import os
 import numpy as np
 
 from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_frequency, wigner_ville
-from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
+from ilcrun.filters.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
 __all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs", "errors_at"]

@@ -454,7 +454,7 @@ class WaveletProjectionIlc(ProjectionIlc):
 
     def locate(self, e) -> np.ndarray:
         """Sample indices of the high-frequency regions of e (sec. III.A-B, eq. 19, Fig. 5)."""
-        from ilcrun.analysis.wavelet import high_frequency_locations as find
+        from ilcrun.filters.wavelet import high_frequency_locations as find
         return np.asarray(find(e, self.fs_hz, level=self.detail_level, count=self.n_locations, envelope=True,
                                wavelet=self.wavelet, decomposition_level=self.dwt_levels), int)
 

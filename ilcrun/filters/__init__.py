@@ -9,6 +9,9 @@ Every learning law takes its filter from here; none carries a copy.
   stable inverse usable in the frequency and (non-causally) in the time domain.
 * :func:`ltv_zero_phase_butter` - Feng et al. 2017's LTV zero-phase Butterworth.
 * :func:`make_error_filter` - builds the filter a config names.
+* :mod:`ilcrun.filters.wavelet` - where the high-frequency error sits in time (Feng et al.
+  2017, sec. III.A-B), for the LTV Q-filter and for ``ilcrun analyze dwt``; imported on its
+  own (it imports PyWavelets).
 """
 
 from ilcrun.filters.bsn import bsn_filter, bsn_frequency_response, bsn_network
