@@ -23,7 +23,6 @@ from ilcrun.errors import EnvironmentProblem, IlcrunError
 from ilcrun.sweep._timeline import mark
 
 FINAL = ("completed", "converged", "diverged")
-OK_STATUSES = FINAL
 CSV_COLUMNS = ("status", "final_rms_um", "final_rms_pct", "final_max_um", "final_max_pct", "converged_at",
                "iterations", "wall_s", "run", "hash", "error")
 _SERIES = ("rms_pct_series", "max_pct_series")

@@ -392,8 +392,6 @@ def expand(sweep: Sweep) -> list:
 
 def builtin_sweeps() -> dict:
     """Name -> path of the ready sweeps shipped with ilcrun."""
-    from ilcrun.config.experiment import builtin_configs  # noqa: F401  (same folder logic)
-
     here = Path(__file__).resolve()
     for d in (here.parents[1] / "experiments" / "sweeps", here.parents[2] / "configs" / "sweeps"):
         if d.is_dir():
