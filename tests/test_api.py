@@ -165,6 +165,15 @@ def test_analyze_wvd_and_errors_at(small_run):
     assert len(e.numbers["runs"]) == 2 and e.numbers["runs"][0]["rms_um"] == e.numbers["runs"][1]["rms_um"]
 
 
+def test_analyses_of_run_files_refuse_a_folder(small_run, tmp_path):
+    from ilcrun import analyze, analyze_compare, analyze_errors_at
+
+    for call in (lambda: analyze(tmp_path), lambda: analyze_compare([small_run, tmp_path]),
+                 lambda: analyze_errors_at([tmp_path], 1)):
+        with pytest.raises(IlcrunError, match="is a folder, not a run file"):
+            call()
+
+
 def test_inspect_run(small_run):
     from ilcrun import inspect_run, open_run
 

@@ -25,6 +25,7 @@ import csv
 import io
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -321,8 +322,12 @@ def convergence_csv(conv: dict) -> str:
 
 
 def _open(run):
+    """The run, opened if it is a path; a folder is refused (a sweep folder is :func:`analyze_sweep`'s)."""
     from ilcrun.analysis.run import _open as open_
 
+    if isinstance(run, (str, os.PathLike)) and Path(run).is_dir():
+        raise IlcrunError(f"{run} is a folder, not a run file (a sweep folder is analysed alone: "
+                          f"ilcrun analyze {run})")
     return open_(run)
 
 

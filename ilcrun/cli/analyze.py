@@ -141,9 +141,6 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
             raise IlcrunError(f"--errors-at and 'analyze ... {ctx.invoked_subcommand}' exclude each other")
         if as_csv or log_scale:
             raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for the convergence table, not --errors-at")
-        folders = [r for r in runs if Path(r).is_dir()]
-        if folders:
-            raise IlcrunError(f"{folders[0]} is a folder: --errors-at compares run files")
         return _print(A.analyze_errors_at(runs, errors_at, A.parse_zoom(zoom), figure=figure, out_dir=out_dir,
                                           no_figure=bool(no_figure)), as_json, out)
     if len(runs) > 1:
@@ -151,9 +148,6 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
             raise IlcrunError(f"'analyze ... {ctx.invoked_subcommand}' works on one run; {len(runs)} were given")
         if as_csv or log_scale:
             raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for one run; {len(runs)} were given")
-        folders = [r for r in runs if Path(r).is_dir()]
-        if folders:
-            raise IlcrunError(f"{folders[0]} is a folder: compare run files, or analyze one sweep folder alone")
         return _print(A.analyze_compare(runs, figure=figure, out_dir=out_dir, no_figure=bool(no_figure)),
                       as_json, out)
     run = runs[0]
