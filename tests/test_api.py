@@ -323,3 +323,20 @@ def test_sweep_report(tmp_path):
                          "points   1 converged  (stopped by Ctrl-C)", "check    passed on all 1 points (1 assertions)"]
     assert rep.errors == [] and rep.exit_code == 1      # interrupted
     assert sweep_report(SweepResult(tmp_path, rows[:1]), sw, points, table=False).lines[-1].startswith("points")
+
+
+# -- drivers --------------------------------------------------------------------------------------
+
+def test_catalog_lists_what_is_shipped(cli):
+    from ilcrun import catalog
+    from ilcrun.config import catalog_text
+
+    cat = catalog()
+    assert {"sim", "stepper"} <= set(cat["drivers"])
+    assert cat["rigs"]["lee2008-12bit"]["driver"] == "sim" and cat["rigs"]["lee2008-12bit"]["fs_hz"] > 0
+    assert "lee2008-scilc-bsn" in cat["experiments"]
+    text = catalog_text(cat).splitlines()
+    assert len(text) == 3 + len(cat["drivers"]) + len(cat["rigs"]) + len(cat["experiments"])
+    assert text[0].startswith("drivers") and "rig profiles:" in text and text[-1] == f"  {list(cat['experiments'])[-1]}"
+    code, out, _ = cli("drivers")
+    assert code == 0 and out.rstrip("\n") == "\n".join(text)

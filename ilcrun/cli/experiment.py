@@ -152,26 +152,8 @@ def schema():
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 def drivers(as_json):
     """List registered drivers, built-in rig profiles and ready experiments."""
-    from ilcrun.config import builtin_configs
-    from ilcrun.drivers import available_drivers
-    from ilcrun.drivers.profile import builtin_profiles, load_profile
+    from ilcrun.config import catalog, catalog_text
 
-    drv = available_drivers()
-    rigs = {}
-    for name in builtin_profiles():
-        prof, _ = load_profile(name)
-        rigs[name] = {"driver": prof["driver"], "fs_hz": prof["fs_hz"], "description": prof["description"]}
-    exps = {k: str(v) for k, v in builtin_configs().items()}
-    if as_json:
-        click.echo(json.dumps({"drivers": drv, "rigs": rigs, "experiments": exps}, indent=2))
-        return 0
-    click.echo("drivers (entry-point group ilcrun.drivers):")
-    for k, v in drv.items():
-        click.echo(f"  {k:14s} {v}")
-    click.echo("rig profiles:")
-    for k, v in rigs.items():
-        click.echo(f"  {k:24s} {v['driver']:5s} {v['fs_hz']:8g} Hz  {v['description']}")
-    click.echo("ready experiments:")
-    for k in exps:
-        click.echo(f"  {k}")
+    cat = catalog()
+    click.echo(json.dumps(cat, indent=2) if as_json else catalog_text(cat))
     return 0

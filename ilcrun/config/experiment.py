@@ -220,3 +220,35 @@ def json_schema() -> dict:
     s["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     s["title"] = "ilcrun experiment config"
     return s
+
+
+def catalog() -> dict:
+    """What ``ilcrun drivers`` lists: registered drivers, built-in rig profiles, ready experiments.
+
+    Returns
+    -------
+    dict
+        ``drivers``: name -> "module:attr" (:func:`ilcrun.drivers.available_drivers`);
+        ``rigs``: profile name -> its ``driver``, ``fs_hz`` and ``description``;
+        ``experiments``: name -> path of the ready config.
+    """
+    from ilcrun.drivers import available_drivers
+    from ilcrun.drivers.profile import builtin_profiles, load_profile
+
+    rigs = {}
+    for name in builtin_profiles():
+        prof, _ = load_profile(name)
+        rigs[name] = {"driver": prof["driver"], "fs_hz": prof["fs_hz"], "description": prof["description"]}
+    return {"drivers": available_drivers(), "rigs": rigs,
+            "experiments": {k: str(v) for k, v in builtin_configs().items()}}
+
+
+def catalog_text(cat: dict) -> str:
+    """:func:`catalog` as ``ilcrun drivers`` prints it: one line per driver, rig profile and experiment."""
+    lines = ["drivers (entry-point group ilcrun.drivers):"]
+    lines += [f"  {k:14s} {v}" for k, v in cat["drivers"].items()]
+    lines.append("rig profiles:")
+    lines += [f"  {k:24s} {v['driver']:5s} {v['fs_hz']:8g} Hz  {v['description']}" for k, v in cat["rigs"].items()]
+    lines.append("ready experiments:")
+    lines += [f"  {k}" for k in cat["experiments"]]
+    return "\n".join(lines)
