@@ -94,25 +94,6 @@ def test_bsn_json_fields_documented(bsn_json, cli):
         assert field in helptext, field
 
 
-def test_bsn_from_run_reads_two_bands(tmp_path, cli):
-    # An error record with a learnable low band and a high disturbance band, like Lee Fig. 8.
-    from ilcrun.design.wvd import error_bands
-
-    fs = 1000.0
-    n = 1000
-    t = np.arange(n) / fs
-    rng = np.random.default_rng(1)
-    e = np.sin(2 * np.pi * 20 * t) + 0.5 * np.sin(2 * np.pi * 45 * t)
-    hf = rng.standard_normal(n)
-    from scipy import signal
-
-    hf = signal.filtfilt(*signal.butter(4, [170, 250], btype="band", fs=fs), hf)
-    e = e + 0.6 * hf / hf.std()
-    low, high, bands, lines = error_bands(e, fs)
-    assert len(bands) == 2 and 0.04 < low < 0.08 and 0.14 < high < 0.2
-    assert lines[0].startswith("WVD energy band 1")
-
-
 def _two_band_error(n, fs, seed=1):
     from scipy import signal
 

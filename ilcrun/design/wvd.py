@@ -14,41 +14,15 @@ both in cycles/sample, for :func:`ilcrun.design.select_half_width`.
 
 from __future__ import annotations
 
-import numpy as np
-
 from ilcrun.errors import ConfigError
-
-
-def error_bands(e, fs_hz: float, threshold: float = 0.02, n_freq: int | None = None):
-    """``(band_low_cps, band_high_cps, bands_hz, lines)`` from one error record (sensor V).
-
-    ``bands_hz`` is the list of ``(f_lo_hz, f_hi_hz, share)`` of
-    :func:`ilcrun.analysis.energy_bands`; ``band_high_cps`` is None when the error
-    shows a single band (no separate disturbance band).
-    """
-    from ilcrun.analysis import energy_bands, energy_density, wigner_ville
-
-    e = np.asarray(e, float)
-    e = e - e.mean()
-    if e.size < 16 or not np.any(e):
-        raise ConfigError("the error record is too short or zero; no band can be read from it")
-    tfr, _, f_hz = wigner_ville(e, fs_hz, kind="spwvd", n_freq=n_freq)
-    eds = energy_density(tfr, f_hz)
-    bands = energy_bands(f_hz, eds, threshold=threshold)
-    lines = [f"WVD energy band {k + 1}: {lo / fs_hz:.4f} ... {hi / fs_hz:.4f} cycles/sample "
-             f"({lo:.1f} ... {hi:.1f} Hz), {100 * share:.1f} % of the error energy"
-             for k, (lo, hi, share) in enumerate(bands)]
-    if not bands:
-        raise ConfigError("the error's energy density shows no band")
-    low = bands[0][1] / fs_hz
-    high = bands[1][0] / fs_hz if len(bands) > 1 else None
-    return low, high, bands, lines
 
 
 def bands_from_run(path, iteration: int, threshold: float = 0.02):
     """The bands of iteration ``iteration`` of the run file ``path``, from :func:`ilcrun.analysis.wvd_report`.
 
-    Same return value as :func:`error_bands`; the SPWVD of the mean-removed error
+    ``(band_low_cps, band_high_cps, bands_hz, lines)``: ``bands_hz`` the list of
+    ``(f_lo_hz, f_hi_hz, share)`` of the report's bands, ``band_high_cps`` None when the
+    error shows a single band (no separate disturbance band). The SPWVD of the mean-removed error
     (``remove_mean=True``: a DC offset would otherwise show as a spurious band just
     below fs/2, see ``wvd_report``). Each reasoning line also gives the band's share
     of the record's periodogram energy, the report's cross-check.
