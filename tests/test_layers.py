@@ -1,4 +1,4 @@
-"""The import-linter contracts of pyproject.toml: layers, drivers vs controllers, reader vs writer."""
+"""The import-linter contracts of pyproject.toml: layers, drivers vs controllers, reader vs writer, no cycles."""
 
 import os
 import shutil
@@ -29,6 +29,7 @@ def test_contracts_kept():
     ("ilcrun/errors.py", "import ilcrun.cli", "layers"),
     ("ilcrun/drivers/base.py", "import ilcrun.controllers.lee2008", "independent"),
     ("ilcrun/reader.py", "import ilcrun._via", "the reader does not import the writer"),   # through a module
+    ("ilcrun/analysis/run.py", "import ilcrun.analysis.report", "no import cycles"),        # report imports run
 ])
 def test_a_violation_breaks_a_contract(tmp_path, module, line, broken):
     pytest.importorskip("importlinter")
