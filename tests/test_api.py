@@ -16,6 +16,19 @@ def small_run(tmp_path_factory):
     return run_experiment(cfg, tmp_path_factory.mktemp("api") / "small.h5").path
 
 
+def test_every_exported_name_resolves():
+    import ilcrun
+    import ilcrun.analysis
+    import ilcrun.config
+    import ilcrun.sweep
+
+    for mod in (ilcrun, ilcrun.analysis, ilcrun.config, ilcrun.sweep):
+        for name in mod.__all__:
+            assert getattr(mod, name) is not None, (mod.__name__, name)
+    with pytest.raises(AttributeError, match="no attribute 'nosuch'"):
+        ilcrun.nosuch
+
+
 # -- iteration selection, zoom window -------------------------------------------------------------
 
 @pytest.mark.parametrize("spec, n, want", [
