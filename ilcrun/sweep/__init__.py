@@ -1,6 +1,6 @@
 """Batch sweeps: one experiment config, many points, one run per point and a summary table.
 
-    from ilcrun.sweep import load_sweep, expand, run_sweep
+    from ilcrun.sweep import load_sweep, expand, run_sweep, sweep_report
 
     sweep = load_sweep("configs/sweeps/scilc-gain-robustness.yaml")
     points = expand(sweep)                 # [Point(index, params, name, config, hash)]
