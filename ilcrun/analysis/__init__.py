@@ -13,8 +13,8 @@ the names below are imported from their modules on first use.
 
 import importlib
 
-# Names resolve on first use (PEP 562): a learning law that needs only the wavelet
-# routines does not import the time-frequency ones.
+# Names resolve on first use (PEP 562): a notebook that needs only the wavelet routines
+# does not import the time-frequency ones or the run reports.
 _WHERE = {
     "compare_runs": "run", "dwt_locations": "run", "dwt_report": "run", "rms_convergence": "run",
     "sweep_convergence": "run", "wvd_report": "run", "errors_at": "run",
