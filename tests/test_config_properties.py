@@ -213,13 +213,11 @@ def validate_sweep(doc, _dir=[]):
 
 
 def test_the_valid_sweep_is_valid():
-    pytest.importorskip("ilcrun.sweep.spec")
     assert len(validate_sweep(copy.deepcopy(SWEEP))) == 2
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(bad_documents(SWEEP))
 def test_bad_sweep_specs_only_raise_config_errors_naming_the_key(case):
-    pytest.importorskip("ilcrun.sweep.spec")
     doc, path, kind = case
     assume(check_rejection(validate_sweep, doc, path, kind))

@@ -327,13 +327,8 @@ def test_inspect_and_open_run_on_a_live_run(tmp_path, cli):
         assert data["status"] == "running" and len(data["summary"]["rms_pct"]) >= n
         code, stdout, err = cli("inspect", out)
         assert code == 0 and "status running" in stdout
-        try:
-            import ilcrun.cli.analyze  # noqa: F401
-        except ImportError:
-            pass
-        else:
-            code, stdout, err = cli("analyze", out, "--no-figure", "--json")
-            assert code == 0, err
+        code, stdout, err = cli("analyze", out, "--no-figure", "--json")
+        assert code == 0, err
     finally:
         proc.kill()
         proc.wait()
@@ -566,7 +561,6 @@ def test_unwritable_output_folder(tmp_path, cli):
 # -- analyze on damaged and live runs ----------------------------------------------------------------
 
 def test_analyze_on_truncated_index_and_iteration_files(tmp_path, small, cli):
-    pytest.importorskip("ilcrun.cli.analyze")
     rnd = random.Random(6)
     size = small.stat().st_size
     for j, cut in enumerate(rnd.sample(range(size), 12)):
