@@ -5,7 +5,8 @@ Public API (imported lazily, so ``ilcrun --help`` starts fast)::
     from ilcrun import load_config, run_experiment, resume_experiment, open_run
 
 Every command of the CLI is a thin shell over one of these functions, so a notebook
-can do what the CLI does: ``ilcrun drivers`` is :func:`catalog`, ``ilcrun inspect`` is :func:`inspect_run`, ``ilcrun analyze``
+can do what the CLI does: ``ilcrun drivers`` is :func:`catalog`, ``ilcrun schema`` :func:`json_schema`,
+``ilcrun inspect`` :func:`inspect_run`, ``ilcrun analyze``
 (with ``wvd``, ``dwt``, ``--errors-at``, several runs, a sweep folder) is :func:`analyze`
 (:func:`analyze_wvd`, :func:`analyze_dwt`, :func:`analyze_errors_at`, :func:`analyze_compare`,
 :func:`analyze_sweep`), ``ilcrun design bsn`` / ``design q-filter`` are :func:`design_bsn` /
@@ -45,6 +46,7 @@ _LAZY = {
     "run_sweep": "ilcrun.sweep.execute:run_sweep",
     "sweep_report": "ilcrun.sweep.report:sweep_report",
     "catalog": "ilcrun.config:catalog",
+    "json_schema": "ilcrun.config:json_schema",
 }
 
 __all__ = ["__version__", *_LAZY]
