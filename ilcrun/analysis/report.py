@@ -37,8 +37,6 @@ __all__ = ["AnalysisReport", "jsonable", "write_figure_bundle", "figure_path", "
            "parse_iterations", "parse_zoom", "detail_energies", "convergence_table", "convergence_csv",
            "analyze", "analyze_sweep", "analyze_compare", "analyze_errors_at", "analyze_wvd", "analyze_dwt"]
 
-#: figure formats matplotlib writes, by file extension
-FIGURE_FORMATS = ("png", "svg", "pdf", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp", "pgf")
 #: columns of :func:`convergence_csv`
 CSV_COLUMNS = ("iteration", "reference_id", "drive_frequency_hz", "rms_v", "max_v", "rms_um", "max_um",
                "rms_pct", "max_pct", "clipped", "saturated")
@@ -101,12 +99,17 @@ def check_figure_path(path) -> None:
     Parameters
     ----------
     path : str, Path or None
-        The figure path; None or a path without extension pass (PNG).
+        The figure path; None or a path without extension pass (PNG). The formats are
+        matplotlib's (``FigureCanvasBase.get_supported_filetypes``).
     """
     if path is None:
         return
     ext = Path(path).suffix.lstrip(".").lower()
-    if ext and ext not in FIGURE_FORMATS:
+    if not ext:
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    if ext not in FigureCanvasBase.get_supported_filetypes():
         raise IlcrunError(f"--figure {path}: unsupported figure format {ext!r}; use .png, .svg or .pdf")
 
 
