@@ -1,6 +1,6 @@
 """Run every shipped config with extreme values and print each input that does not end cleanly.
 
-    python tests/extreme_inputs.py [configs|profiles] [--timeout S]
+    python studies/extreme_inputs.py [configs|profiles] [--timeout S]
 
 ``configs``: each scalar key of a config's controller, drive, trajectory, watchdog and
 convergence sections set to 0, -1, 1e9, 0.5, 3, null, [1, 2] and "abc" (``--set``).

@@ -1,8 +1,8 @@
 """What decides C2 (Q at 240 Hz) against C1 (Q at 120 Hz) over the first iterations of Feng 2017.
 
-    python tests/feng2017_c2_parts.py [ITERATIONS]
-    python tests/feng2017_c2_parts.py shapes [ITERATIONS]
-    python tests/feng2017_c2_parts.py plays [ITERATIONS]
+    python studies/feng2017_c2_parts.py [ITERATIONS]
+    python studies/feng2017_c2_parts.py shapes [ITERATIONS]
+    python studies/feng2017_c2_parts.py plays [ITERATIONS]
 
 Runs configs/feng2017-c1.yaml and -c2.yaml on the rig profile as it is and with one part
 of what identification misses taken out of the simulated axis at a time (the Bouc-Wen
@@ -28,9 +28,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import yaml  # noqa: E402
 

@@ -1,14 +1,15 @@
 """Print the Feng 2017 comparison (Tables I-II, Fig. 10, Fig. 12 locations) from fresh runs, and draw Fig. 13-14.
 
-    python tests/feng2017_tables.py [OUTDIR]
+    python studies/feng2017_tables.py [OUTDIR]
 """
 
 import sys
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import h5py  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Where the Feng 2017 projection laws' error comes from on the simulated axis.
 
-    python tests/feng2017_projection_parts.py
+    python studies/feng2017_projection_parts.py
 
 * C3 (configs/feng2017-c3.yaml, iterations 0-12) with the FIR window of eq. (12) at
   lead 0 (the causal FIR as printed), 5 (centred) and 10, and with the default
@@ -18,9 +18,10 @@
 import tempfile
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import h5py  # noqa: E402
 import numpy as np  # noqa: E402

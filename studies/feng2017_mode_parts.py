@@ -1,6 +1,6 @@
 """What the placement of the unmodelled mode decides on the simulated Feng 2017 axis.
 
-    python tests/feng2017_mode_parts.py [F_HZ ...]
+    python studies/feng2017_mode_parts.py [F_HZ ...]
 
 The rig profile's true axis is eq. (28) plus a lightly damped mode (zeta 0.03, unit DC
 gain) that the identification of sec. IV.B misses; the profile puts it above the
@@ -28,9 +28,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402

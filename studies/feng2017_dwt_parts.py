@@ -1,6 +1,6 @@
 """Where C4's DWT locations fall on the simulated Feng 2017 axis, and what moves them.
 
-    python tests/feng2017_dwt_parts.py
+    python studies/feng2017_dwt_parts.py
 
 Runs configs/feng2017-c4.yaml (iterations 0-20) on the rig profile as it is and with
 the unmodelled mode (924 Hz) and the sensor noise taken out of the simulated axis, and
@@ -27,9 +27,10 @@ import copy
 import tempfile
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
