@@ -87,10 +87,10 @@ def test_bsn_json_fields_documented(bsn_json, cli):
 
     documented = {k.strip() for key in BSN_FIELDS for k in key.split(",")}
     assert set(bsn_json) == documented
-    readme = (ROOT / "README.md").read_text()
+    page = (ROOT / "docs" / "reference" / "design.md").read_text()
     _, helptext, _ = cli("design", "bsn", "--help")
     for field in documented:
-        assert f"`{field}`" in readme, field
+        assert f"`{field}`" in page, field
         assert field in helptext, field
 
 

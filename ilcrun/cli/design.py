@@ -9,7 +9,7 @@ import click
 
 from ilcrun.cli._options import MultiValue
 
-#: JSON fields of ``ilcrun design bsn`` (printed by --json, written to DIR/bsn.json); the README has the same table.
+#: JSON fields of ``ilcrun design bsn`` (printed by --json, written to DIR/bsn.json); docs/reference/design.md has the same table.
 BSN_FIELDS = {
     "model": "plant model used: source, fs_hz, b, a (z^-1, DAC V -> sensor V)",
     "learning_gain, feedback_gain": "L and K (DAC V per sensor V)",
