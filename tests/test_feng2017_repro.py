@@ -63,16 +63,17 @@ def test_ltv_q_filter_lowers_the_max_error_once_converged_on_r2(feng_runs):
     assert np.all(c4[17:21] < c3[17:21])
 
 
-def test_readme_table_is_what_the_runs_give(feng_runs):
-    """The README's Feng 2017 table (from tests/feng2017_tables.py) holds the numbers these runs
-    give, within 10 % (another CPU or numpy build moves the last bits of a long simulation)."""
+def test_reproduction_page_table_is_what_the_runs_give(feng_runs):
+    """The Feng 2017 table of docs/reproductions/feng2017.md (from studies/feng2017_tables.py) holds
+    the numbers these runs give, within 10 % (another CPU or numpy build moves the last bits of a
+    long simulation)."""
     import re
 
     from conftest import ROOT
 
-    readme = (ROOT / "README.md").read_text()
+    page = (ROOT / "docs" / "reproductions" / "feng2017.md").read_text()
     head = "| | C1 | C2 | C3 | C4 |"
-    rows = readme[readme.index(head):].split("\n\n", 1)[0].splitlines()[2:]
+    rows = page[page.index(head):].split("\n\n", 1)[0].splitlines()[2:]
     assert len(rows) == 4
     for row in rows:
         label, *cells = [c.strip() for c in row.strip("|").split("|")]
