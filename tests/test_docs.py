@@ -241,9 +241,10 @@ def test_every_docs_page_is_linked_from_the_index():
 
 
 def test_relative_links_point_at_files():
-    for page in PAGES:
-        for target in re.findall(r"\]\(([^)#:\s]+)(?:#[^)]*)?\)", page.read_text()):
-            assert (page.parent / target).exists(), f"{_rel(page)} links {target}, which does not exist"
+    missing = [f"{_rel(page)} -> {target}" for page in PAGES
+               for target in re.findall(r"\]\(([^)#:\s]+)(?:#[^)]*)?\)", page.read_text())
+               if not (page.parent / target).exists()]
+    assert not missing, "links to files that do not exist:\n" + "\n".join(missing)
 
 
 def test_every_study_script_has_its_line_in_the_studies_page():
