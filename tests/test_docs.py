@@ -12,7 +12,9 @@ is saved under that name, as the reader is told to. The blocks of one page run i
 working folder (with the repository's ``configs/`` linked), so a later block can read the
 run an earlier one wrote. Blocks meant as illustration use another fence (``sh``, ``yaml``).
 Every option the README's command table lists appears in that command's ``--help``, and the
-generated reference pages are what ``docs/gen_reference.py`` writes today.
+generated reference pages are what ``docs/gen_reference.py`` writes today, and the Lee 2008
+reproduction table is what its study script prints (the Feng 2017 table is checked in
+``test_feng2017_repro.py``).
 """
 
 from __future__ import annotations
@@ -255,6 +257,33 @@ def test_every_study_script_has_its_line_in_the_studies_page():
         assert re.search(rf"^\| `python studies/{re.escape(name)}\b.*\| .+ \|", page, flags=re.M), \
             f"docs/studies.md has no line for studies/{name}"
     assert not [p.name for p in (ROOT / "tests").glob("*_parts.py")], "study scripts belong in studies/"
+
+
+def test_lee2008_table_is_what_the_study_script_prints(tmp_path):
+    """The Fig. 12-14 table of docs/reproductions/lee2008.md holds what studies/lee2008_figures.py
+    prints from fresh runs: the same statuses and iterations, RMS figures within ``REL_TOL``."""
+    page = (ROOT / "docs" / "reproductions" / "lee2008.md").read_text()
+    head = "| Fig. | run | status | final RMS % of stroke (um) | best % |"
+    rows = page[page.index(head):].split("\n\n", 1)[0].splitlines()[2:]
+    shown = {}
+    for row in rows:
+        fig, _, status, final, best = [c.strip() for c in row.strip("|").split("|")]
+        m = re.fullmatch(r"(\w+)(?: at iteration (\d+))?(?: \[.*\])?", status)
+        nums = [float(x) for x in re.findall(r"\d+\.\d+", final.split("[")[0])] + [float(best)]
+        shown[fig] = (m.group(1), int(m.group(2) or 50), nums)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, str(ROOT / "studies" / "lee2008_figures.py"), str(tmp_path)],
+                         env=env, capture_output=True, text=True, check=True).stdout.splitlines()[1:]
+    assert len(out) == len(shown) == 12
+    for line in out:
+        fig, *_, status, iters, pct, um, best = line.split()
+        want_status, want_iters, want = shown[fig]
+        assert (status, int(iters)) == (want_status, want_iters), fig
+        got = [float(pct), float(um.strip("()")), float(best)]
+        if len(want) == 2:                           # a diverged row shows no um
+            got = [got[0], got[2]]
+        for w, g in zip(want, got, strict=True):
+            assert abs(w - g) <= REL_TOL * max(abs(w), abs(g)), (fig, want, got)
 
 
 # -- the generated reference pages ---------------------------------------------------------------
