@@ -1,9 +1,20 @@
 """The runner: the only loop.
 
-    schedule -> law -> driver -> store -> metrics -> watchdog -> law
+    tasks -> law -> limited(driver) -> metrics -> watchdog -> events -> law
 
 It owns the stop rules (convergence, iteration count), the watchdog (divergence
-and safety aborts), progress reporting, Ctrl-C handling and resume.
+and safety aborts), Ctrl-C handling and resume. Before the first trial it builds
+the run's tasks and the law's :class:`~ilcrun.controllers.base.Problem` from the
+config and the driver's declared info, and refuses what the driver cannot do (a
+feedback law on a driver that cannot close one). It opens the driver in a
+``with`` block (so it is always closed) and runs every trial through the limit
+check (:func:`ilcrun.drivers.limits.limited`).
+
+The loop reports what happens as events - :class:`Started`, one :class:`Iteration`
+per iteration, :class:`Stopped` - to its subscribers: the run-file writer, the
+progress display, a sweep's summary, the caller's own. It knows no file: writing the
+run file is a subscriber's work, and :func:`ilcrun.experiment.run_experiment` joins
+the loop and the writer.
 """
 
 from __future__ import annotations
@@ -17,95 +28,18 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ilcrun import trajectories
-from ilcrun._arrays import freeze, shared
-from ilcrun._h5read import open_read
 from ilcrun.config.experiment import config_location
 from ilcrun.config.schema import _path_str
-from ilcrun.controllers import Record, Task, make_law
-from ilcrun.drivers import open_driver
-from ilcrun.drivers.profile import load_profile, profile_from_text
-from ilcrun.errors import ConfigError, EnvironmentProblem, IlcrunError, RunFileError
-from ilcrun.store import DiskFull, RunWriter, complete_iterations, iteration_dir, read_state
+from ilcrun.controllers import Record, make_law
+from ilcrun.drivers import Trial, driver_info, make_driver
+from ilcrun.drivers.limits import limited
+from ilcrun.drivers.profile import load_profile, profile_location
+from ilcrun.errors import ConfigError, IlcrunError
+from ilcrun.problem import DriverInfo, FeedbackLaw, Problem, Task
+from ilcrun.tasks import make_tasks
 
 
-def rng_for(seed: int, iteration: int) -> np.random.Generator:
-    """The random stream of iteration i: derived from (seed, i) only, so a resumed run equals an uninterrupted one."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(iteration)]))
-
-
-class Schedule:
-    """Which reference each iteration tracks: the base trajectory changed by ``schedule`` entries."""
-
-    def __init__(self, cfg: dict, rig):
-        self.cfg = cfg
-        self.rig = rig
-        self.fs = rig.fs_hz
-        self._cache: dict = {}
-        self._times: list = []
-
-    def reference_id(self, i: int) -> int:
-        rid = 0
-        for k, item in enumerate(self.cfg["schedule"]):
-            if item["iteration"] <= i:
-                rid = k + 1
-        return rid
-
-    @property
-    def stroke_um(self) -> float:
-        return float(self.cfg["trajectory"]["stroke_um"])
-
-    def error(self, task: Task, y: np.ndarray) -> np.ndarray:
-        """The tracking error e = r - y, in sensor units."""
-        return task.r - y
-
-    def distinct_tasks(self, n_total: int) -> list:
-        """One task per distinct reference used in iterations 0 .. n_total-1 (for checks before a run)."""
-        firsts = [0] + [item["iteration"] for item in self.cfg["schedule"] if item["iteration"] < n_total]
-        return [self.task(i) for i in firsts]
-
-    def task(self, i: int) -> Task:
-        rid = self.reference_id(i)
-        if rid not in self._cache:
-            base = self.cfg["trajectory"]
-            delay_s, scale = 0.0, 1.0
-            if rid:
-                item = self.cfg["schedule"][rid - 1]
-                base = item["trajectory"] or base
-                delay_s, scale = item["delay_s"], item["scale"]
-            problem = trajectories.length_problem(base, self.fs)
-            if problem is not None:
-                key = ("schedule", rid - 1, "trajectory") if rid and self.cfg["schedule"][rid - 1]["trajectory"] \
-                    else ("trajectory",)
-                raise ConfigError(f"{_path_str(key)}: {problem}", key=key)
-            n = trajectories.n_samples(base, self.fs)
-            if int(round(delay_s * self.fs)) >= n:
-                key = ("schedule", rid - 1, "delay_s")
-                raise ConfigError(f"{_path_str(key)}: {delay_s:g} s delays the reference past the end of its "
-                                  f"{n}-sample record ({n / self.fs:g} s)", key=key)
-            t = trajectories.sample_times(base, self.fs)
-            r_um = trajectories.reference_um(base, t)
-            r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
-            r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
-            # read-only: every iteration of this reference shares them (a run stores them once),
-            # and references of one length share their sample times
-            r = self.rig.um_to_sensor(r_um)
-            t = shared(np.array(t, dtype=float), self._times)
-            self._cache[rid] = (t,) + tuple(freeze(np.array(x, dtype=float)) for x in (r_um, r))
-        t, r_um, r = self._cache[rid]
-        return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
-
-
-def make_schedule(cfg: dict, rig):
-    """The schedule of a resolved config: its ``trajectory`` (with ``schedule``) or its ``drive`` section."""
-    if cfg.get("drive") is not None:
-        from ilcrun.drive import DriveSchedule
-
-        return DriveSchedule(cfg, rig)
-    return Schedule(cfg, rig)
-
-
-def iteration_metrics(e_v: np.ndarray, rig, stroke_um: float) -> dict:
+def iteration_metrics(e_v: np.ndarray, info, stroke_um: float) -> dict:
     """RMS and MAX of an error record in sensor units (``_v``), um and % of stroke."""
     e_v = np.asarray(e_v, float)
     rms_v = max_v = 0.0
@@ -113,7 +47,7 @@ def iteration_metrics(e_v: np.ndarray, rig, stroke_um: float) -> dict:
         w = np.square(e_v)                  # e_v ** 2, then |e_v| in the same array
         rms_v = float(np.sqrt(np.mean(w)))
         max_v = float(np.max(np.abs(e_v, out=w) if np.ndim(w) else np.abs(e_v)))
-    g = abs(rig.sensor_gain_per_um)
+    g = abs(info.sensor_gain_per_um)
     return {"rms_v": rms_v, "max_v": max_v, "rms_um": rms_v / g, "max_um": max_v / g,
             "rms_pct": 100 * rms_v / g / stroke_um, "max_pct": 100 * max_v / g / stroke_um}
 
@@ -177,7 +111,12 @@ def converged(cfg: dict, rms_v: list, rms_pct: list, noise_floor_v: float | None
 
 @dataclass
 class RunResult:
-    """What :func:`run_experiment` returns."""
+    """What :func:`run_experiment` returns (and :class:`Stopped` carries).
+
+    ``rows``: the metrics of every iteration on record (``{"iteration": i, "rms_pct": ...}``,
+    including those before a resume); ``meta``: the run's attributes (name, seed, rig, law,
+    noise floor, ...).
+    """
 
     path: Path
     status: str
@@ -185,10 +124,68 @@ class RunResult:
     iterations: int
     rms_pct: list = field(default_factory=list)
     rms_um: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
 
     @property
     def exit_code(self) -> int:
         return 0 if self.status in ("completed", "converged") else 1
+
+
+# -- events ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Started:
+    """The loop starts: at iteration ``start`` (0, or where a resumed run continues) of ``n_total``.
+
+    ``rows``: the metrics of the iterations already on record (a resumed run's)."""
+
+    path: Path
+    meta: dict
+    n_total: int
+    start: int
+    rows: tuple = ()
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """Iteration ``i`` ran and was learned from.
+
+    ``arrays``: the records of the iteration file (``t, r, r_um, u, u_ff, y, e``);
+    ``metrics``: its numbers (RMS, MAX, clipped, ..., the law's and the task's extras);
+    ``state``: the law's state for the next iteration ({} when the run stops here or the
+    law failed); ``outcome``: (status, reason) of the run after it, stored with the
+    iteration; ``status``/``reason``: the run's status after it (the outcome, or
+    ``aborted`` after a Ctrl-C).
+    """
+
+    i: int
+    n_total: int
+    task: Task
+    trial: Trial
+    arrays: dict
+    metrics: dict
+    state: dict
+    outcome: tuple
+    status: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Stopped:
+    """The loop ended; ``result`` is what :func:`run_experiment` returns (``error``: the exception
+    that ended it, re-raised after the event, or None)."""
+
+    result: RunResult
+    error: BaseException | None = None
+
+
+def show_progress(progress):
+    """A subscriber calling ``progress(i, n_total, metrics)`` after every iteration."""
+    def on(ev):
+        if isinstance(ev, Iteration):
+            progress(ev.i, ev.n_total, ev.metrics)
+    return on
 
 
 class _Interrupts:
@@ -237,207 +234,155 @@ class _Interrupts:
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
-def _config_text(cfg: dict) -> str:
+def config_text(cfg: dict) -> str:
     """The resolved config as stored in the run file (and hashed to name a sweep's point)."""
     public = {k: v for k, v in cfg.items() if not k.startswith("_")}
     return yaml.dump(public, Dumper=_DUMPER, sort_keys=False)
 
 
-def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: str = "auto") -> RunResult:
-    """Run a resolved experiment config and record every iteration in the run file ``out``.
-
-    Parameters
-    ----------
-    cfg : dict
-        A resolved config (:func:`ilcrun.config.load_config`).
-    out : path
-        The run file to write (``NAME.h5`` plus ``NAME.h5.d/``).
-    force : bool
-        Overwrite an existing run at ``out``.
-    progress : callable, optional
-        Called as ``progress(i, n_total, metrics)`` after every iteration.
-    sync : {"auto", "iteration", "end", "none"}
-        When the committed files are flushed to disk (:data:`ilcrun.store.SYNC_MODES`).
-        Every commit is atomic in any mode, so a killed process loses at most the iteration
-        in flight (with "end" and "none" also the one before it, whose file is written by a
-        thread while the next iteration runs); the mode decides what a power loss can take. "auto": "iteration" on
-        hardware (nothing committed is lost), "none" on simulated rigs (their runs repeat
-        exactly from the config; flushing is left to the OS).
-    """
-    profile, rig_text = load_profile(cfg["_rig_path"])
-    rig = open_driver(profile)
-    law, schedule = _prepare(cfg, rig)
-    meta = _meta(cfg, rig, schedule)
-    writer = RunWriter.create(out, meta, _config_text(cfg), rig_text, force=force, sync=sync_mode(sync, rig))
-    return _loop(cfg, rig, writer, law, schedule, start=0, state=None, progress=progress)
-
-
-def sync_mode(sync: str, rig) -> str:
-    """The sync mode of a run on ``rig``: ``auto`` becomes "none" on simulated rigs, "iteration" elsewhere."""
-    from ilcrun.store import SYNC_MODES
-
-    if sync == "auto":
-        return "none" if getattr(rig, "simulated", False) else "iteration"
-    if sync not in SYNC_MODES:
-        raise IlcrunError(f"sync must be auto or one of {', '.join(SYNC_MODES)}, not '{sync}'")
-    return sync
-
-
 def check_experiment(cfg: dict) -> None:
-    """Every check run_experiment makes before the first trial (rig, law, schedule), without running."""
+    """Every check run_experiment makes before the first trial (rig, law, tasks, the driver's
+    feedback capability), without running and without opening the driver."""
     profile, _ = load_profile(cfg["_rig_path"])
-    _prepare(cfg, open_driver(profile))
+    prepare(cfg, profile)
 
 
-def _prepare(cfg: dict, rig):
-    """The law and the schedule of a run, checked against each other before any trial.
+@dataclass
+class Prepared:
+    """What a run needs before its first trial: the driver's info, the tasks, the problem, the
+    law and the feedback the driver closes in each trial."""
 
-    An error of the schedule (a record of no or too many samples) or of the law (its design,
-    or the preflight against the schedule's tasks) is located in the config: at the key it
+    info: DriverInfo
+    tasks: object
+    problem: Problem
+    law: object
+    feedback: FeedbackLaw | None
+
+
+def make_problem(profile: dict, tasks=(), info: DriverInfo | None = None) -> Problem:
+    """The problem of a run on a validated rig profile: the driver's declared info (the driver
+    is not constructed), the profile's ``model`` and ``feedback`` sections, its name and key
+    locations."""
+    fb = profile.get("feedback")
+    return Problem(tuple(tasks), info or driver_info(profile), model=profile.get("model"),
+                   feedback=None if not fb else FeedbackLaw(tuple(map(float, fb["b"])), tuple(map(float, fb["a"]))),
+                   rig_name=profile["name"], locate=lambda key: profile_location(profile, key))
+
+
+def trial_feedback(law, problem: Problem) -> FeedbackLaw | None:
+    """The feedback closed inside the trial: the law's own, else the rig's fixed one (unless the law declines it)."""
+    if law.feedback is not None:
+        return law.feedback
+    return problem.feedback if getattr(law, "rig_feedback", True) else None
+
+
+def prepare(cfg: dict, profile: dict) -> Prepared:
+    """The tasks, the problem and the law of a run, checked against each other and against the
+    driver's declared info before any trial (the driver is not opened).
+
+    An error of the tasks (a record of no or too many samples), of the law (its design, or
+    the preflight against the tasks) or of its feedback is located in the config: at the key it
     names, else at the ``controller`` section.
     """
+    info = driver_info(profile)
     try:
-        schedule = make_schedule(cfg, rig)
-        tasks = schedule.distinct_tasks(cfg["iterations"] + 1)
-        law = make_law(cfg["controller"], rig)
-        law.preflight(tasks)
+        tasks = make_tasks(cfg, info)
+        problem = make_problem(profile, tasks.distinct_tasks(cfg["iterations"] + 1), info)
+        law = make_law(cfg["controller"], problem)
+        law.preflight(problem.tasks)
+        feedback = _check_feedback(cfg, profile, law, trial_feedback(law, problem), info)
     except IlcrunError as exc:
         if exc.where is None:
             exc.where = config_location(cfg, exc.key or ("controller",))
         raise
-    return law, schedule
+    return Prepared(info, tasks, problem, law, feedback)
 
 
-def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
-    """Continue a run from its last complete iteration, from what is on disk only.
-
-    The config and the rig profile come from the index, the learning law's state
-    and the run's outcome from the last complete iteration file (found from the
-    files, so an iteration committed just before a kill is kept even when the
-    index does not list it yet); the noise of iteration i comes from (seed, i).
-    The run then continues exactly as an uninterrupted run would have.
-    """
-
-    from ilcrun.config import resolve
-    from ilcrun.reader import open_run
-
-    path = Path(path)
-    run = open_run(path)
-    if run.status not in ("interrupted", "aborted", "failed"):
-        raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
-    try:
-        raw = yaml.safe_load(run.config_text)
-    except yaml.YAMLError:
-        raise RunFileError(f"{path}: the config stored in the run cannot be parsed") from None
-    cfg = resolve(raw, {}, f"{path}:config", rig_text=run.rig_text)
-    profile = profile_from_text(run.rig_text, f"{path}:rig")
-    rig = open_driver(profile)
-    law, schedule = _prepare(cfg, rig)
-    done = complete_iterations(path)
-    rows, state, outcome = [], None, ("running", "")
-    try:
-        for i in done:
-            with open_read(iteration_dir(path) / f"{i:05d}.h5") as f:
-                rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
-                if i == done[-1]:
-                    state = read_state(f["state"])
-                    outcome = (_text(f.attrs.get("outcome", "running")), _text(f.attrs.get("outcome_reason", "")))
-        if done and outcome[0] == "failed" and "u_ff" not in state:
-            # the law's update failed after this trial (the trial is on record): resume runs the
-            # iteration again from the state before it (its trial repeats: the noise comes from (seed, i))
-            done, rows, outcome = done[:-1], rows[:-1], ("running", "")
-            state = None
-            if done:
-                i = done[-1]
-                with open_read(iteration_dir(path) / f"{done[-1]:05d}.h5") as f:
-                    state = read_state(f["state"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise RunFileError(f"{path}: iteration {i} cannot be read for resume ({exc})") from None
-    meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
-            and k not in ("format", "format_version", "status", "iterations_completed")}
-    meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
-    writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
-    writer.sync = sync_mode(sync, rig)
-    if outcome[0] != "running":
-        # the run had reached its end (killed before the final index was written)
-        try:
-            writer.write_index(outcome[0], stop_reason=outcome[1], ended=True)
-        finally:
-            writer.close()
-        g = abs(rig.sensor_gain_per_um)
-        return RunResult(path, outcome[0], outcome[1], len(rows), rms_pct=[r["rms_pct"] for r in rows],
-                         rms_um=[r["rms_v"] / g for r in rows])
-    if not done:
-        state = None          # killed during iteration 0: start again
-    elif "u_ff" not in state:
-        writer.close()
-        raise RunFileError(f"{path}: iteration {done[-1]} holds no learning-law state to resume from")
-    try:
-        writer.write_index("running")     # list an iteration committed just before the kill at once
-    except BaseException:
-        writer.close()
-        raise
-    return _loop(cfg, rig, writer, law, schedule, start=len(done), state=state, progress=progress)
+def _check_feedback(cfg, profile, law, feedback, info):
+    """Refuse a feedback law the driver cannot close inside the trial; a zero one is left out."""
+    if feedback is None or info.can_feedback:
+        return feedback
+    if feedback.is_zero:
+        return None
+    if law.feedback is not None:
+        key = ("controller", "feedback_gain") if "feedback_gain" in cfg["controller"] else ("controller", "law")
+        raise ConfigError(f"{_path_str(key)}: law '{cfg['controller']['law']}' closes a feedback law inside the "
+                          f"trial, but driver '{profile['driver']}' cannot (it runs open loop)", key=key)
+    raise ConfigError(f"feedback: rig '{profile['name']}' has a fixed feedback controller, but driver "
+                      f"'{profile['driver']}' cannot close one inside the trial",
+                      where=profile_location(profile, ("feedback",)))
 
 
-def _text(v) -> str:
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
-def _meta(cfg: dict, rig, schedule) -> dict:
-    stroke = schedule.stroke_um
-    nf_v = rig.noise_floor_v
-    g = abs(rig.sensor_gain_per_um)
+def run_meta(cfg: dict, prep: "Prepared") -> dict:
+    """The run's attributes (name, seed, rig, law, sample rate, stroke, noise floor)."""
+    info = prep.info
+    stroke = prep.tasks.stroke_um
+    nf_v = info.noise_floor
+    g = abs(info.sensor_gain_per_um)
     return {
         "name": cfg["name"], "seed": cfg["seed"], "iterations_planned": cfg["iterations"] + 1,
-        "fs_hz": rig.fs_hz, "stroke_um": stroke, "sensor_gain_v_per_um": rig.sensor_gain_per_um,
-        "sensor_units": rig.sensor_units,
-        "law": cfg["controller"]["law"], "rig_name": rig.profile["name"],
+        "fs_hz": info.fs_hz, "stroke_um": stroke, "sensor_gain_v_per_um": info.sensor_gain_per_um,
+        "sensor_units": info.sensor_units,
+        "law": cfg["controller"]["law"], "rig_name": prep.problem.rig_name,
         "noise_floor_v": nf_v if nf_v is not None else math.nan,
         "noise_floor_um": nf_v / g if nf_v is not None else math.nan,
         "noise_floor_pct": 100 * nf_v / g / stroke if nf_v is not None else math.nan,
     }
 
 
-def trial_feedback(law, rig):
-    """The feedback closed inside the trial: the law's own, else the rig's fixed one (unless the law declines it)."""
-    if law.feedback is not None:
-        return law.feedback
-    return rig.fixed_feedback if getattr(law, "rig_feedback", True) else None
+def _emit(subscribers, ev):
+    for sub in subscribers:
+        sub(ev)
 
 
-def _loop(cfg, rig, writer: RunWriter, law, schedule, *, start: int, state, progress) -> RunResult:
-    feedback = trial_feedback(law, rig)
+def run_loop(cfg: dict, profile: dict, prep: Prepared, path, meta: dict, subscribers, *, start: int = 0,
+             state: dict | None = None, rows: list = ()) -> RunResult:
+    """The loop over iterations ``start ..``: opens the driver, runs, reports events, always closes.
+
+    ``prep``: :func:`prepare` of ``cfg`` on ``profile``; ``path``: the run's name in the events
+    and the result; ``meta``: :func:`run_meta`; ``subscribers``: callables, each called with every
+    event in order. A resumed run passes the iteration it continues at (``start``), the law's
+    state for it and the metrics rows already on record; ``state`` None starts the law afresh.
+    An exception that ends the loop (a subscriber's too) is re-raised after :class:`Stopped`.
+    """
+    rows = list(rows)
+    info, tasks, law, feedback = prep.info, prep.tasks, prep.law, prep.feedback
     wd = Watchdog(**cfg["watchdog"])
-    stroke = schedule.stroke_um
+    stroke = tasks.stroke_um
     n_total = cfg["iterations"] + 1
-    rms_v = [r["rms_v"] for r in writer.rows]
-    rms_pct = [r["rms_pct"] for r in writer.rows]
-    ref_ids = [int(r.get("reference_id", 0)) for r in writer.rows]
-    status, reason = "completed", ""
-    task = schedule.task(start)
-    if state is None:
-        state = law.start(task)
+    g = abs(info.sensor_gain_per_um)
+    rms_v = [r["rms_v"] for r in rows]
+    rms_pct = [r["rms_pct"] for r in rows]
+    ref_ids = [int(r.get("reference_id", 0)) for r in rows]
+    status, reason, error = "completed", "", None
+
+    def result():
+        return RunResult(Path(path), status, reason, len(rows), rms_pct=list(rms_pct),
+                         rms_um=[v / g for v in rms_v], rows=list(rows), meta=meta)
+
     intr = _Interrupts()
     try:
-        with intr:
+        _emit(subscribers, Started(Path(path), meta, n_total, start, tuple(rows)))
+        task = tasks.task(start)
+        if state is None:
+            state = law.start(task)
+        with intr, limited(make_driver(profile, seed=cfg["seed"])) as driver:
             i = start
             while i < n_total:
                 u_ff = np.asarray(state["u_ff"], float)
-                trial = rig.run_task(task, u_ff, feedback=feedback, rng=rng_for(cfg["seed"], i),
-                                     channels_ff=law.channel_feedforward(state))
-                e = schedule.error(task, trial.y)
+                trial = driver.trial(u_ff, task, feedback=feedback, channels=law.channel_feedforward(state) or None)
+                e = tasks.error(task, trial.y)
                 rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=e, channels=trial.channels)
-                m = iteration_metrics(e, rig, stroke)
+                m = iteration_metrics(e, info, stroke)
                 m.update(clipped=trial.clipped, saturated=trial.saturated, reference_id=task.reference_id)
-                m.update(rig.extra_metrics(task, trial, e))
+                m.update(tasks.metrics(task, trial.y))
                 rms_v.append(m["rms_v"])
                 rms_pct.append(m["rms_pct"])
                 ref_ids.append(task.reference_id)
                 seg = reference_segment_start(ref_ids)
                 reason = wd.check(i - seg, rms_v[seg:], rec, max(trial.clipped, trial.saturated),
                                   trial.clipped) or ""
-                is_conv = converged(cfg, rms_v, rms_pct, rig.noise_floor_v)
+                is_conv = converged(cfg, rms_v, rms_pct, info.noise_floor)
                 # the run's own outcome after iteration i (Ctrl-C aside), stored with the iteration
                 if reason:
                     status = "diverged"
@@ -449,55 +394,45 @@ def _loop(cfg, rig, writer: RunWriter, law, schedule, *, start: int, state, prog
                           "y": trial.y, "e": e}
                 next_state, next_task = None, None
                 if not reason:
-                    next_task = schedule.task(i + 1)
+                    next_task = tasks.task(i + 1)
                     try:
                         next_state = law.update(state, task, rec, next_task)
                     except Exception as exc:
                         # the trial is recorded before the error goes up: nothing measured is lost
+                        status, reason = "failed", _failure(exc)
                         with intr.protect():
-                            writer.write_iteration(i, arrays, m, {}, trial.channels, outcome=("failed", _failure(exc)))
+                            _emit(subscribers, Iteration(i, n_total, task, trial, arrays, m, {}, (status, reason),
+                                                         status, reason))
+                        rows.append({"iteration": i, **m})
                         raise
                     m.update(law.extra_metrics(next_state))
+                outcome = (status, reason)
+                if status == "running" and intr.requested:
+                    status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
                 with intr.protect():
-                    writer.write_iteration(i, arrays, m, next_state if next_state is not None else {}, trial.channels,
-                                           outcome=(status, reason))
-                    if status == "running" and intr.requested:
-                        status, reason = "aborted", "stopped by Ctrl-C after the iteration in progress"
-                    writer.write_index(status, stop_reason=reason, ended=status != "running")
-                if progress is not None:
-                    progress(i, n_total, m)
+                    _emit(subscribers, Iteration(i, n_total, task, trial, arrays, m,
+                                                 next_state if next_state is not None else {}, outcome,
+                                                 status, reason))
+                rows.append({"iteration": i, **m})
                 if status != "running":
                     break
                 state, task = next_state, next_task
                 i += 1
             else:
                 status = "completed"
-                writer.write_index(status, stop_reason=reason, ended=True)
     except KeyboardInterrupt:
         status, reason = "aborted", "stopped at once by a second Ctrl-C"
-        _try_index(writer, status, reason)
-    except DiskFull as exc:
-        _try_index(writer, "failed", "disk full")
-        raise EnvironmentProblem(
-            f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
-            f"(free some space, then: ilcrun experiment --resume {writer.path})") from None
     except Exception as exc:
-        _try_index(writer, "failed", _failure(exc))
-        raise
+        if status != "failed":
+            status, reason = "failed", _failure(exc)
+        error = exc
     finally:
-        writer.close()
-    return RunResult(writer.path, status, reason, len(writer.rows), rms_pct=rms_pct,
-                     rms_um=[v / abs(rig.sensor_gain_per_um) for v in rms_v])
+        _emit(subscribers, Stopped(result(), error))
+    if error is not None:
+        raise error
+    return result()
 
 
 def _failure(exc: Exception) -> str:
     """The stop reason a run that failed with ``exc`` records."""
     return f"error while running: {exc}" if isinstance(exc, IlcrunError) else f"{type(exc).__name__}: {exc}"
-
-
-def _try_index(writer: RunWriter, status: str, reason: str):
-    """Record a final status if the disk lets us; the last good index stays otherwise."""
-    try:
-        writer.write_index(status, stop_reason=reason, ended=True)
-    except (IlcrunError, OSError):
-        pass

@@ -88,3 +88,24 @@ def kernel_path(request):
     use(request.getfixturevalue("aot_module") if request.param == "aot" else False)
     yield request.param
     use(None)
+
+
+def make_task(r, i: int = 0, fs_hz: float = 1000.0, extras=None):
+    """A Task of the reference ``r`` (sensor units) for iteration ``i``, for driving a driver directly."""
+    import numpy as np
+
+    from ilcrun.drivers import Task
+
+    r = np.asarray(r, dtype=float)
+    return Task(iteration=i, t_s=np.arange(r.size) / fs_hz, r=r, r_um=r, fs_hz=fs_hz, extras=extras or {})
+
+
+def run_trial(driver, u, r=None, i: int = 0, feedback=None, channels=None):
+    """One trial of ``driver`` behind the limit check, as the runner runs it."""
+    import numpy as np
+
+    from ilcrun.drivers.limits import limited
+
+    u = np.asarray(u, dtype=float)
+    task = make_task(np.zeros_like(u) if r is None else r, i, driver.info.fs_hz)
+    return limited(driver).trial(u, task, feedback=feedback, channels=channels)

@@ -41,7 +41,7 @@ from ilcrun.analysis.hf_peaks import envelope_peaks, match_offsets  # noqa: E402
 from ilcrun.design import identify  # noqa: E402
 from ilcrun.design.identify import max_deviation_db  # noqa: E402
 from ilcrun.design.qfilter import FENG2017_FEEDBACK, FENG2017_PLANT, zero_phase_butter_response  # noqa: E402
-from ilcrun.drivers import open_driver  # noqa: E402
+from ilcrun.drivers import make_driver  # noqa: E402
 from ilcrun.drivers.profile import load_profile  # noqa: E402
 from ilcrun.filters.zpetc import zpetc  # noqa: E402
 
@@ -84,7 +84,7 @@ def main():
             fit = identify(str(rig), "5,5", excitation="multisine", band_hz=(0.5, 500.0), amplitude_v=0.2,
                            refine=True)
             fit_db = max_deviation_db(fit.model.tf, fit.nominal, FS, 500.0, f_min_hz=1.0)
-            q120, q240 = eq5(open_driver(load_profile(rig)[0]).chain)
+            q120, q240 = eq5(make_driver(load_profile(rig)[0]).chain)
             s, c4_15 = {}, None
             for c in ("c1", "c2", "c3", "c4"):
                 cfg = load_config(ROOT / "configs" / f"feng2017-{c}.yaml", [f"rig={rig}"])

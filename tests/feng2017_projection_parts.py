@@ -27,9 +27,9 @@ import numpy as np  # noqa: E402
 
 from ilcrun import load_config, open_run, run_experiment  # noqa: E402
 from ilcrun.controllers.feng2017 import fir_basis  # noqa: E402
-from ilcrun.drivers import open_driver  # noqa: E402
+from ilcrun.drivers import driver_info  # noqa: E402
 from ilcrun.drivers.profile import load_profile  # noqa: E402
-from ilcrun.runner import _prepare  # noqa: E402
+from ilcrun.runner import prepare  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SHOW = [1, 5, 10, 11, 12]
@@ -51,7 +51,7 @@ def main():
             print(line)
             if lead == 0:          # iteration 0 runs C_fb alone: the same record for every lead
                 prof, _ = load_profile(cfg["_rig_path"])
-                law, _ = _prepare(cfg, open_driver(prof))
+                law = prepare(cfg, prof).law
                 it0 = run.iterations[0]
                 y = law.model.sp(law.learn({}, it0))
                 J = []
@@ -68,7 +68,7 @@ def main():
                   + "   MAX " + " ".join(f"{1000 * v:6.1f}" for v in s["max_um"][17:21]))
         cfg = load_config(CONFIGS / "feng2017-c1.yaml", ["iterations=20"])
         prof, _ = load_profile(cfg["_rig_path"])
-        rig = open_driver(prof)
+        rig = driver_info(prof)
         run = open_run(run_experiment(cfg, Path(tmp) / "c1.h5").path)
         print("C1, error RMS nm per 50-sample block")
         for i in (10, 20):

@@ -13,7 +13,7 @@ from ilcrun.controllers.alpha_grid import (EXACT, INTERP, ZOH, AlphaGridILC, app
                                            nominal_grid, sampling_situation)
 from ilcrun.controllers.waveform_enhancement import (relative_alpha, split_compensation, step_windows,
                                                      tracking_error, window_error)
-from ilcrun.drivers.schedules import (FIG_5_10_HZ, TABLE_5_1, alpha_trajectory, between_iterations,
+from ilcrun.commutation import (FIG_5_10_HZ, TABLE_5_1, alpha_trajectory, between_iterations,
                                       negated, within_iteration)
 from ilcrun.controllers.base import Record, Task
 from ilcrun.drivers.stepper import C_R_M_PER_RAD, PiezoStepper, experiment_voltages

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
+from conftest import run_trial
 
-from ilcrun.drivers import FeedbackLaw, available_drivers, open_driver
+from ilcrun.drivers import FeedbackLaw, available_drivers, make_driver
 from ilcrun.drivers.kernel import quantize
 from ilcrun.drivers.profile import builtin_profiles, load_profile, profile_from_text
 from ilcrun.errors import ConfigError
@@ -10,7 +11,7 @@ from ilcrun.errors import ConfigError
 @pytest.fixture
 def lee():
     prof, _ = load_profile("lee2008-12bit")
-    return open_driver(prof)
+    return make_driver(prof)
 
 
 def test_builtin_registered():
@@ -31,13 +32,13 @@ def test_quantize_12_bit():
 def test_static_gain_matches_identified_plant(lee):
     """DC gain DAC V -> sensor V equals Gp(1) = -0.0327/0.127 of Lee section 7.1.2."""
     u = np.full(300, 1.0)
-    y = lee.trial(u, rng=np.random.default_rng(0)).y
+    y = run_trial(lee, u, i=0).y
     assert abs(np.mean(y[-100:]) - (-0.0327 / 0.127)) < 2e-3
 
 
 def test_command_limits_enforced_and_counted(lee):
     u = np.linspace(-3, 8, 400)
-    tr = lee.trial(u, rng=np.random.default_rng(1))
+    tr = run_trial(lee, u, i=1)
     lo, hi = lee.profile["limits"]["command_v"]
     assert tr.u.min() >= lo - 1e-12 and tr.u.max() <= hi + 1e-12
     assert tr.clipped == np.count_nonzero((u < lo) | (u > hi))
@@ -45,23 +46,21 @@ def test_command_limits_enforced_and_counted(lee):
 
 def test_closed_loop_limits_and_feedback(lee):
     r = np.full(400, -0.5)
-    tr = lee.trial(np.zeros(400), reference=r, feedback=FeedbackLaw.proportional(-5.0),
-                   rng=np.random.default_rng(2))
+    tr = run_trial(lee, np.zeros(400), r, i=2, feedback=FeedbackLaw.proportional(-5.0))
     lo, hi = lee.profile["limits"]["command_v"]
     assert tr.u.min() >= lo and tr.u.max() <= hi
     # proportional loop settles with the static error 1/(1 + K G(1))
     g = -0.0327 / 0.127
     expect = -0.5 * (-5 * g) / (1 - 5 * g)
     assert abs(np.mean(tr.y[-100:]) - expect) < 5e-3
-    huge = lee.trial(np.zeros(400), reference=r, feedback=FeedbackLaw.proportional(-500.0),
-                     rng=np.random.default_rng(2))
+    huge = run_trial(lee, np.zeros(400), r, i=2, feedback=FeedbackLaw.proportional(-500.0))
     assert huge.u.max() <= hi and huge.clipped > 0
 
 
 def test_closed_loop_with_zero_gain_equals_open_loop(lee):
     u = 2 + np.sin(np.arange(500) / 20)
-    a = lee.trial(u, rng=np.random.default_rng(5))
-    b = lee.trial(u, reference=np.zeros(500), feedback=FeedbackLaw.proportional(0.0), rng=np.random.default_rng(5))
+    a = run_trial(lee, u, i=5)
+    b = run_trial(lee, u, np.zeros(500), i=5, feedback=FeedbackLaw.proportional(0.0))
     np.testing.assert_array_equal(a.u, b.u)
     lsb = 2.0 / 4095
     assert np.max(np.abs(a.y - b.y)) <= lsb + 1e-12
@@ -69,21 +68,24 @@ def test_closed_loop_with_zero_gain_equals_open_loop(lee):
 
 def test_noise_is_seeded_and_at_the_documented_level(lee):
     u = np.zeros(20000)
-    y1 = lee.trial(u, rng=np.random.default_rng(7)).y
-    y2 = lee.trial(u, rng=np.random.default_rng(7)).y
+    y1 = run_trial(lee, u, i=7).y
+    y2 = run_trial(lee, u, i=7).y
     np.testing.assert_array_equal(y1, y2)
-    assert abs(np.std(y1) / lee.noise_floor_v - 1) < 0.05
+    assert not np.array_equal(y1, run_trial(lee, u, i=8).y)          # each iteration its own stream
+    assert not np.array_equal(y1, run_trial(make_driver(lee.profile, seed=1), u, i=7).y)   # and each seed
+    info = lee.info
+    assert abs(np.std(y1) / info.noise_floor - 1) < 0.05
     # 0.15 % of a 32 um stroke (Lee 2008 sec. 7.2)
-    assert abs(lee.sensor_to_um(0) - lee.sensor_to_um(lee.noise_floor_v)) == pytest.approx(0.048, rel=0.02)
+    assert abs(info.sensor_to_um(0) - info.sensor_to_um(info.noise_floor)) == pytest.approx(0.048, rel=0.02)
 
 
 def test_hysteresis_loop_has_area():
     prof, text = load_profile("lee2008-12bit")
     text = text.replace("hysteresis: {kind: none}", "hysteresis: {kind: bouc_wen, alpha: 0.3, beta: 0.02, gamma: 0.005}")
-    rig = open_driver(profile_from_text(text))
+    rig = make_driver(profile_from_text(text))
     t = np.arange(3000) / 1000
     u = 2 + 2 * np.sin(2 * np.pi * 1 * t)
-    y = rig.trial(u, rng=np.random.default_rng(0)).y
+    y = run_trial(rig, u, i=0).y
     up = (np.gradient(u) > 0)
     mid = np.abs(u - 2) < 0.05
     # same input on rising and falling branches gives different output
@@ -93,13 +95,13 @@ def test_hysteresis_loop_has_area():
 def test_prandtl_ishlinskii_hysteresis_loop_and_its_profile_checks():
     prof, text = load_profile("lee2008-12bit")
     plays = "hysteresis: {kind: prandtl_ishlinskii, radii_v: [2.0, 8.0, 20.0], weights: [0.1, 0.1, 0.1]}"
-    rig = open_driver(profile_from_text(text.replace("hysteresis: {kind: none}", plays)))
+    rig = make_driver(profile_from_text(text.replace("hysteresis: {kind: none}", plays)))
     t = np.arange(3000) / 1000
     u = 2 + 2 * np.sin(2 * np.pi * 1 * t)
     from ilcrun.drivers.base import FeedbackLaw
 
     for feedback in (None, FeedbackLaw.proportional(0.0)):     # open loop (vectorized), closed loop (kernel)
-        y = rig.trial(u, reference=np.zeros_like(u), rng=np.random.default_rng(0), feedback=feedback).y
+        y = run_trial(rig, u, np.zeros_like(u), feedback=feedback).y
         up, mid = np.gradient(u) > 0, np.abs(u - 2) < 0.05
         assert abs(np.mean(y[mid & up][5:]) - np.mean(y[mid & ~up][5:])) > 0.01
     bad = {"radii_v: [2.0, 8.0, 20.0], weights: [0.1, 0.1]": r"hysteresis.weights.*one weight per radius",
@@ -124,7 +126,10 @@ def test_built_in_driver_names_are_not_taken_over_by_entry_points(monkeypatch):
     import ilcrun.drivers as D
     from ilcrun.drivers.sim import SimulatedRig
 
-    monkeypatch.setattr(D, "_entry_points", lambda: {"sim": "nowhere:Nothing", "mydaq": "ilcrun.drivers.sim:SimulatedRig"})
+    import ilcrun.plugins as P
+
+    fake = {"sim": "nowhere:Nothing", "mydaq": "ilcrun.drivers.sim:SimulatedRig"}
+    monkeypatch.setattr(P, "entry_points", lambda group: fake if group == "ilcrun.drivers" else {})
     assert D.driver_class("sim") is SimulatedRig
     assert D.available_drivers()["sim"] == "ilcrun.drivers.sim:SimulatedRig"
     assert D.driver_class("mydaq") is SimulatedRig            # a package's own name is found

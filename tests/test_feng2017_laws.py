@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ilcrun.controllers import LAWS, Record, Task, law_class
+from ilcrun.controllers import BUILTIN_LAWS, Record, Task, law_class
 from ilcrun.controllers.feng2017 import (FrequencyIlc, ProjectionIlc, SPModel, StaticFeedforward,
                                          WaveletProjectionIlc, bandwidth_profile, characteristic_polynomial,
                                          fir_basis, gaussian_smooth, least_residual_lead)
@@ -238,7 +238,7 @@ def test_wavelet_law_finds_bursts_and_raises_the_bandwidth_there():
 
 def test_static_law_and_registry():
     for name in ("freq_ilc", "projection_ilc", "wavelet_projection_ilc", "static"):
-        assert name in LAWS and law_class(name).CONFIG is not None
+        assert name in BUILTIN_LAWS and law_class(name).CONFIG is not None
     law = StaticFeedforward(0.5, rig_feedback=False)
     assert law.rig_feedback is False and law.feedback is None
     np.testing.assert_allclose(law.start(task([0.0, 1.0]))["u_ff"], [0.0, 0.5])
@@ -258,12 +258,12 @@ def test_sp_model_matches_its_definition():
 
 
 def test_model_based_law_needs_a_model(tmp_path):
-    from ilcrun.drivers import open_driver
+    from ilcrun.runner import make_problem
     from ilcrun.drivers.profile import load_profile
 
-    rig = open_driver(load_profile("lee2008-12bit")[0])
+    problem = make_problem(load_profile("lee2008-12bit")[0])
     with pytest.raises(ConfigError, match="no 'model' section"):
-        SPModel.from_rig(rig, True)
+        SPModel.from_problem(problem, True)
 
 
 def test_q_cutoffs_the_filter_cannot_design_are_refused_before_the_run(cli, tmp_path):

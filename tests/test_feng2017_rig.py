@@ -9,7 +9,8 @@ from ilcrun import load_config, open_run, run_experiment
 from ilcrun.controllers import make_law
 from ilcrun.controllers.feng2017 import SPModel, characteristic_polynomial
 from ilcrun.design.qfilter import zero_phase_butter_response
-from ilcrun.drivers import open_driver
+from ilcrun.runner import make_problem
+from ilcrun.drivers import make_driver
 from ilcrun.drivers.kernel import Chain
 from ilcrun.drivers.profile import load_profile, profile_from_text
 from ilcrun.errors import ConfigError
@@ -25,7 +26,12 @@ C29 = ([0.05239, -0.03764, -0.03892, 0.05112], [1.0, -2.355, 2.226, -0.871])
 
 @pytest.fixture(scope="module")
 def rig():
-    return open_driver(load_profile(RIG)[0])
+    return make_driver(load_profile(RIG)[0])
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return make_problem(load_profile(RIG)[0])
 
 
 def test_model_section_is_eq28_and_eq29(rig):
@@ -89,13 +95,13 @@ def test_both_frequency_domain_q_filters_meet_eq5_on_the_simulated_axis(rig):
     assert norms == pytest.approx([0.036, 0.088], abs=0.002)
 
 
-def test_rig_feedback_is_closed_unless_the_law_declines(rig):
+def test_rig_feedback_is_closed_unless_the_law_declines(problem):
     on = make_law({"law": "freq_ilc", "rig_feedback": True, "q_cutoff_hz": 120.0, "q_order": 4,
-                   "zpetc_margin": 0.0}, rig)
-    fb = trial_feedback(on, rig)
+                   "zpetc_margin": 0.0}, problem)
+    fb = trial_feedback(on, problem)
     assert fb is not None and fb.b == tuple(C29[0]) and fb.a == tuple(C29[1])
-    off = make_law({"law": "static", "rig_feedback": False, "gain": None}, rig)
-    assert trial_feedback(off, rig) is None
+    off = make_law({"law": "static", "rig_feedback": False, "gain": None}, problem)
+    assert trial_feedback(off, problem) is None
     assert off.gain == pytest.approx(np.sum(P28[1]) / np.sum(P28[0]))
 
 
@@ -124,10 +130,10 @@ def test_fig10_reports_max_error_with_and_without_feedback(fig10):
     assert op["clipped"][0] == 0 and cl["clipped"][0] == 0
 
 
-def test_projection_laws_refuse_a_model_whose_closed_loop_is_unstable(rig):
+def test_projection_laws_refuse_a_model_whose_closed_loop_is_unstable(problem):
     prof = load_profile(RIG)[0]
     cfg = load_config(CONFIGS / "feng2017-c3.yaml")["controller"]
-    assert make_law(cfg, rig).model is not None        # eq. 28 under eq. 29: stable
+    assert make_law(cfg, problem).model is not None        # eq. 28 under eq. 29: stable
     bad = {**prof, "model": {**prof["model"], "plant": {"b": P28[0], "a": [1.0, -4.11, 0.0, -6.382, 2.983, -0.5796]}}}
     poles = np.roots(SPModel(bad["model"]["plant"]["b"], bad["model"]["plant"]["a"],
                              (C29[0], C29[1])).spa)
@@ -135,8 +141,8 @@ def test_projection_laws_refuse_a_model_whose_closed_loop_is_unstable(rig):
     for c in ("feng2017-c3", "feng2017-c4"):
         with pytest.raises(ConfigError, match=r"feng2017-p561-pci6289\.yaml:\d+: model: the modelled closed loop "
                                               r"S P = P / \(1 \+ C_fb P\) has a pole at \|z\| = "):
-            make_law(load_config(CONFIGS / f"{c}.yaml")["controller"], open_driver(bad))
-    make_law(load_config(CONFIGS / "feng2017-c1.yaml")["controller"], open_driver(bad))   # no S P filtering: allowed
+            make_law(load_config(CONFIGS / f"{c}.yaml")["controller"], make_problem(bad))
+    make_law(load_config(CONFIGS / "feng2017-c1.yaml")["controller"], make_problem(bad))   # no S P filtering: allowed
 
 
 def test_plant_sizes_that_would_stall_the_trial_are_refused():

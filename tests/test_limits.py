@@ -5,40 +5,36 @@ import pytest
 
 import ilcrun.drivers as drivers_mod
 from ilcrun import load_config, open_run, run_experiment
-from ilcrun.drivers import Driver, FeedbackLaw, Trial, open_driver
+from ilcrun.drivers import Driver, FeedbackLaw, Trial, make_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
 from ilcrun.errors import DriverFault
 
-from conftest import CONFIGS
+from conftest import CONFIGS, run_trial
 
 
 class ToyDaq(Driver):
-    """A third-party driver written against the plain interface: it defines ``trial``."""
+    """A third-party driver: a static plant, open loop; it defines ``trial`` only."""
 
     name = "toy"
 
     def __init__(self, profile):
-        self.profile = profile
-        self.fs_hz = float(profile["fs_hz"])
+        super().__init__(profile)
         self.sent = []
 
-    def trial(self, u_ff, *, reference=None, feedback=None, rng=None):
-        u = np.array(u_ff, dtype=float)
+    def trial(self, command, task, *, feedback=None, channels=None):
+        u = np.array(command, dtype=float)
         self.sent.append(u.copy())
         return Trial(u=u, y=-0.25 * u)          # a static plant, sensor volts
 
 
 class RogueDaq(Driver):
-    """Closes its own loop and ignores the limits."""
+    """Claims to close a loop and ignores the limits."""
 
     name = "rogue"
+    can_feedback = True
 
-    def __init__(self, profile):
-        self.profile = profile
-        self.fs_hz = float(profile["fs_hz"])
-
-    def _trial(self, u_ff, *, reference=None, feedback=None, rng=None):
-        return Trial(u=u_ff + 100.0, y=np.zeros_like(u_ff))
+    def trial(self, command, task, *, feedback=None, channels=None):
+        return Trial(u=command + 100.0, y=np.zeros_like(command))
 
 
 def _profile(driver="toy", slew=None):
@@ -56,22 +52,23 @@ def toy_registered(monkeypatch):
 
 
 def test_third_party_trial_gets_clipped_input(toy_registered):
-    d = open_driver(_profile())
+    d = make_driver(_profile())
     assert type(d).__name__ == "ToyDaq"
-    lo, hi = d.profile["limits"]["command_v"]
+    lo, hi = d.info.command_range_v
     u = np.linspace(-3, 8, 400)
-    tr = d.trial(u)
+    tr = run_trial(d, u)
     sent = d.sent[-1]
     assert sent.min() >= lo and sent.max() <= hi
     assert tr.clipped == np.count_nonzero((u < lo) | (u > hi)) > 0
 
 
 def test_slew_limit_and_non_finite_samples(toy_registered):
-    d = open_driver(_profile(slew=100.0))           # 0.1 V per sample at 1 kS/s
-    lo, hi, step = d.command_limits
+    d = make_driver(_profile(slew=100.0))           # 0.1 V per sample at 1 kS/s
+    lo, hi = d.info.command_range_v
+    step = d.info.slew_step_v
     assert step == pytest.approx(0.1)
     u = np.concatenate([np.zeros(10), np.full(40, 4.0), [np.nan, np.inf], np.zeros(30)])
-    tr = d.trial(u)
+    tr = run_trial(d, u)
     sent = d.sent[-1]
     assert np.all(np.isfinite(sent))
     assert np.max(np.abs(np.diff(sent, prepend=0.0))) <= step + 1e-12
@@ -80,18 +77,18 @@ def test_slew_limit_and_non_finite_samples(toy_registered):
 
 
 def test_driver_reporting_out_of_range_command_is_stopped(toy_registered):
-    d = open_driver(_profile("rogue"))
+    d = make_driver(_profile("rogue"))
     with pytest.raises(DriverFault, match="outside the rig's limits"):
-        d.trial(np.zeros(50))
+        run_trial(d, np.zeros(50))
 
 
 def test_simulator_slew_limit_in_closed_loop():
     prof = _profile("sim", slew=50.0)
-    d = open_driver(prof)
-    lo, hi, step = d.command_limits
+    d = make_driver(prof)
+    step = d.info.slew_step_v
     r = np.full(300, -0.5)
-    tr = d.trial(np.zeros(300), reference=r, feedback=FeedbackLaw.proportional(-50.0), rng=np.random.default_rng(0))
-    assert np.max(np.abs(np.diff(tr.u, prepend=0.0))) <= step + d.command_quantum_v + 1e-12
+    tr = run_trial(d, np.zeros(300), r, feedback=FeedbackLaw.proportional(-50.0))
+    assert np.max(np.abs(np.diff(tr.u, prepend=0.0))) <= step + d.info.command_quantum_v + 1e-12
     assert tr.clipped > 0
 
 
@@ -99,8 +96,8 @@ def test_runner_with_toy_driver_and_abort_on_clip(tmp_path, toy_registered):
     rig = tmp_path / "toy.yaml"
     _, text = load_profile("lee2008-12bit")
     rig.write_text(text.replace("driver: sim", "driver: toy"))
-    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",
-                      [f"rig={rig}", "iterations=20", "trajectory.stroke_um=60", "watchdog.saturation_share=null",
+    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",       # K = 0: no feedback in the trial
+                      [f"rig={rig}", "iterations=20", "controller.feedback_gain=0", "trajectory.stroke_um=60", "watchdog.saturation_share=null",
                        "watchdog.abort_on_clip=true", "watchdog.rise_over_best=null",
                        "watchdog.rise_over_initial=null"])
     res = run_experiment(cfg, tmp_path / "toy.h5")
@@ -117,3 +114,27 @@ def test_abort_on_clip_off_counts_and_goes_on(tmp_path):
                       ["iterations=3", "trajectory.stroke_um=60", "watchdog.saturation_share=null"])
     run = open_run(run_experiment(cfg, tmp_path / "clip.h5").path)
     assert len(run.iterations) == 4 and run.summary["clipped"].max() > 0
+
+
+def test_feedback_on_a_driver_that_cannot_close_it_is_refused_before_the_run(tmp_path, toy_registered, cli):
+    """SCILC with K != 0 on an open-loop driver: exit 2, one line naming controller.feedback_gain, no run file."""
+    rig = tmp_path / "toy.yaml"
+    _, text = load_profile("lee2008-12bit")
+    rig.write_text(text.replace("driver: sim", "driver: toy"))
+    out = tmp_path / "refused.h5"
+    for args in (["validate", "lee2008-scilc-bsn", "--set", f"rig={rig}"],
+                 ["experiment", "lee2008-scilc-bsn", "--set", f"rig={rig}", "-o", str(out)]):
+        code, stdout, stderr = cli(*args)
+        assert code == 2, (args, stdout, stderr)
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1 and "controller.feedback_gain" in lines[0] and "cannot" in lines[0]
+        assert "lee2008-scilc-bsn.yaml:" in lines[0]               # file:line of the key
+    assert not out.exists()
+    # the rig's own fixed feedback (Feng 2017's C_fb) on such a driver: refused at the profile's 'feedback' key
+    _, text = load_profile("feng2017-p561-pci6289")
+    rig.write_text(text.replace("driver: sim", "driver: toy"))
+    code, _, stderr = cli("validate", "feng2017-c1", "--set", f"rig={rig}")
+    assert code == 2 and len(stderr.strip().splitlines()) == 1
+    assert "toy.yaml:" in stderr and "feedback" in stderr and "cannot" in stderr
+    code, _, _ = cli("validate", "feng2017-c1", "--set", f"rig={rig}", "--set", "controller.rig_feedback=false")
+    assert code == 0

@@ -224,7 +224,7 @@ def test_resume_after_first_ctrl_c_in_process(tmp_path, reference):
 
 def test_resumed_config_round_trips(tmp_path):
     from ilcrun.config import builtin_configs, resolve
-    from ilcrun.runner import _config_text
+    from ilcrun.runner import config_text
 
     import yaml
 
@@ -237,11 +237,11 @@ def test_resumed_config_round_trips(tmp_path):
     cfgs.append(cfg)
     _, rig_text = __import__("ilcrun").load_profile("lee2008-12bit")
     for cfg in cfgs:
-        text = _config_text(cfg)
+        text = config_text(cfg)
         again = resolve(yaml.safe_load(text), {}, "run.h5:config", rig_text=rig_text)
         public = lambda c: {k: v for k, v in c.items() if not k.startswith("_")}  # noqa: E731
         assert public(again) == public(cfg)
-        assert _config_text(again) == text
+        assert config_text(again) == text
 
 
 def test_resume_refuses_finished_and_live_runs(tmp_path, reference, cli):

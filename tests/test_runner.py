@@ -102,12 +102,12 @@ def test_stored_config_text_is_pyyamls_safe_dump():
     """The config text a run stores (and a sweep hashes) does not depend on libyaml being present."""
     import yaml
 
-    from ilcrun.runner import _config_text
+    from ilcrun.runner import config_text
 
     for path in sorted(CONFIGS.glob("*.yaml")):
         cfg = load_config(path)
         public = {k: v for k, v in cfg.items() if not k.startswith("_")}
-        assert _config_text(cfg) == yaml.safe_dump(public, sort_keys=False), path.name
+        assert config_text(cfg) == yaml.safe_dump(public, sort_keys=False), path.name
     odd = {"text": "é \u2013 'quoted' \"double\": yes", "tiny": 4.68e-17, "inf": float("inf"), "nan": float("nan"),
            "long": "x " * 200, "list": [1, 2.5, None, True], "nested": {"a": [{"b": -0.0}]}}
-    assert _config_text(odd) == yaml.safe_dump(odd, sort_keys=False)
+    assert config_text(odd) == yaml.safe_dump(odd, sort_keys=False)

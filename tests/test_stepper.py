@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ilcrun.controllers.waveform_enhancement import tracking_error, trend_line_deviation, windows_rms
-from ilcrun.drivers.schedules import alpha_trajectory
+from ilcrun.commutation import alpha_trajectory
 from ilcrun.drivers.stepper import (C_R_M_PER_RAD, PiezoStepper, StepperParams, contact_events, contact_relay,
                                     experiment_voltages, play_operator, standard_waveforms)
 

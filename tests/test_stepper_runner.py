@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from ilcrun import load_config, open_run, run_experiment
-from ilcrun.drivers import available_drivers, open_driver
+from ilcrun.drivers import available_drivers, make_driver
 from ilcrun.drivers.profile import load_profile
 from ilcrun.drivers.stepper import StepperParams
 from ilcrun.drivers.stepper_rig import params_from_profile
@@ -126,8 +126,9 @@ def test_stepper_profile_is_validated_by_its_driver(tmp_path):
     got, nominal = params_from_profile(prof), StepperParams()
     for f in dataclasses.fields(nominal):
         assert np.allclose(getattr(got, f.name), getattr(nominal, f.name), rtol=1e-12, atol=0), f.name
-    rig = open_driver(prof)
-    assert rig.sensor_gain_per_um == pytest.approx(1000.0) and rig.noise_floor_v == pytest.approx(np.hypot(1, 12 ** -0.5))
+    info = make_driver(prof).info
+    assert info.sensor_gain_per_um == pytest.approx(1000.0) and info.noise_floor == pytest.approx(np.hypot(1, 12 ** -0.5))
+    assert not info.can_feedback and info.simulated and info.sensor_units == "counts"
     raw = yaml.safe_load((ROOT / "drivers" / "piezo-stepper.yaml").read_text())
     raw["actuator"]["step_nm"] = 2100.0
     p = tmp_path / "bad.yaml"
@@ -203,7 +204,7 @@ def test_stepper_run_resumes_exactly(tmp_path):
 
     import h5py
 
-    from ilcrun.runner import resume_experiment
+    from ilcrun.experiment import resume_experiment
 
     cfg = load_config(CONFIGS / "aarnoudse2019-walking-basis.yaml", ["iterations=3", "drive.duration_s=0.5"])
     full = open_run(run_experiment(cfg, tmp_path / "full.h5").path).summary
@@ -226,11 +227,11 @@ def test_validate_refuses_too_many_basis_functions_too(cli):
 
 def test_drive_schedule_splits_each_profile_into_steps_once():
     from ilcrun.controllers.waveform_enhancement import step_windows, trend_line_deviation, window_error
-    from ilcrun.drive import DriveSchedule
+    from ilcrun.drivers import driver_info
+    from ilcrun.tasks import DriveTasks
 
     cfg = load_config(CONFIGS / "aarnoudse2019-walking-within.yaml")
-    rig = open_driver(load_profile("piezo-stepper")[0])
-    sched = DriveSchedule(cfg, rig)
+    sched = DriveTasks(cfg, driver_info(load_profile("piezo-stepper")[0]))
     t0, t1 = sched.task(0), sched.task(1)
     assert t0.extras["windows"] is t1.extras["windows"]
     alpha = t0.extras["alpha"]
@@ -250,20 +251,22 @@ def test_drive_schedule_splits_each_profile_into_steps_once():
 def test_trials_repeating_a_record_equal_a_fresh_rigs():
     """The per-record values a rig keeps (standard waveforms, angle terms) change no number."""
     from ilcrun.controllers.base import Task
-    from ilcrun.drivers.schedules import alpha_trajectory
+    from ilcrun.commutation import alpha_trajectory
+    from ilcrun.drivers.limits import limited
 
     prof, _ = load_profile(ROOT / "drivers" / "piezo-stepper.yaml")
-    rig = open_driver(prof)
+    rig = make_driver(prof)
+    fs = rig.info.fs_hz
     tasks = []
-    for f in (3.0, 7.0, 3.0, 2.0, 7.0):
-        t, a, fr = alpha_trajectory(f, rig.fs_hz, 3)
-        tasks.append(Task(iteration=0, t_s=t, r=np.zeros_like(a), r_um=np.zeros_like(a), fs_hz=rig.fs_hz,
+    for k, f in enumerate((3.0, 7.0, 3.0, 2.0, 7.0)):
+        t, a, fr = alpha_trajectory(f, fs, 3)
+        tasks.append(Task(iteration=k, t_s=t, r=np.zeros_like(a), r_um=np.zeros_like(a), fs_hz=fs,
                           extras={"alpha": a, "drive_hz": fr, "experiment": "walking"}))
     for k, task in enumerate(tasks):
         u = 5.0 * np.sin(task.extras["alpha"] + k)
         ff = {"shear1": u, "shear2": -u}
-        got = rig.run_task(task, u, rng=np.random.default_rng(k), channels_ff=ff)
-        ref = open_driver(prof).run_task(task, u, rng=np.random.default_rng(k), channels_ff=ff)
+        got = limited(rig).trial(u, task, channels=ff)
+        ref = limited(make_driver(prof)).trial(u, task, channels=ff)
         assert np.array_equal(got.y, ref.y) and got.clipped == ref.clipped
         assert all(np.array_equal(got.channels[c], ref.channels[c]) for c in ref.channels)
     w = rig.stepper.standard_waveforms(tasks[0].extras["alpha"])

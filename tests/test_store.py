@@ -190,7 +190,7 @@ def test_only_read_only_arrays_are_linked(tmp_path):
 
 
 def test_a_resumed_long_record_run_equals_the_uninterrupted_one(tmp_path):
-    from ilcrun.runner import resume_experiment
+    from ilcrun.experiment import resume_experiment
 
     cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml", ["trajectory.cycles=100", "iterations=4"])
     full = open_run(run_experiment(cfg, tmp_path / "full.h5").path)

@@ -23,14 +23,22 @@ def _progress_printer(quiet: bool):
     return show
 
 
-def _summary_lines(run) -> list[str]:
-    s = run.summary
-    lines = [f"run      {run.path}", f"status   {run.status}" + (f" ({run.attrs.get('stop_reason')})"
-                                                               if run.attrs.get("stop_reason") else ""),
-             f"rig      {run.attrs.get('rig_name', '?')}  law {run.attrs.get('law', '?')}",
-             f"iterations {len(s['iteration'])} of {run.attrs.get('iterations_planned', '?')}"]
-    if len(s["iteration"]):
-        nf = run.attrs.get("noise_floor_pct")
+def _series(result, key) -> np.ndarray:
+    return np.array([float(r.get(key, np.nan)) for r in result.rows])
+
+
+def _summary_lines(result) -> list[str]:
+    """The summary of a run, from its :class:`~ilcrun.runner.RunResult` (the file is not re-read)."""
+    from ilcrun.store import extra_metric_keys
+
+    meta = result.meta
+    lines = [f"run      {result.path}", f"status   {result.status}" + (f" ({result.stop_reason})"
+                                                                    if result.stop_reason else ""),
+             f"rig      {meta.get('rig_name', '?')}  law {meta.get('law', '?')}",
+             f"iterations {len(result.rows)} of {meta.get('iterations_planned', '?')}"]
+    if result.rows:
+        s = {k: _series(result, k) for k in ("rms_um", "rms_pct", "max_um", "max_pct")}
+        nf = meta.get("noise_floor_pct")
         k = int(s["rms_pct"].argmin())
         lines += [f"RMS      initial {s['rms_um'][0]:.4f} um ({s['rms_pct'][0]:.3f} %)  "
                   f"final {s['rms_um'][-1]:.4f} um ({s['rms_pct'][-1]:.3f} %)  "
@@ -38,13 +46,12 @@ def _summary_lines(run) -> list[str]:
                   f"MAX      initial {s['max_um'][0]:.4f} um  final {s['max_um'][-1]:.4f} um "
                   f"({s['max_pct'][-1]:.3f} %)"]
         if nf == nf and nf is not None:
-            lines.append(f"noise floor {run.attrs.get('noise_floor_um'):.4f} um ({nf:.3f} % of stroke); "
+            lines.append(f"noise floor {meta.get('noise_floor_um'):.4f} um ({nf:.3f} % of stroke); "
                          f"final/floor = {s['rms_pct'][-1] / nf:.2f}")
-        from ilcrun.store import extra_metric_keys
-
-        for k in extra_metric_keys([dict.fromkeys(s, 0.0)]):
-            lines.append(f"{k:<8s} initial {s[k][0]:.6g}  final {s[k][-1]:.6g}  "
-                         f"min {np.nanmin(s[k]) if np.isfinite(s[k]).any() else float('nan'):.6g}")
+        for k in extra_metric_keys(result.rows):
+            x = _series(result, k)
+            lines.append(f"{k:<8s} initial {x[0]:.6g}  final {x[-1]:.6g}  "
+                         f"min {np.nanmin(x) if np.isfinite(x).any() else float('nan'):.6g}")
     return lines
 
 
@@ -82,8 +89,7 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     from ilcrun._memory import keep_freed_memory
     from ilcrun.config import load_config
     from ilcrun.errors import IlcrunError
-    from ilcrun.reader import open_run
-    from ilcrun.runner import resume_experiment, run_experiment
+    from ilcrun.experiment import resume_experiment, run_experiment
 
     keep_freed_memory()         # iterations free and allocate records of equal size (ilcrun._memory)
     show = _progress_printer(quiet)
@@ -95,20 +101,19 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
         cfg = load_config(config or DEFAULT_EXPERIMENT, overrides)
         out = out or str(Path("runs") / f"{cfg['name']}.h5")
         result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
-    run = open_run(result.path)
     if as_json:
         from ilcrun.store import extra_metric_keys
 
-        s = run.summary
-        click.echo(json.dumps({"path": str(run.path), "status": run.status, "stop_reason": result.stop_reason,
-                               "iterations": len(s["iteration"]),
-                               "rms_pct": [float(v) for v in s["rms_pct"]],
-                               "max_pct": [float(v) for v in s["max_pct"]],
-                               "noise_floor_pct": run.attrs.get("noise_floor_pct"),
-                               "extra_metrics": {k: [float(v) for v in s[k]] for k in extra_metric_keys([dict.fromkeys(s, 0.0)])}},
+        click.echo(json.dumps({"path": str(result.path), "status": result.status, "stop_reason": result.stop_reason,
+                               "iterations": len(result.rows),
+                               "rms_pct": [float(v) for v in _series(result, "rms_pct")],
+                               "max_pct": [float(v) for v in _series(result, "max_pct")],
+                               "noise_floor_pct": result.meta.get("noise_floor_pct"),
+                               "extra_metrics": {k: [float(v) for v in _series(result, k)]
+                                                 for k in extra_metric_keys(result.rows)}},
                               indent=2))
     else:
-        click.echo("\n".join(_summary_lines(run)))
+        click.echo("\n".join(_summary_lines(result)))
     return result.exit_code
 
 

@@ -15,10 +15,10 @@ from ilcrun.errors import ConfigError
 def controller_schema() -> Tagged:
     """The ``controller`` section: one variant per registered learning law."""
     from ilcrun.config.schema import LazyVariants
-    from ilcrun.controllers import LAWS, law_class
+    from ilcrun.controllers import available_laws, law_class
 
     # Only the law a config names is imported to validate it; the JSON Schema imports all.
-    laws = LazyVariants({name: (lambda n=name: law_class(n).CONFIG) for name in LAWS})
+    laws = LazyVariants({name: (lambda n=name: law_class(n).CONFIG) for name in available_laws()})
     return Tagged("law", laws, doc="the learning law and its parameters")
 
 
@@ -37,7 +37,7 @@ class Optional:
 
 
 def experiment_schema() -> Section:
-    from ilcrun.drive import DRIVE_SCHEMA
+    from ilcrun.config.drive import DRIVE_SCHEMA
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 
     schedule_item = Section({
@@ -135,7 +135,7 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
         raise ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "
                         "(a drive-frequency schedule of a commutated actuator)")
     if cfg["drive"] is not None:
-        from ilcrun.drive import drive_profiles
+        from ilcrun.config.drive import drive_profiles
 
         drive_profiles(cfg["drive"], ctx)
         if cfg["schedule"]:

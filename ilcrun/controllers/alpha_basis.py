@@ -388,7 +388,7 @@ class AlphaBasisILC(LearningLaw):
         self._factors: list = []    # StepFactors of the last two angle records fitted
 
     @classmethod
-    def from_config(cls, cfg: dict, rig) -> "AlphaBasisILC":
+    def from_config(cls, cfg: dict, problem) -> "AlphaBasisILC":
         try:
             basis = make_basis(cfg["basis"], cfg["n_functions"], cfg["eta"])
         except ValueError as exc:
@@ -396,7 +396,7 @@ class AlphaBasisILC(LearningLaw):
         try:
             return cls(basis, cfg["h0_m_per_v"], cfg["W_e"], cfg["W_u"], cfg["W_du"],
                        remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
-                       to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
+                       to_m=lambda y: 1e-6 * problem.sensor_to_um(y))
         except RankDeficientBasisError as exc:
             raise RankDeficientBasisError(f"controller ({cfg['n_functions']} {cfg['basis']} functions, "
                                           f"eta {cfg['eta']:g}): {exc}", key=("controller", "n_functions")) from None

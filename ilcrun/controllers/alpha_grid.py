@@ -129,11 +129,11 @@ class AlphaGridILC(LearningLaw):
         self.to_m = to_m or (lambda y: np.asarray(y, dtype=float))
 
     @classmethod
-    def from_config(cls, cfg: dict, rig) -> "AlphaGridILC":
+    def from_config(cls, cfg: dict, problem) -> "AlphaGridILC":
         try:
-            return cls(cfg["f_nominal_hz"], rig.fs_hz, cfg["beta"], cfg["Q"], cfg["L_v_per_m"],
+            return cls(cfg["f_nominal_hz"], problem.fs_hz, cfg["beta"], cfg["Q"], cfg["L_v_per_m"],
                        remove_step_offset=cfg["remove_step_offset"], enhancement=cfg["enhancement"],
-                       to_m=lambda y: 1e-6 * rig.sensor_to_um(y))
+                       to_m=lambda y: 1e-6 * problem.sensor_to_um(y))
         except ValueError as exc:
             raise ConfigError(f"controller.f_nominal_hz: {exc}") from None
 

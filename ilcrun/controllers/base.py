@@ -1,18 +1,22 @@
-"""The learning-law contract: explicit state, two functions.
+"""The learning-law contract: a problem in, explicit state, two functions.
 
-A law never runs the loop, touches files or knows which driver it talks to. The
-runner calls::
+A law never runs the loop, touches files or knows which driver it talks to. It is
+built from its config section and the run's :class:`Problem` -
+``law = LawClass.from_config(cfg, problem)`` - and the runner then does::
 
     state = law.start(task0)                       # state["u_ff"]: feedforward of iteration 0
     for i ...:
-        trial = driver.trial(state["u_ff"], feedback=law.feedback, reference=task.r)
+        trial = limited(driver).trial(state["u_ff"], task, feedback=feedback,
+                                      channels=law.channel_feedforward(state))
         state = law.update(state, task, record, next_task)
 
 ``state`` is a flat dict of numpy arrays and floats, written with every
 iteration so that a run resumes from disk exactly. ``law.feedback`` is the
 real-time feedback law the driver closes inside the trial (or None). A law
-without feedback of its own runs under the rig's fixed controller (profile
-``feedback``) unless it sets ``rig_feedback = False``.
+without feedback of its own runs under the rig's fixed controller
+(``problem.feedback``, the profile's ``feedback``) unless it sets
+``rig_feedback = False``. A run whose feedback the driver cannot close
+(``problem.info.can_feedback`` False) is refused before it starts.
 """
 
 from __future__ import annotations
@@ -21,24 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ilcrun.drivers.base import FeedbackLaw
-
-
-@dataclass
-class Task:
-    """What one iteration must do: sample instants, reference (sensor V and um), extras."""
-
-    iteration: int
-    t_s: np.ndarray
-    r: np.ndarray             # reference in sensor volts (the units the law sees)
-    r_um: np.ndarray          # the same reference in um
-    fs_hz: float
-    reference_id: int = 0     # which scheduled reference this iteration tracks
-    extras: dict = field(default_factory=dict)
-
-    @property
-    def n(self) -> int:
-        return self.r.size
+from ilcrun.problem import FeedbackLaw, Problem, Task  # noqa: F401  (the law's vocabulary)
 
 
 @dataclass
@@ -53,7 +40,8 @@ class Record:
 
 
 class LearningLaw:
-    """Base class: subclasses set ``name`` and implement :meth:`start` and :meth:`update`."""
+    """Base class: subclasses set ``name`` and ``CONFIG`` (their config schema) and implement
+    ``from_config(cfg, problem)``, :meth:`start` and :meth:`update`."""
 
     name = "law"
     feedback: FeedbackLaw | None = None

@@ -99,7 +99,7 @@ class Excitation(LearningLaw):
                        period_s=float(period_s))
 
     @classmethod
-    def from_config(cls, cfg: dict, rig) -> "Excitation":
+    def from_config(cls, cfg: dict, problem) -> "Excitation":
         return cls(cfg["signal"], cfg["band_hz"], cfg["amplitude_v"], cfg["offset_v"], cfg["settle_s"],
                    cfg["fade_s"], cfg["period_s"])
 

@@ -83,31 +83,28 @@ class SPModel:
         self._f = None
 
     @classmethod
-    def from_rig(cls, rig, use_feedback: bool) -> "SPModel":
-        from ilcrun.drivers.profile import profile_location
-
-        model = rig.profile.get("model")
+    def from_problem(cls, problem, use_feedback: bool) -> "SPModel":
+        """The model of the run's rig (``problem.model``, the profile's ``model`` section)."""
+        model = problem.model
         if not model:
-            raise ConfigError(f"rig '{rig.profile['name']}' has no 'model' section (identified P(z) and C_fb); "
-                              "model-based laws need it", where=profile_location(rig.profile, ()))
+            raise ConfigError(f"rig '{problem.rig_name}' has no 'model' section (identified P(z) and C_fb); "
+                              "model-based laws need it", where=problem.locate(()))
         fb = model.get("feedback") if use_feedback else None
-        if use_feedback and fb is None and rig.profile.get("feedback"):
-            raise ConfigError(f"rig '{rig.profile['name']}' closes a feedback but its model has no 'feedback'",
-                              where=profile_location(rig.profile, ("model",)))
+        if use_feedback and fb is None and problem.feedback is not None:
+            raise ConfigError(f"rig '{problem.rig_name}' closes a feedback but its model has no 'feedback'",
+                              where=problem.locate(("model",)))
         return cls(model["plant"]["b"], model["plant"]["a"], None if fb is None else (fb["b"], fb["a"]))
 
-    def check_stable(self, rig):
+    def check_stable(self, problem):
         """Refuse a model whose ``S P`` has a pole on or outside the unit circle: the projection
         laws filter the reference through it (eq. 15)."""
-        from ilcrun.drivers.profile import profile_location
-
         a = np.trim_zeros(self.spa, "b")
         poles = np.roots(a) if a.size > 1 and a[0] != 0 else np.array([np.inf])
         r = float(np.max(np.abs(poles))) if poles.size else 0.0
         if not r < 1.0:
             raise ConfigError(f"model: the modelled {'closed loop S P = P / (1 + C_fb P)' if self.cb is not None else 'P'} "
                               f"has a pole at |z| = {r:.4g}: projection ILC filters the reference through it and "
-                              f"needs it stable", where=profile_location(rig.profile, ("model", "plant")))
+                              f"needs it stable", where=problem.locate(("model", "plant")))
 
     def sp(self, x):
         """``S P x`` from rest (causal)."""
@@ -299,19 +296,19 @@ class _FengLaw(LearningLaw):
         self.L = model.learning_filter(zpetc_margin) if model is not None else None
 
     @classmethod
-    def _model(cls, cfg, rig):
-        return SPModel.from_rig(rig, cfg["rig_feedback"])
+    def _model(cls, cfg, problem):
+        return SPModel.from_problem(problem, cfg["rig_feedback"])
 
     @staticmethod
-    def _check_cutoffs(cfg, rig, keys):
+    def _check_cutoffs(cfg, problem, keys):
         """Refuse configured Q cutoffs the filter cannot design at the rig's sample rate."""
         from ilcrun.filters.ltv import cutoff_problem
 
         for key in keys:
             v = cfg.get(key)
-            problem = None if v is None else cutoff_problem(v, rig.fs_hz)
-            if problem is not None:
-                raise ConfigError(f"controller.{key}: {v:g} Hz {problem}", key=("controller", key))
+            why = None if v is None else cutoff_problem(v, problem.fs_hz)
+            if why is not None:
+                raise ConfigError(f"controller.{key}: {v:g} Hz {why}", key=("controller", key))
 
     def q(self, x):
         """The LTI Q-filter: forward-backward Butterworth with zeros added before and after the record.
@@ -339,9 +336,9 @@ class FrequencyIlc(_FengLaw):
     CONFIG = Section(dict(_LEARN))
 
     @classmethod
-    def from_config(cls, cfg, rig):
-        cls._check_cutoffs(cfg, rig, ("q_cutoff_hz",))
-        return cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_cutoff_hz"], cfg["q_order"],
+    def from_config(cls, cfg, problem):
+        cls._check_cutoffs(cfg, problem, ("q_cutoff_hz",))
+        return cls(cls._model(cfg, problem), problem.fs_hz, cfg["rig_feedback"], cfg["q_cutoff_hz"], cfg["q_order"],
                    cfg["zpetc_margin"])
 
     def update(self, state, task: Task, record: Record, next_task: Task) -> dict:
@@ -362,15 +359,15 @@ class ProjectionIlc(_FengLaw):
         self.rcond = lstsq_rcond
 
     @classmethod
-    def _args(cls, cfg, rig):
-        return (cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_cutoff_hz"], cfg["q_order"],
+    def _args(cls, cfg, problem):
+        return (cls._model(cfg, problem), problem.fs_hz, cfg["rig_feedback"], cfg["q_cutoff_hz"], cfg["q_order"],
                 cfg["zpetc_margin"], cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"])
 
     @classmethod
-    def from_config(cls, cfg, rig):
-        cls._check_cutoffs(cfg, rig, ("q_cutoff_hz",))
-        law = cls(*cls._args(cfg, rig))
-        law.model.check_stable(rig)
+    def from_config(cls, cfg, problem):
+        cls._check_cutoffs(cfg, problem, ("q_cutoff_hz",))
+        law = cls(*cls._args(cfg, problem))
+        law.model.check_stable(problem)
         return law
 
     def start(self, task: Task) -> dict:          # theta_0 = 0: feedback alone in the first iteration
@@ -415,8 +412,8 @@ class WaveletProjectionIlc(ProjectionIlc):
         self.wavelet, self.dwt_levels, self.detail_level = wavelet, int(dwt_levels), int(detail_level)
 
     @classmethod
-    def from_config(cls, cfg, rig):
-        cls._check_cutoffs(cfg, rig, ("omega_l_hz", "omega_h_hz"))
+    def from_config(cls, cfg, problem):
+        cls._check_cutoffs(cfg, problem, ("omega_l_hz", "omega_h_hz"))
         import pywt
 
         if cfg["wavelet"] not in pywt.wavelist(kind="discrete"):
@@ -426,11 +423,11 @@ class WaveletProjectionIlc(ProjectionIlc):
         if cfg["detail_level"] > cfg["dwt_levels"]:
             raise ConfigError(f"controller.detail_level: cD{cfg['detail_level']} needs a DWT of at least that many "
                               f"levels, dwt_levels is {cfg['dwt_levels']}", key=("controller", "detail_level"))
-        law = cls(cls._model(cfg, rig), rig.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
+        law = cls(cls._model(cfg, problem), problem.fs_hz, cfg["rig_feedback"], cfg["q_order"], cfg["zpetc_margin"],
                   cfg["fir_order"], cfg["fir_lead_samples"], cfg["lstsq_rcond"], cfg["omega_l_hz"], cfg["omega_h_hz"],
                   cfg["width_samples"], cfg["locations"], cfg["smoothing_hz"], cfg["wavelet"], cfg["dwt_levels"],
                   cfg["detail_level"])
-        law.model.check_stable(rig)
+        law.model.check_stable(problem)
         return law
 
     def preflight(self, tasks):
@@ -482,10 +479,10 @@ class StaticFeedforward(LearningLaw):
         self.rig_feedback = bool(rig_feedback)
 
     @classmethod
-    def from_config(cls, cfg, rig):
+    def from_config(cls, cfg, problem):
         g = cfg["gain"]
         if g is None:
-            g = 1.0 / SPModel.from_rig(rig, False).dc_gain()
+            g = 1.0 / SPModel.from_problem(problem, False).dc_gain()
         return cls(g, cfg["rig_feedback"])
 
     def start(self, task: Task) -> dict:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from ilcrun.config.schema import Field, Section, Tagged
 from ilcrun.controllers.base import LearningLaw, Record, Task, advance, fit_length
-from ilcrun.drivers.base import FeedbackLaw
+from ilcrun.problem import FeedbackLaw
 from ilcrun.filters import make_error_filter
 
 FILTER_SCHEMA = Tagged("kind", {
@@ -48,8 +48,8 @@ class _Lee2008Law(LearningLaw):
         self.feedback = FeedbackLaw.proportional(self.feedback_gain) if self.uses_feedback else None
 
     @classmethod
-    def from_config(cls, cfg: dict, rig) -> "_Lee2008Law":
-        flt = make_error_filter(cfg["filter"], rig.fs_hz)
+    def from_config(cls, cfg: dict, problem) -> "_Lee2008Law":
+        flt = make_error_filter(cfg["filter"], problem.fs_hz)
         return cls(cfg["learning_gain"], cfg.get("feedback_gain", 0.0), flt)
 
     def update(self, state: dict, task: Task, record: Record, next_task: Task) -> dict:

@@ -285,7 +285,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     from ilcrun.design.model import PlantModel, nominal_model, profile_feedback
     from ilcrun.drivers.profile import load_profile
     from ilcrun.reader import open_run
-    from ilcrun.runner import run_experiment
+    from ilcrun.experiment import run_experiment
 
     nb, na = parse_order(order)
     if excitation not in ("chirp", "multisine"):

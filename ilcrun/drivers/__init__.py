@@ -1,81 +1,57 @@
-"""Drivers: hardware (and its simulation) behind one small interface.
+"""Drivers: hardware (and its simulation) behind one small protocol (:mod:`ilcrun.drivers.base`).
 
-Drivers are found through the ``ilcrun.drivers`` entry-point group; the built-in
-simulator registers itself the same way (``sim = ilcrun.drivers.sim:SimulatedRig``).
-A third-party package adds a driver with, in its pyproject.toml::
-
-    [project.entry-points."ilcrun.drivers"]
-    mydaq = "mypkg.driver:MyDaq"
-
-A driver class is constructed with the validated rig profile and implements
-:meth:`ilcrun.drivers.base.Driver.trial`.
+Drivers are found through the ``ilcrun.drivers`` entry-point group (:mod:`ilcrun.plugins`);
+the built-in ones register themselves the same way (``sim = ilcrun.drivers.sim:SimulatedRig``,
+``stepper = ilcrun.drivers.stepper_rig:StepperRig``). A rig profile names its driver
+(``driver: mydaq``). The runner wraps every driver in the limit check
+(:func:`ilcrun.drivers.limits.limited`).
 """
 
 from __future__ import annotations
 
-from ilcrun.drivers.base import Driver, FeedbackLaw, Trial
+from ilcrun.drivers.base import Driver, DriverInfo, DriverProtocol, FeedbackLaw, Task, Trial, iteration_rng
 from ilcrun.errors import ConfigError
 
+GROUP = "ilcrun.drivers"
 _BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig"}
 
 
-_registered: dict = {}   # tuple(sys.path) -> the entry points found on it
-
-
-def _entry_points() -> dict:
-    # Scanning every installed distribution's metadata costs a few ms, and a run asks
-    # several times (validating the config, opening the rig; a sweep once per point):
-    # scan once per search path.
-    import sys
-
-    key = tuple(sys.path)
-    if key not in _registered:
-        found = {}
-        try:
-            from importlib.metadata import entry_points
-
-            for ep in entry_points(group="ilcrun.drivers"):
-                found[ep.name] = ep.value
-        except Exception:  # a broken third-party distribution must not hide the built-ins
-            pass
-        _registered.clear()
-        _registered[key] = found
-    return _registered[key]
-
-
 def available_drivers() -> dict:
-    """Name -> "module:attr" of every registered driver: the built-ins and the entry points.
+    """Name -> "module:attr" of every registered driver: the built-ins and the entry points
+    (a package's entry point named like a built-in is ignored)."""
+    from ilcrun.plugins import available
 
-    The built-in names (``sim``, ``stepper``) always mean the built-in drivers; a
-    package's entry point of the same name is ignored. The entry points are read once per
-    process (and ``sys.path``): a driver package installed while a Python session runs is
-    found after a restart.
-    """
-    return _entry_points() | dict(_BUILTIN)
-
-
-def _load(target: str):
-    import importlib
-
-    mod, _, attr = target.partition(":")
-    return getattr(importlib.import_module(mod), attr)
+    return available(GROUP, _BUILTIN)
 
 
 def driver_class(name: str, *, where: str | None = None):
     """The class registered as driver ``name``."""
-    # a built-in needs no scan of the installed packages' metadata (some 20 ms per process)
+    from ilcrun.plugins import load
+
+    # a built-in needs no scan of the installed packages' metadata
     drivers = _BUILTIN if name in _BUILTIN else available_drivers()
     if name not in drivers:
         raise ConfigError(f"unknown driver '{name}' (available: {', '.join(sorted(drivers))})", where=where)
     try:
-        return _load(drivers[name])
+        return load(drivers[name])
     except (ImportError, AttributeError) as exc:
         raise ConfigError(f"driver '{name}' could not be loaded: {exc}", where=where) from None
 
 
-def open_driver(profile: dict, *, where: str | None = None) -> Driver:
-    """Construct the driver a validated rig profile names."""
-    return driver_class(profile["driver"], where=where)(profile)
+def driver_info(profile: dict) -> DriverInfo:
+    """What the driver of a validated profile declares, from the profile alone (nothing is opened)."""
+    return driver_class(profile["driver"]).describe(profile)
 
 
-__all__ = ["Driver", "FeedbackLaw", "Trial", "available_drivers", "driver_class", "open_driver"]
+def make_driver(profile: dict, *, seed: int = 0):
+    """The driver of a validated rig profile, not yet opened (``with driver:`` opens it).
+
+    A simulating driver (``describe(profile).simulated``) is given the run's ``seed``; a
+    hardware driver only its profile.
+    """
+    cls = driver_class(profile["driver"])
+    return cls(profile, seed=seed) if cls.describe(profile).simulated else cls(profile)
+
+
+__all__ = ["Driver", "DriverInfo", "DriverProtocol", "FeedbackLaw", "Task", "Trial", "available_drivers",
+           "driver_class", "driver_info", "iteration_rng", "make_driver"]

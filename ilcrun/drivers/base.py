@@ -1,46 +1,52 @@
-"""The driver interface: one trial = write output waveform(s), read input waveform(s).
+"""The driver protocol: one trial = write the command waveform(s), read the measured waveform(s).
 
-A driver runs a trial on the sample clock: it writes the commanded output
-waveform(s), reads the input waveform(s), and - when asked - closes a declared
-real-time feedback law sample by sample inside the trial
-(``u(n) = u_ff(n) + C(z)[r(n) - y(n)]``). Commands beyond the rig's limits are
-clipped at this boundary and counted; no sample outside them reaches hardware.
+A driver is anything with these four members (:class:`DriverProtocol`)::
 
-The boundary is :meth:`Driver.trial`, the same for every driver: it clips the
-feedforward to the profile's ``limits.command_v`` and ``limits.slew_v_per_s``
-(non-finite samples are held at the previous sample) before the driver's own
-:meth:`Driver._trial` sees it, counts the changed samples, and checks that the
-command the driver reports as applied stays within the limits (a driver that
-closes a feedback law inside the trial must clip every sample with
-:meth:`Driver.limit_sample`). A subclass that defines ``trial`` itself, as older
-drivers do, is treated as defining ``_trial``, so it is protected too.
+    with driver:                                  # __enter__ opens the rig, __exit__ always closes it
+        info = driver.info                        # DriverInfo: fs, units, limits, sensor gain, noise, feedback
+        trial = driver.trial(command, task, feedback=None, channels=None)   # -> Trial
+
+plus a classmethod ``describe(profile) -> DriverInfo`` that declares the same
+``info`` from the rig profile alone, without opening anything (``ilcrun validate``
+and the checks before a run use it). A driver is constructed with its validated
+rig profile; a simulating driver (``info.simulated``) also with the run's ``seed``.
+
+``trial`` runs one iteration on the sample clock:
+
+* ``command`` - the feedforward in command volts, one sample per sample of the trial;
+* ``task`` - what the iteration must do (:class:`Task`): ``task.r`` is the
+  reference the feedback error ``r - y`` is formed with, ``task.iteration`` the
+  iteration index (a simulator draws the noise of iteration i from (seed, i):
+  :func:`iteration_rng`), ``task.extras`` the task data some drivers need (the
+  stepper: the commutation angle and drive frequency per sample);
+* ``feedback`` - a real-time feedback law to close sample by sample inside the
+  trial, ``u(n) = u_ff(n) + C(z)[r(n) - y(n)]``, or None; only passed to a driver
+  whose ``info.can_feedback`` is True (the runner refuses the run otherwise);
+* ``channels`` - per-channel feedforward (channel -> samples) for multi-channel
+  drivers, or None.
+
+It returns a :class:`Trial` of as many samples as ``command``. The driver does
+not enforce the command limits itself: the runner only ever calls it through
+:func:`ilcrun.drivers.limits.limited`, which clips the command (and every
+per-channel feedforward) to ``info.command_range_v`` / ``info.slew_v_per_s``,
+counts the changed samples and checks the applied command the driver reports.
+A driver that closes feedback must keep each applied sample within those limits
+itself (:func:`ilcrun.drivers.limits.limit_sample`).
+
+:class:`Driver` is an optional base class giving the context manager (``open`` /
+``close`` hooks), ``info`` from ``describe``, and the standard ``describe`` of a
+profile with ``fs_hz``, ``sensor`` and ``limits`` sections.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class FeedbackLaw:
-    """A real-time feedback law on the error e = r - y: C(z) = b(z^-1)/a(z^-1).
-
-    Proportional feedback is ``FeedbackLaw.proportional(k)`` (b = [k], a = [1]).
-    Units: command volts per measured volt.
-    """
-
-    b: tuple
-    a: tuple = (1.0,)
-
-    @classmethod
-    def proportional(cls, gain: float) -> "FeedbackLaw":
-        return cls((float(gain),), (1.0,))
-
-    @property
-    def is_proportional(self) -> bool:
-        return len(self.b) == 1 and len(self.a) == 1
+from ilcrun.problem import DriverInfo, FeedbackLaw, Task, iteration_rng  # noqa: F401  (the driver's vocabulary)
 
 
 @dataclass
@@ -48,7 +54,7 @@ class Trial:
     """What one trial returned.
 
     ``u`` is the command actually applied (after the rig's limits and the DAC), in
-    command volts; ``y`` the measured input in sensor volts; ``clipped`` the number
+    command volts; ``y`` the measured input in sensor units; ``clipped`` the number
     of samples the limits changed; ``saturated`` the number of samples at an
     amplifier or converter limit. ``channels`` holds extra per-channel records
     for multi-channel drivers.
@@ -61,139 +67,74 @@ class Trial:
     channels: dict = field(default_factory=dict)
 
 
-class Driver:
-    """Base class of all drivers (simulated rigs and hardware backends).
+@runtime_checkable
+class DriverProtocol(Protocol):
+    """The members the runner uses (see the module doc)."""
 
-    Subclasses set ``fs_hz`` and ``profile`` and implement :meth:`_trial`; callers
-    use :meth:`trial`, which enforces the rig's limits for every driver.
-    ``sensor_to_um(v)`` converts measured sensor volts to micrometres.
+    info: DriverInfo
+
+    def __enter__(self): ...
+
+    def __exit__(self, *exc): ...
+
+    def trial(self, command: np.ndarray, task: Task, *, feedback: FeedbackLaw | None = None,
+              channels: dict | None = None) -> Trial: ...
+
+
+class Driver:
+    """Optional base class of a driver: the context manager, ``info`` and a standard ``describe``.
+
+    Subclasses implement :meth:`trial`, and :meth:`open` / :meth:`close` when they hold
+    hardware. ``PROFILE_SCHEMA`` is the rig-profile schema of the driver (an
+    ``ilcrun.config.schema.Section``); None means the simulated-chain schema of
+    :mod:`ilcrun.drivers.profile`.
     """
 
-    fs_hz: float
-    profile: dict
-    #: resolution of the applied command (e.g. a DAC's LSB): the tolerance of the check of ``Trial.u``
-    command_quantum_v: float = 0.0
-    #: True for drivers that simulate a rig: their runs repeat exactly from the config, so
-    #: run files are not flushed to disk after every iteration (``sync="auto"`` of
-    #: :func:`ilcrun.run_experiment`); hardware drivers keep the default False
-    simulated: bool = False
-
-    def __init_subclass__(cls, **kw):
-        super().__init_subclass__(**kw)
-        if "trial" in cls.__dict__:           # a driver written against the plain interface
-            cls._trial = cls.__dict__["trial"]
-            cls.trial = Driver.trial
-
-    # Limits ----------------------------------------------------------------------------
-    @property
-    def command_limits(self) -> tuple[float, float, float]:
-        """(low, high, largest change per sample) of the command in DAC volts, from the profile."""
-        lim = (getattr(self, "profile", None) or {}).get("limits") or {}
-        rng = lim.get("command_v")
-        lo, hi = (-np.inf, np.inf) if rng is None else (float(rng[0]), float(rng[1]))
-        slew = lim.get("slew_v_per_s")
-        step = np.inf if slew is None else float(slew) / float(self.fs_hz)
-        return lo, hi, step
-
-    def limit_sample(self, cmd: float, previous: float) -> float:
-        """One command sample within the range and within the slew step of the previous sample."""
-        lo, hi, step = self.command_limits
-        if not np.isfinite(cmd):
-            cmd = previous
-        v = min(max(cmd, lo), hi)
-        return min(max(v, previous - step), previous + step)
-
-    def limit_command(self, u: np.ndarray, u0: float = 0.0) -> tuple[np.ndarray, int]:
-        """A whole command record within the limits (the rig starts at ``u0``); returns (u, n_changed)."""
-        from ilcrun.drivers.kernel import limit_command
-
-        lo, hi, step = self.command_limits
-        u = np.asarray(u, dtype=float)
-        bad = ~np.isfinite(u)
-        if bad.any():
-            u = u.copy()
-            for n in np.flatnonzero(bad):
-                u[n] = u[n - 1] if n else u0
-        out, n = limit_command(u, lo, hi, step, u0)
-        return out, int(np.count_nonzero(bad | (out != u)))
-
-    #: The rig-profile schema of this driver (an ``ilcrun.config.schema.Section``);
-    #: None means the simulated-chain schema of :mod:`ilcrun.drivers.profile`.
     PROFILE_SCHEMA = None
-    #: Units of the measurement ``y`` (and of ``r`` and ``e``) in the run file.
+    #: whether this driver closes a feedback law inside the trial (``DriverInfo.can_feedback``)
+    can_feedback = False
+    #: whether this driver simulates its rig (``DriverInfo.simulated``)
+    simulated = False
+    #: units of the measurement ``y`` (``DriverInfo.sensor_units``)
     sensor_units = "V"
+
+    def __init__(self, profile: dict):
+        self.profile = profile
+        self.info = self.describe(profile)
+
+    @classmethod
+    def describe(cls, profile: dict) -> DriverInfo:
+        """The :class:`DriverInfo` of a validated profile with ``fs_hz``, ``sensor`` and ``limits``."""
+        lim = profile.get("limits") or {}
+        rng = lim.get("command_v")
+        slew = lim.get("slew_v_per_s")
+        sensor = profile["sensor"]
+        return DriverInfo(
+            fs_hz=float(profile["fs_hz"]), sensor_units=cls.sensor_units,
+            sensor_gain_per_um=float(sensor["gain_v_per_um"]), sensor_offset=float(sensor.get("offset_v", 0.0)),
+            command_range_v=(-math.inf, math.inf) if rng is None else (float(rng[0]), float(rng[1])),
+            slew_v_per_s=math.inf if slew is None else float(slew),
+            noise_floor=sensor.get("noise_v_rms"), can_feedback=cls.can_feedback, simulated=cls.simulated)
 
     @classmethod
     def check_profile(cls, prof: dict, ctx) -> dict:
         """Cross-field checks of a validated profile; raise ``ctx.error(path, message)``."""
         return prof
 
-    def run_task(self, task, u_ff: np.ndarray, *, feedback: FeedbackLaw | None = None,
-                 rng: np.random.Generator | None = None, channels_ff: dict | None = None) -> Trial:
-        """The trial of one runner task. Drivers that need more of the task than its
-        reference (``task.extras``) or per-channel feedforward override this."""
-        return self.trial(u_ff, reference=task.r, feedback=feedback, rng=rng)
-
-    def extra_metrics(self, task, trial: Trial, e: np.ndarray) -> dict:
-        """Driver-specific per-iteration metrics (floats), recorded beside RMS and MAX."""
-        return {}
-
-    @property
-    def sensor_gain_per_um(self) -> float:
-        """Sensor units per um."""
-        return float(self.profile["sensor"]["gain_v_per_um"])
-
-    def trial(self, u_ff: np.ndarray, *, reference: np.ndarray | None = None,
-              feedback: FeedbackLaw | None = None, rng: np.random.Generator | None = None) -> Trial:
-        """Run one trial with the feedforward ``u_ff`` (DAC V), within the rig's limits.
-
-        The feedforward is clipped to the limits before the driver sees it; the
-        returned ``clipped`` counts the samples changed here plus those the driver
-        reports (capped at the record length).
-        """
-        from ilcrun.errors import DriverFault
-
-        u_ff = np.asarray(u_ff, dtype=float)
-        if u_ff.ndim != 1:
-            raise DriverFault(f"a trial takes a 1-D command record, got shape {u_ff.shape}")
-        safe, n_ff = self.limit_command(u_ff)
-        tr = self._trial(safe, reference=reference, feedback=feedback, rng=rng)
-        lo, hi, step = self.command_limits
-        u = np.asarray(tr.u, dtype=float)
-        tol = float(self.command_quantum_v) + 1e-9 * max(1.0, *(abs(x) for x in (lo, hi) if np.isfinite(x)))
-        if u.size and (not np.all(np.isfinite(u)) or u.min() < lo - tol or u.max() > hi + tol
-                       or (np.isfinite(step) and np.max(np.abs(np.diff(u, prepend=0.0))) > step + tol)):
-            name = getattr(self, "name", type(self).__name__)
-            raise DriverFault(f"driver '{name}' reports an applied command outside the rig's limits "
-                              f"[{lo:g}, {hi:g}] V (slew step {step:g} V); a driver that closes feedback "
-                              f"must clip every sample with Driver.limit_sample")
-        tr.clipped = int(min(u_ff.size, n_ff + int(tr.clipped)))
-        return tr
-
-    def _trial(self, u_ff: np.ndarray, *, reference: np.ndarray | None = None,
-               feedback: FeedbackLaw | None = None, rng: np.random.Generator | None = None) -> Trial:
-        """The driver's own trial; ``u_ff`` is already within the limits."""
-        raise NotImplementedError
-
-    # Sensor conversions ----------------------------------------------------------------
-    def um_to_sensor(self, x_um):
-        s = self.profile["sensor"]
-        return s["offset_v"] + s["gain_v_per_um"] * np.asarray(x_um, dtype=float)
-
-    def sensor_to_um(self, v):
-        s = self.profile["sensor"]
-        return (np.asarray(v, dtype=float) - s["offset_v"]) / s["gain_v_per_um"]
-
-    @property
-    def fixed_feedback(self) -> FeedbackLaw | None:
-        """The rig's own real-time controller (profile ``feedback``), or None."""
-        fb = self.profile.get("feedback")
-        return None if not fb else FeedbackLaw(tuple(map(float, fb["b"])), tuple(map(float, fb["a"])))
-
-    @property
-    def noise_floor_v(self) -> float | None:
-        """RMS of the measurement noise in sensor volts (sensor noise and ADC quantization)."""
-        return None
+    def open(self):
+        """Connect to the rig (called on ``with driver:``)."""
 
     def close(self):
-        pass
+        """Release the rig; always called when the ``with`` block ends."""
+
+    def __enter__(self):
+        self.open()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def trial(self, command: np.ndarray, task: Task, *, feedback: FeedbackLaw | None = None,
+              channels: dict | None = None) -> Trial:
+        raise NotImplementedError

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from ilcrun.drivers.base import Driver, FeedbackLaw, Trial
+from ilcrun.drivers.base import Driver, DriverInfo, FeedbackLaw, Task, Trial, iteration_rng
 from ilcrun.drivers.kernel import Chain, closed_loop, open_loop
 
 
@@ -15,31 +17,33 @@ class SimulatedRig(Driver):
     ----------
     profile : dict
         A validated rig profile (:func:`ilcrun.drivers.profile.load_profile`).
+    seed : int
+        The run's seed: the sensor noise of iteration i comes from (seed, i).
     """
 
-    simulated = True
-
     name = "sim"
+    simulated = True
+    can_feedback = True
 
-    def __init__(self, profile: dict):
+    def __init__(self, profile: dict, *, seed: int = 0):
         self.profile = profile
-        self.fs_hz = float(profile["fs_hz"])
+        self.seed = int(seed)
         self.chain = Chain.from_profile(profile)
-        self.command_quantum_v = self.chain.dac_lsb
+        self.info = self.describe(profile, self.chain)
 
-    @property
-    def noise_floor_v(self) -> float:
-        """sqrt(sensor noise^2 + ADC quantization noise^2), in sensor volts."""
-        return float(np.hypot(self.chain.noise_rms, self.chain.adc_lsb / np.sqrt(12.0)))
+    @classmethod
+    def describe(cls, profile: dict, chain: Chain | None = None) -> DriverInfo:
+        """The standard info; noise floor sqrt(sensor noise^2 + ADC quantization noise^2) in sensor
+        volts, command resolution one DAC LSB."""
+        chain = chain or Chain.from_profile(profile)
+        return replace(super().describe(profile), command_quantum_v=chain.dac_lsb,
+                       noise_floor=float(np.hypot(chain.noise_rms, chain.adc_lsb / np.sqrt(12.0))))
 
-    def _trial(self, u_ff, *, reference=None, feedback: FeedbackLaw | None = None, rng=None) -> Trial:
-        u_ff = np.asarray(u_ff, dtype=float)
-        rng = rng if rng is not None else np.random.default_rng(0)
-        noise = self.chain.noise_rms * rng.standard_normal(u_ff.size)
+    def trial(self, command, task: Task, *, feedback: FeedbackLaw | None = None, channels=None) -> Trial:
+        u_ff = np.asarray(command, dtype=float)
+        noise = self.chain.noise_rms * iteration_rng(self.seed, task.iteration).standard_normal(u_ff.size)
         if feedback is None:
             y, u, clipped, sat = open_loop(self.chain, u_ff, noise)
         else:
-            if reference is None:
-                raise ValueError("a closed-loop trial needs the reference")
-            y, u, clipped, sat = closed_loop(self.chain, u_ff, reference, noise, feedback.b, feedback.a)
+            y, u, clipped, sat = closed_loop(self.chain, u_ff, task.r, noise, feedback.b, feedback.a)
         return Trial(u=u, y=y, clipped=clipped, saturated=sat)

@@ -98,7 +98,7 @@ import numpy as np
 
 from ilcrun._arrays import freeze, frozen, same_bits
 from ilcrun._jit import compiled
-from ilcrun.controllers.waveform_enhancement import same_angle_samples
+from ilcrun.commutation import same_angle_samples
 
 TWO_PI = 2.0 * np.pi
 #: Nominal shear gain of the thesis, G = 1 / 1.67e8 m/V (section 5.1).
@@ -755,7 +755,7 @@ class PiezoStepper:
 
         ``voltages``: dict with ``clamp1, shear1, clamp2, shear2`` [V] per sample;
         ``alpha`` [rad] and ``drive_hz`` [Hz] per sample (from
-        :func:`ilcrun.drivers.schedules.alpha_trajectory`); ``rng`` draws the
+        :func:`ilcrun.commutation.alpha_trajectory`); ``rng`` draws the
         sensor noise. The position starts at 0 (Assumption 2.1). ``counts``: the position in
         encoder counts (``round(y / resolution)``, the encoder's own output) instead of metres.
         ``split``: ``(windows, groups)`` of ``alpha`` when the caller has them (see :meth:`_periodic`).

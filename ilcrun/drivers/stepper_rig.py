@@ -5,15 +5,17 @@ Profile (``drivers/piezo-stepper.yaml``): the actuator parameters of
 voltage limits of the four amplifier channels and the encoder (resolution,
 noise; sampled at ``fs_hz``, 10 kHz in the thesis).
 
-One trial (:meth:`StepperRig.run_task`) takes the learned compensating input
-``u_ff`` [V] and the task's commutation angle ``alpha`` and drive frequency
-(``task.extras``, from the config's ``drive`` section) and builds the channel
-voltages itself: the standard waveforms of Fig. 1.3 (shears at 0 V for clamping,
-Definition 1.2) plus the compensation on the shear channels - the per-channel
-waveforms of the learning law (``channels_ff``, waveform enhancement eq. 5.1)
-when it gives them, else ``u_ff`` on both shears. Every channel is clipped to its
-``limits_v`` at this boundary; ``clipped`` counts the samples on which any
-channel was clipped. Nothing beyond the limits reaches the (simulated) amplifiers.
+One trial (:meth:`StepperRig.trial`) takes the learned compensating input
+``command`` [V] and the task's commutation angle ``alpha`` and drive frequency
+(``task.extras``, from the config's ``drive`` section, :class:`ilcrun.tasks.DriveTasks`)
+and builds the channel voltages itself: the standard waveforms of Fig. 1.3 (shears
+at 0 V for clamping, Definition 1.2) plus the compensation on the shear channels -
+the per-channel waveforms of the learning law (``channels``, waveform enhancement
+eq. 5.1) when it gives them, else ``command`` on both shears. The rig runs open
+loop (``info.can_feedback`` is False). Every channel voltage is clipped to its
+amplifier's ``limits_v``; ``clipped`` counts the samples on which any channel was
+clipped. Nothing beyond the limits reaches the (simulated) amplifiers. The noise
+of iteration i comes from the run's seed and i.
 
 Returned: ``y`` = encoder position in counts (one count = ``resolution_nm``),
 ``u`` = the compensation ``u_ff``, and in ``channels`` the applied voltages
@@ -25,8 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ilcrun.config.schema import Field, Section
-from ilcrun.controllers.waveform_enhancement import trend_line_rms
-from ilcrun.drivers.base import Driver, Trial
+from ilcrun.drivers.base import Driver, DriverInfo, Task, Trial, iteration_rng
 from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, contact_events, experiment_voltages
 
 _PAIR = lambda doc: Field("floats", doc=doc, length=2)  # noqa: E731
@@ -87,11 +88,11 @@ def params_from_profile(prof: dict) -> StepperParams:
 
 
 class StepperRig(Driver):
-    """Simulated piezo-stepper rig behind the driver interface (see the module doc)."""
-
-    simulated = True
+    """Simulated piezo-stepper rig behind the driver protocol (see the module doc)."""
 
     name = "stepper"
+    simulated = True
+    can_feedback = False
     PROFILE_SCHEMA = PROFILE_SCHEMA
     sensor_units = "counts"
 
@@ -117,31 +118,23 @@ class StepperRig(Driver):
             raise ctx.error(("actuator", "sitoff_v"), str(exc)) from None
         return prof
 
-    def __init__(self, profile: dict):
-        self.profile = profile
-        self.fs_hz = float(profile["fs_hz"])
+    @classmethod
+    def describe(cls, profile: dict) -> DriverInfo:
+        """Encoder counts (one count = ``resolution_nm``); noise floor sqrt(noise^2 + resolution^2 / 12)
+        in counts; the compensation itself has no range or slew limit (the channels have theirs)."""
+        enc = profile["encoder"]
+        return DriverInfo(fs_hz=float(profile["fs_hz"]), sensor_units=cls.sensor_units,
+                          sensor_gain_per_um=1e-6 / (1e-9 * enc["resolution_nm"]),
+                          noise_floor=float(np.hypot(enc["noise_nm"], enc["resolution_nm"] / np.sqrt(12.0))
+                                            / enc["resolution_nm"]),
+                          can_feedback=cls.can_feedback, simulated=cls.simulated)
+
+    def __init__(self, profile: dict, *, seed: int = 0):
+        super().__init__(profile)
+        self.seed = int(seed)
         self.params = params_from_profile(profile)
         self.stepper = PiezoStepper(self.params)
-        self.resolution_m = 1e-9 * profile["encoder"]["resolution_nm"]
 
-    # Sensor: encoder counts -----------------------------------------------------------------
-    @property
-    def sensor_gain_per_um(self) -> float:
-        return 1e-6 / self.resolution_m
-
-    def um_to_sensor(self, x_um):
-        return np.asarray(x_um, dtype=float) * self.sensor_gain_per_um
-
-    def sensor_to_um(self, v):
-        return np.asarray(v, dtype=float) / self.sensor_gain_per_um
-
-    @property
-    def noise_floor_v(self) -> float:
-        """sqrt(noise^2 + resolution^2 / 12), in counts."""
-        enc = self.profile["encoder"]
-        return float(np.hypot(enc["noise_nm"], enc["resolution_nm"] / np.sqrt(12.0)) / enc["resolution_nm"])
-
-    # Trials --------------------------------------------------------------------------------
     def voltages(self, u_ff, alpha, experiment: str, channels_ff: dict | None = None, split=None):
         """Channel voltages before the limits: standard waveforms plus the compensation.
 
@@ -155,16 +148,14 @@ class StepperRig(Driver):
         return experiment_voltages(alpha, experiment, comp, self.params,
                                    standard=self.stepper.standard_waveforms(alpha, split))
 
-    def run_task(self, task, u_ff, *, feedback=None, rng=None, channels_ff=None) -> Trial:
-        if feedback is not None:
-            raise ValueError("the stepper driver runs open loop (no real-time feedback law)")
+    def trial(self, command, task: Task, *, feedback=None, channels=None) -> Trial:
         ex = task.extras
         if "alpha" not in ex:
             raise ValueError("the stepper driver needs a 'drive' section (commutation angle per sample)")
         alpha, drive_hz = ex["alpha"], ex["drive_hz"]
-        # the task's split into steps and their same-angle groups (ilcrun.drive), when it has both
+        # the task's split into steps and their same-angle groups (ilcrun.tasks.DriveTasks), when it has both
         split = (ex["windows"], ex["groups"]) if "windows" in ex and "groups" in ex else None
-        v = self.voltages(u_ff, alpha, ex["experiment"], channels_ff, split)
+        v = self.voltages(command, alpha, ex["experiment"], channels, split)
         limited = np.zeros(alpha.size, dtype=bool)
         for c in CHANNELS:
             lo, hi = self.profile["limits_v"]["clamp" if c.startswith("clamp") else "shear"]
@@ -173,18 +164,9 @@ class StepperRig(Driver):
             if v[c].size and (v[c].min() < lo or v[c].max() > hi):
                 limited |= (v[c] < lo) | (v[c] > hi)
                 v[c] = np.clip(v[c], lo, hi)
-        rng = rng if rng is not None else np.random.default_rng(0)
-        y = self.stepper.simulate(v, alpha, drive_hz, rng, counts=True, split=split)
+        y = self.stepper.simulate(v, alpha, drive_hz, iteration_rng(self.seed, task.iteration), counts=True,
+                                  split=split)
         channels = {c: v[c] for c in CHANNELS}
         channels.update(alpha=np.asarray(alpha, float), drive_hz=np.asarray(drive_hz, float))
-        return Trial(u=np.asarray(u_ff, float).copy(), y=y, clipped=int(limited.sum()), saturated=0,
+        return Trial(u=np.asarray(command, float).copy(), y=y, clipped=int(limited.sum()), saturated=0,
                      channels=channels)
-
-    def trial(self, u_ff, *, reference=None, feedback=None, rng=None) -> Trial:
-        raise ValueError("the stepper driver needs the task's commutation angle: use run_task "
-                         "(the runner does, with a 'drive' section in the config)")
-
-    def extra_metrics(self, task, trial: Trial, e) -> dict:
-        """RMS deviation of the position from a per-step least-squares trend line (section 5.1.1)."""
-        dev = trend_line_rms(trial.y, task.extras["alpha"], task.extras.get("windows"))   # in counts
-        return {"trend_rms_um": float(self.sensor_to_um(dev)), "trend_rms_counts": dev}

@@ -44,33 +44,37 @@ def _worker_init():
 
 
 def run_point(task: dict) -> dict:
-    """Run one point (in whatever process executes it) and return its summary row."""
-    from ilcrun.runner import run_experiment
+    """Run one point (in whatever process executes it) and return its summary row (from the
+    run's events: the run file is not re-read)."""
+    from ilcrun.experiment import run_experiment
+    from ilcrun.runner import Stopped
 
     mark(f"point {task['name']} start")
     t0 = time.perf_counter()
     row: dict = {}
     hook = task.get("hook")
+    stopped = []
+
+    def on_stop(ev):
+        if isinstance(ev, Stopped):
+            stopped.append(ev.result)
+
+    def partial() -> dict:
+        return row_from_result(stopped[-1], task["config"]) if stopped else {}
+
     try:
         if hook is not None:
             hook(task["params"])
-        run_experiment(task["config"], task["path"], force=True)
-        row = row_from_run(task["path"], task["config"])
+        run_experiment(task["config"], task["path"], force=True, subscribers=[on_stop])
+        row = partial()
     except IlcrunError as exc:
-        row = _partial_row(task) | {"status": "failed", "error": str(exc)}
+        row = partial() | {"status": "failed", "error": str(exc)}
     except Exception as exc:  # a driver or law bug: recorded, the sweep goes on
-        row = _partial_row(task) | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        row = partial() | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     row["wall_s"] = round(time.perf_counter() - t0, 3)
     row["pid"] = os.getpid()
     mark(f"point {task['name']} end")
     return row
-
-
-def _partial_row(task) -> dict:
-    try:
-        return row_from_run(task["path"], task["config"])
-    except Exception:
-        return {}
 
 
 def converged_at(cfg: dict, rms_v, rms_pct, noise_floor_v) -> int | None:
@@ -102,26 +106,40 @@ def row_from_run(path, cfg: dict | None = None) -> dict:
     run = open_run(path)
     s = run.summary
     cfg = cfg or yaml.safe_load(run.config_text)
+    row = _row(run.status, run.attrs.get("stop_reason", ""), s, run.attrs, cfg)
+    t0, t1 = _utc(run.attrs.get("started_utc")), _utc(run.attrs.get("ended_utc"))
+    if t0 and t1:
+        row["wall_s"] = round((t1 - t0).total_seconds(), 3)
+    return row
+
+
+def row_from_result(result, cfg: dict) -> dict:
+    """The summary row of a run from its :class:`~ilcrun.runner.RunResult`."""
+    import numpy as np
+
+    keys = ("iteration", "rms_v", "rms_um", "rms_pct", "max_um", "max_pct")
+    s = {k: np.array([float(r[k]) for r in result.rows]) for k in keys}
+    return _row(result.status, result.stop_reason, s, result.meta, cfg)
+
+
+def _row(status: str, stop_reason: str, s: dict, attrs: dict, cfg: dict) -> dict:
     n = len(s.get("iteration", []))
-    nf_pct = run.attrs.get("noise_floor_pct")
+    nf_pct = attrs.get("noise_floor_pct")
     nf_pct = None if nf_pct is None or nf_pct != nf_pct else float(nf_pct)
-    row = {"status": run.status, "iterations": n, "noise_floor_pct": nf_pct,
-           "error": run.attrs.get("stop_reason", "") if run.status not in FINAL else ""}
+    row = {"status": status, "iterations": n, "noise_floor_pct": nf_pct,
+           "error": stop_reason if status not in FINAL else ""}
     if n:
         f = {k: float(s[k][-1]) for k in ("rms_um", "rms_pct", "max_um", "max_pct")}
         row.update({"final_" + k: v for k, v in f.items()})
         row["initial_rms_pct"] = float(s["rms_pct"][0])
         row["best_rms_pct"] = float(s["rms_pct"].min())
         row["final_over_floor"] = f["rms_pct"] / nf_pct if nf_pct else None
-        nf_v = run.attrs.get("noise_floor_v")
+        nf_v = attrs.get("noise_floor_v")
         nf_v = None if nf_v is None or nf_v != nf_v else float(nf_v)
         row["converged_at"] = converged_at(cfg, [float(x) for x in s["rms_v"]], [float(x) for x in s["rms_pct"]],
                                            nf_v)
         row["rms_pct_series"] = [float(x) for x in s["rms_pct"]]
         row["max_pct_series"] = [float(x) for x in s["max_pct"]]
-    t0, t1 = _utc(run.attrs.get("started_utc")), _utc(run.attrs.get("ended_utc"))
-    if t0 and t1:
-        row["wall_s"] = round((t1 - t0).total_seconds(), 3)
     return row
 
 
@@ -261,7 +279,7 @@ def _driver_of(point) -> str:
 
 
 def _simulated(driver: str) -> bool:
-    """Whether the driver of that name simulates its rig (``Driver.simulated``); unknown: no."""
+    """Whether the driver of that name simulates its rig (``simulated``); unknown: no."""
     from ilcrun.drivers import driver_class
 
     try:

@@ -347,7 +347,7 @@ def expand(sweep: Sweep) -> list:
 
     from ilcrun.config.experiment import resolve
     from ilcrun.drivers.profile import load_profile
-    from ilcrun.runner import _config_text
+    from ilcrun.runner import config_text
 
     groups = [list(zip(*[[(keys, v) for v in values] for keys, values in group])) for group in sweep.axes]
     points = []
@@ -386,7 +386,7 @@ def expand(sweep: Sweep) -> list:
         if name in names:
             name = f"{name}_{index}"
         names[name] = index
-        points.append(Point(index, params, name, cfg, config_hash(_config_text(cfg), rig_text), rig_text))
+        points.append(Point(index, params, name, cfg, config_hash(config_text(cfg), rig_text), rig_text))
     return points
 
 

@@ -1,6 +1,9 @@
-"""Drive-frequency schedules and the commutation angle they produce.
+"""The commutation angle: the angle a drive frequency produces, and its split into whole steps.
 
-Aarnoudse (2019): the drive frequency ``f_alpha`` [Hz] is integrated to the
+Shared by the rig, the tasks and the learning laws of a commutated actuator
+(Aarnoudse 2019).
+
+The drive frequency ``f_alpha`` [Hz] is integrated to the
 commutation angle (eq. 1.1),
 
     alpha(t) = 2 pi int_0^t f_alpha(tau) d tau,
@@ -20,6 +23,11 @@ A *profile* is one of
 
 The discrete integral is the left Riemann sum ``alpha[n+1] = alpha[n] + 2 pi
 f(t_n) h``, exact for profiles that are constant between samples.
+
+:func:`step_windows` splits an angle record into whole steps (Algorithms 5.1/5.2),
+:func:`same_angle_groups` / :func:`same_angle_samples` find the steps sampled at the
+same angles (a constant drive frequency repeats them every few steps), so that what
+depends on the angle alone is computed once per group.
 """
 
 from __future__ import annotations
@@ -163,3 +171,108 @@ def steps_for_duration(drive_hz_profile, duration_s: float, min_steps: int = 1) 
     t = np.linspace(0.0, duration_s, 4001)
     cycles = abs(np.trapezoid(f(t), t)) if hasattr(np, "trapezoid") else abs(np.trapz(f(t), t))
     return max(int(min_steps), int(np.floor(cycles + 1e-9)))
+
+
+# -- the split of an angle record into whole steps (Algorithms 5.1/5.2) ------------------------
+
+def step_windows(alpha):
+    """Split a monotone angle record into whole steps.
+
+    Returns a list of ``(index_slice, alpha_rel, start_rel)`` for every complete
+    step: ``alpha_rel = alpha - 2 pi k`` lies in ``[0, 2 pi)`` for increasing and in
+    ``(0, 2 pi]`` for decreasing angle; ``start_rel`` is where the step starts
+    (0 for increasing, ``2 pi`` for decreasing angle). A trailing step whose
+    samples do not reach its end (within one sample spacing) is left out.
+    """
+    a = np.asarray(alpha, dtype=float)
+    if a.size < 2:
+        return []
+    d = np.diff(a)
+    forward = bool(d[0] > 0)
+    # every difference of the first one's sign (a NaN fails both tests: min and max keep it)
+    if not (d.min() > 0 if forward else d.max() < 0):
+        raise ValueError("alpha must be strictly monotone within an iteration (Assumption 2.3)")
+    k = np.divide(a, TWO_PI, out=np.empty_like(a))     # the step of each sample, a whole number
+    if forward:
+        np.floor(k, out=k)
+    else:
+        np.ceil(k, out=k)
+        k -= 1.0
+    dmax = float(d.max() if forward else -d.min())      # the largest |d|
+    edges = np.flatnonzero(k[1:] != k[:-1]) + 1
+    starts = np.concatenate(([0], edges))
+    stops = np.concatenate((edges, [a.size]))
+    out = []
+    for s, e in zip(starts, stops):
+        rel = a[s:e] - TWO_PI * k[s]
+        start_rel = 0.0 if forward else TWO_PI
+        end_rel = TWO_PI - start_rel
+        if abs(rel[-1] - end_rel) > dmax * (1.0 + 1e-9) or abs(rel[0] - start_rel) > dmax * (1.0 + 1e-9):
+            continue  # incomplete step
+        out.append((slice(int(s), int(e)), rel, start_rel))
+    return out
+
+
+#: Steps whose sample angles (relative to the step) agree to this many radians share one
+#: basis matrix in the fit (:func:`same_angle_groups`). It is the rounding the angle record
+#: itself carries: the cumulative angle of a 1e5-sample record (eq. 1.2) puts the samples of
+#: steps that are equal in exact arithmetic up to 7e-10 rad apart.
+SAME_ANGLE_RAD = 1e-9
+
+
+def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
+    """Indices of the steps sampled at the same relative angles, group by group.
+
+    ``rels``: each step's ``alpha_rel`` (:func:`step_windows`).
+    Steps ``j, k`` fall in one group when they have as many samples and
+    ``max |alpha_rel,j - alpha_rel,k| <= tol``; the first step of a group represents it.
+    At a constant drive frequency ``f`` a step has ``fs / f`` samples, so the sample angles
+    repeat every few steps (every step when ``fs / f`` is whole, every 7 at 7 Hz and
+    10 kHz); with a changing frequency every step is a group of its own. Within a group
+    the sampled basis matrices ``psi_bar^T`` agree to the rounding of the angles, so the
+    fits ``theta_k = (psi psi^T)^-1 psi e_k`` of Theorem 3.5 are one linear map of the
+    errors (measured: the mean of the fits agrees with the step-by-step one to 2e-9).
+    """
+    groups: list[list[int]] = []
+    by_size: dict = {}
+    for k, a in enumerate(rels):
+        for g in by_size.get(a.size, ()):
+            r = rels[groups[g][0]]
+            if abs(r[0] - a[0]) <= tol and abs(r[-1] - a[-1]) <= tol and np.max(np.abs(r - a)) <= tol:
+                groups[g].append(k)
+                break
+        else:
+            by_size.setdefault(a.size, []).append(len(groups))
+            groups.append([k])
+    return groups
+
+
+def same_angle_samples(alpha, tol: float = SAME_ANGLE_RAD, windows=None, groups=None):
+    """The samples a ``2 pi``-periodic function of the angle needs, for a record whose steps repeat.
+
+    Returns ``(keep, take)``: ``g(alpha[keep])[take]`` equals ``g(alpha)`` for any function
+    ``g`` of period ``2 pi``, to the rounding of the angles (:data:`SAME_ANGLE_RAD`): the
+    samples of a step in a :func:`same_angle_groups` group take those of the group's first
+    step, every other sample stands for itself. None when no step repeats another.
+    ``windows``: the :func:`step_windows` of ``alpha`` when the caller has them (a task's
+    ``extras["windows"]``), and ``groups`` their :func:`same_angle_groups` at ``tol`` (its
+    ``extras["groups"]``); else they are found here.
+    """
+    a = np.asarray(alpha, dtype=float).reshape(-1)
+    wins = step_windows(a) if windows is None else windows
+    if groups is None:
+        groups = same_angle_groups([rel for _, rel, _ in wins], tol)
+    if len(groups) == len(wins):
+        return None
+    own = np.ones(a.size, dtype=bool)       # the samples that stand for themselves
+    for g in groups:
+        for k in g[1:]:
+            own[wins[k][0]] = False
+    keep = np.flatnonzero(own)
+    take = np.empty(a.size, dtype=np.intp)
+    take[keep] = np.arange(keep.size)       # a kept sample: its place in keep
+    for g in groups:                        # a repeating step: the places of its group's first step
+        first = wins[g[0]][0]
+        for k in g[1:]:
+            take[wins[k][0]] = take[first]
+    return keep, take

@@ -1,0 +1,187 @@
+"""Run an experiment into a run file: the runner's loop with the run-file writer subscribed.
+
+:mod:`ilcrun.runner` owns the loop and knows no file; :mod:`ilcrun.store` writes run
+files and knows no loop. This module joins them: :func:`run_experiment` creates the run
+file and subscribes its writer (:class:`RecordRun`) to the loop's events,
+:func:`resume_experiment` reads back what a stopped run left on disk and continues it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from ilcrun._h5read import open_read
+from ilcrun.drivers.profile import load_profile, profile_from_text
+from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+from ilcrun.runner import (Iteration, RunResult, Stopped, config_text, prepare, run_loop, run_meta,
+                           show_progress)
+from ilcrun.store import SYNC_MODES, DiskFull, RunWriter, complete_iterations, iteration_dir, read_state
+
+
+class RecordRun:
+    """The subscriber that writes the run file: each iteration and the index (:class:`RunWriter`).
+
+    It closes the writer on :class:`~ilcrun.runner.Stopped`, after the final index."""
+
+    def __init__(self, writer: RunWriter):
+        self.writer = writer
+        self.ended = False
+
+    def __call__(self, ev):
+        if isinstance(ev, Iteration):
+            self.writer.write_iteration(ev.i, ev.arrays, ev.metrics, ev.state, ev.trial.channels, outcome=ev.outcome)
+            self.ended = ev.status != "running"
+            self.writer.write_index(ev.status, stop_reason=ev.reason, ended=self.ended)
+        elif isinstance(ev, Stopped):
+            try:
+                if not self.ended:
+                    status, reason = ev.result.status, ev.result.stop_reason
+                    if isinstance(ev.error, DiskFull):
+                        reason = "disk full"
+                    try:
+                        self.writer.write_index(status, stop_reason=reason, ended=True)
+                    except (IlcrunError, OSError):
+                        if ev.error is None and status not in ("aborted", "failed"):
+                            raise      # else the last good index stays
+            finally:
+                self.writer.close()
+
+
+def sync_mode(sync: str, info) -> str:
+    """The sync mode of a run on a driver with ``info``: ``auto`` becomes "none" on simulated rigs,
+    "iteration" elsewhere."""
+    if sync == "auto":
+        return "none" if info.simulated else "iteration"
+    if sync not in SYNC_MODES:
+        raise IlcrunError(f"sync must be auto or one of {', '.join(SYNC_MODES)}, not '{sync}'")
+    return sync
+
+
+def _subscribers(writer, progress, extra) -> list:
+    subs = [RecordRun(writer)]
+    if progress is not None:
+        subs.append(show_progress(progress))
+    return subs + list(extra)
+
+
+def _recorded(cfg, profile, prep, writer, meta, progress, subscribers, **where) -> RunResult:
+    """The loop with the writer subscribed; a full disk ends as one :class:`EnvironmentProblem`."""
+    try:
+        return run_loop(cfg, profile, prep, writer.path, meta, _subscribers(writer, progress, subscribers), **where)
+    except DiskFull as exc:
+        raise EnvironmentProblem(
+            f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
+            f"(free some space, then: ilcrun experiment --resume {writer.path})") from None
+
+
+def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: str = "auto",
+                   subscribers=()) -> RunResult:
+    """Run a resolved experiment config and record every iteration in the run file ``out``.
+
+    Parameters
+    ----------
+    cfg : dict
+        A resolved config (:func:`ilcrun.config.load_config`).
+    out : path
+        The run file to write (``NAME.h5`` plus ``NAME.h5.d/``).
+    force : bool
+        Overwrite an existing run at ``out``.
+    progress : callable, optional
+        Called as ``progress(i, n_total, metrics)`` after every iteration.
+    sync : {"auto", "iteration", "end", "none"}
+        When the committed files are flushed to disk (:data:`ilcrun.store.SYNC_MODES`).
+        Every commit is atomic in any mode, so a killed process loses at most the iteration
+        in flight (with "end" and "none" also the one before it, whose file is written by a
+        thread while the next iteration runs); the mode decides what a power loss can take.
+        "auto": "iteration" on hardware (nothing committed is lost), "none" on simulated rigs
+        (their runs repeat exactly from the config; flushing is left to the OS).
+    subscribers : iterable of callables
+        Each is called with every event of the loop (:class:`~ilcrun.runner.Started`,
+        :class:`~ilcrun.runner.Iteration`, :class:`~ilcrun.runner.Stopped`), after the run-file
+        writer and the progress display.
+
+    Everything the run needs is checked before the run file is created
+    (:func:`ilcrun.runner.prepare`): a config the driver cannot run leaves no file behind.
+    """
+    profile, rig_text = load_profile(cfg["_rig_path"])
+    prep = prepare(cfg, profile)
+    meta = run_meta(cfg, prep)
+    writer = RunWriter.create(out, meta, config_text(cfg), rig_text, force=force, sync=sync_mode(sync, prep.info))
+    return _recorded(cfg, profile, prep, writer, meta, progress, subscribers, start=0, state=None, rows=[])
+
+
+def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()) -> RunResult:
+    """Continue a run from its last complete iteration, from what is on disk only.
+
+    The config and the rig profile come from the index, the learning law's state
+    and the run's outcome from the last complete iteration file (found from the
+    files, so an iteration committed just before a kill is kept even when the
+    index does not list it yet); the noise of iteration i comes from (seed, i).
+    The run then continues exactly as an uninterrupted run would have.
+    """
+    from ilcrun.config import resolve
+    from ilcrun.reader import open_run
+
+    path = Path(path)
+    run = open_run(path)
+    if run.status not in ("interrupted", "aborted", "failed"):
+        raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
+    try:
+        raw = yaml.safe_load(run.config_text)
+    except yaml.YAMLError:
+        raise RunFileError(f"{path}: the config stored in the run cannot be parsed") from None
+    cfg = resolve(raw, {}, f"{path}:config", rig_text=run.rig_text)
+    profile = profile_from_text(run.rig_text, f"{path}:rig")
+    prep = prepare(cfg, profile)
+    done = complete_iterations(path)
+    rows, state, outcome = [], None, ("running", "")
+    try:
+        for i in done:
+            with open_read(iteration_dir(path) / f"{i:05d}.h5") as f:
+                rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
+                if i == done[-1]:
+                    state = read_state(f["state"])
+                    outcome = (_text(f.attrs.get("outcome", "running")), _text(f.attrs.get("outcome_reason", "")))
+        if done and outcome[0] == "failed" and "u_ff" not in state:
+            # the law's update failed after this trial (the trial is on record): resume runs the
+            # iteration again from the state before it (its trial repeats: the noise comes from (seed, i))
+            done, rows, outcome = done[:-1], rows[:-1], ("running", "")
+            state = None
+            if done:
+                i = done[-1]
+                with open_read(iteration_dir(path) / f"{done[-1]:05d}.h5") as f:
+                    state = read_state(f["state"])
+    except (OSError, KeyError, ValueError) as exc:
+        raise RunFileError(f"{path}: iteration {i} cannot be read for resume ({exc})") from None
+    meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
+            and k not in ("format", "format_version", "status", "iterations_completed")}
+    meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
+    writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
+    writer.sync = sync_mode(sync, prep.info)
+    if outcome[0] != "running":
+        # the run had reached its end (killed before the final index was written)
+        try:
+            writer.write_index(outcome[0], stop_reason=outcome[1], ended=True)
+        finally:
+            writer.close()
+        g = abs(prep.info.sensor_gain_per_um)
+        return RunResult(path, outcome[0], outcome[1], len(rows), rms_pct=[r["rms_pct"] for r in rows],
+                         rms_um=[r["rms_v"] / g for r in rows], rows=rows, meta=meta)
+    if not done:
+        state = None          # killed during iteration 0: start again
+    elif "u_ff" not in state:
+        writer.close()
+        raise RunFileError(f"{path}: iteration {done[-1]} holds no learning-law state to resume from")
+    try:
+        writer.write_index("running")     # list an iteration committed just before the kill at once
+    except BaseException:
+        writer.close()
+        raise
+    return _recorded(cfg, profile, prep, writer, meta, progress, subscribers,
+                     start=len(done), state=state, rows=list(writer.rows))
+
+
+def _text(v) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
