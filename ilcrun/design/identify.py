@@ -284,8 +284,8 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     from ilcrun.config import resolve
     from ilcrun.design.model import PlantModel, nominal_model, profile_feedback
     from ilcrun.drivers.profile import load_profile
-    from ilcrun.reader import open_run
     from ilcrun.experiment import run_experiment
+    from ilcrun.reader import open_run
 
     nb, na = parse_order(order)
     if excitation not in ("chirp", "multisine"):
