@@ -1,8 +1,7 @@
 """Read-only arrays: values computed once and shared (by the iterations of a run, by caches).
 
-A run stores an array that it records again unchanged only once (see
-:meth:`ilcrun.store.RunWriter.write_iteration`), and it can only know "unchanged" for
-arrays nothing can write to: :func:`freeze` makes them so, :func:`frozen` tells.
+A cache can keep an array as its key without a copy only when nothing can write to it:
+:func:`freeze` makes arrays so, :func:`frozen` tells.
 """
 
 import numpy as np

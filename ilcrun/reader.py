@@ -1,8 +1,8 @@
-"""Reading run files: :func:`open_run`.
+"""Reading run files: :func:`open_run`. The layout is :mod:`ilcrun.runfile`'s.
 
 Works on finished runs and on runs still being written (it sees the iterations
-completed so far). Corrupt, truncated or foreign files and unknown format
-versions raise :class:`ilcrun.errors.RunFileError` (exit code 2 on the CLI).
+completed so far). Corrupt, truncated or foreign files and other format versions
+raise :class:`ilcrun.errors.RunFileError` (exit code 2 on the CLI).
 """
 
 from __future__ import annotations
@@ -14,9 +14,75 @@ from pathlib import Path
 
 import numpy as np
 
-from ilcrun._h5read import open_read
+from ilcrun import runfile as rf
 from ilcrun.errors import RunFileError
-from ilcrun.store import FORMAT, FORMAT_VERSION, SUMMARY_KEYS, iteration_dir, writer_alive
+from ilcrun.runfile import iteration_dir, iteration_path, writer_alive
+
+# -- opening files and reading values ------------------------------------------------------------
+_MISMATCH = "file locking flag values don't match"
+
+
+def open_read(path):
+    """``h5py.File(path, "r")`` without HDF5's file locking, else with that of a handle this process has open.
+
+    Runs are read without locking, so that they can be read on file systems without locks and
+    while their experiment still writes (every file is complete when it appears: it is renamed
+    into place). HDF5 opens a file only once per process, though, and refuses a second handle
+    whose locking differs: a user who has the run open through plain ``h5py.File(path)``
+    (locking on) would otherwise get "file locking flag values don't match".
+    """
+    import h5py
+
+    try:
+        return h5py.File(path, "r", locking=False)
+    except OSError as exc:
+        if _MISMATCH not in str(exc):
+            raise
+    try:
+        return h5py.File(path, "r")             # HDF5's default (HDF5_USE_FILE_LOCKING, else on)
+    except OSError as exc:
+        if _MISMATCH not in str(exc):
+            raise
+    return h5py.File(path, "r", locking=True)
+
+
+def py_value(v):
+    """An attribute's value as Python: text as ``str``, numpy scalars as ``int``/``float``."""
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_attrs(obj) -> dict:
+    """The attributes of an h5py object, as Python values (:func:`py_value`)."""
+    return {k: py_value(v) for k, v in obj.attrs.items()}
+
+
+def read_state(group) -> dict:
+    """The learning law's state stored in ``group`` (an iteration file's ``state/``)."""
+    return {k: (group[k][()] if group[k].shape == () else group[k][:]) for k in group}
+
+
+def complete_iterations(path) -> list[int]:
+    """Indices 0..k of the contiguous, readable iteration files of the run ``path``, found from
+    the files alone (the index of a live or killed run may lag them): what ``--resume`` continues."""
+    out = []
+    i = 0
+    while True:
+        p = iteration_path(path, i)
+        if not p.exists():
+            break
+        try:
+            with open_read(p) as f:
+                if "e" not in f or rf.STATE not in f:
+                    break
+        except OSError:
+            break
+        out.append(i)
+        i += 1
+    return out
 
 
 @dataclass
@@ -93,44 +159,51 @@ class Run:
     def name(self) -> str:
         return str(self.attrs.get("name", self.path.stem))
 
-    def _read_iteration(self, i: int) -> Iteration:
-
-        from ilcrun.store import read_state
-
-        p = iteration_dir(self.path) / f"{i:05d}.h5"
+    def _iteration_file(self, i: int) -> Path:
+        if not 0 <= i < len(self.summary["iteration"]):
+            raise IndexError(f"iteration {i} is not in this run (it holds 0..{len(self.summary['iteration']) - 1})")
+        p = iteration_path(self.path, i)
         if not p.is_file():
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} is missing")
+        return p
+
+    def _read(self, i: int, read):
+        """``read(h5file)`` on iteration i's file, its damage and a file of another iteration
+        or format reported as :class:`RunFileError`."""
+        p = self._iteration_file(i)
         try:
             with open_read(p) as f:
-                arr = {k: f[k][:] for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")}
-                metrics = {k: _py(v) for k, v in f.attrs.items()}
-                state = read_state(f["state"]) if "state" in f else {}
-                channels = {k: f["channels"][k][:] for k in f["channels"]} if "channels" in f else {}
+                attrs = read_attrs(f)
+                why = rf.format_problem(attrs)
+                if why is None and attrs.get(rf.ITERATION_ATTR) != i:
+                    why = f"it holds iteration {attrs.get(rf.ITERATION_ATTR)!r}"
+                out = None if why else read(f)
         except Exception as exc:  # truncated or damaged: h5py raises OSError, KeyError, ValueError, ...
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {msg}") from None
-        if metrics.get("iteration") != i:
-            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} holds iteration "
-                               f"{metrics.get('iteration')!r}")
-        empty = np.zeros(0)
-        return Iteration(i, *(arr.get(k, empty) for k in ("t", "r", "r_um", "u", "u_ff", "y", "e")),
-                         metrics=metrics, state=state, channels=channels)
+        if why:
+            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {why}")
+        metrics = {k: v for k, v in attrs.items() if k not in rf.FORMAT_ATTRS}
+        return metrics, out
+
+    def _read_iteration(self, i: int) -> Iteration:
+        def read(f):
+            arr = {k: f[k][:] for k in rf.SIGNALS}
+            state = read_state(f[rf.STATE]) if rf.STATE in f else {}
+            channels = {k: f[rf.CHANNELS][k][:] for k in f[rf.CHANNELS]} if rf.CHANNELS in f else {}
+            return arr, state, channels
+
+        metrics, (arr, state, channels) = self._read(i, read)
+        return Iteration(i, *(arr[k] for k in rf.SIGNALS), metrics=metrics, state=state, channels=channels)
 
     def state(self, i: int) -> dict:
-        """Iteration ``i``'s law state (``iterations/NNNNN.h5:/state``) without reading its signals."""
-        from ilcrun.store import read_state
+        """Iteration ``i``'s law state (``NAME.h5.d/NNNNN.h5:/state``) without reading its signals."""
+        return self._read(i, lambda f: read_state(f[rf.STATE]) if rf.STATE in f else {})[1]
 
-        if not 0 <= i < len(self.summary["iteration"]):
-            raise IndexError(i)
-        p = iteration_dir(self.path) / f"{i:05d}.h5"
-        if not p.is_file():
-            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name} is missing")
-        try:
-            with open_read(p) as f:
-                return read_state(f["state"]) if "state" in f else {}
-        except Exception as exc:  # truncated or damaged
-            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {msg}") from None
+    def metrics(self, i: int) -> dict:
+        """Iteration ``i``'s attributes (its metrics, ``outcome`` and ``outcome_reason``) without
+        reading its arrays: ``run.iterations[i].metrics``."""
+        return self._read(i, lambda f: None)[0]
 
     def damaged(self, read: bool = True) -> list[tuple[int, str]]:
         """(index, reason) of every listed iteration whose file is missing or cannot be read.
@@ -144,7 +217,7 @@ class Run:
         out = []
         for i in range(len(self.iterations)):
             if not read:
-                why = _file_problem(iteration_dir(self.path) / f"{i:05d}.h5")
+                why = _file_problem(iteration_path(self.path, i))
                 if why:
                     out.append((i, f"iteration {i} of {self.path} is damaged: {why}"))
                 continue
@@ -202,14 +275,6 @@ def _file_problem(p: Path) -> str | None:
     return None
 
 
-def _py(v):
-    if isinstance(v, bytes):
-        return v.decode()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
 def open_run(path) -> Run:
     """Open a run file (the index ``NAME.h5``) for reading.
 
@@ -228,17 +293,13 @@ def open_run(path) -> Run:
         raise RunFileError(f"{path} is a folder, not a run file")
     try:
         with open_read(path) as f:
-            attrs = {k: _py(v) for k, v in f.attrs.items()}
-            if attrs.get("format") != FORMAT:
-                raise RunFileError(f"{path} is an HDF5 file but not an ilcrun run (no format='{FORMAT}' attribute)")
-            ver = attrs.get("format_version")
-            if ver != FORMAT_VERSION:
-                raise RunFileError(f"{path} has run-file format_version {ver!r}; this ilcrun reads version "
-                                   f"{FORMAT_VERSION} (upgrade ilcrun or convert the file)")
-            config_text = _py(f["config"][()])
-            rig_text = _py(f["rig"][()])
-            summary = {k: np.asarray(f["summary"][k][:]) for k in SUMMARY_KEYS}
-            summary.update({k: np.asarray(f["summary"][k][:]) for k in f["summary"] if k not in summary})
+            attrs = read_attrs(f)
+            rf.check_format(attrs, path)
+            config_text = py_value(f[rf.CONFIG][()])
+            rig_text = py_value(f[rf.RIG][()])
+            g = f[rf.SUMMARY]
+            summary = {k: np.asarray(g[k][:]) for k in rf.SUMMARY_KEYS}
+            summary.update({k: np.asarray(g[k][:]) for k in g if k not in summary})
     except RunFileError:
         raise
     except Exception as exc:  # h5py raises many kinds on damaged files; all mean the same here
@@ -259,11 +320,10 @@ def _add_unlisted_iterations(path: Path, summary: dict) -> dict:
 
     n = len(summary["iteration"])
     rows = []
-    d = iteration_dir(path)
-    while (d / f"{n + len(rows):05d}.h5").exists():
+    while iteration_path(path, n + len(rows)).exists():
         try:
-            with open_read(d / f"{n + len(rows):05d}.h5") as f:
-                rows.append({k: _py(v) for k, v in f.attrs.items()})
+            with open_read(iteration_path(path, n + len(rows))) as f:
+                rows.append(read_attrs(f))
         except Exception:      # damaged: reading that iteration will say so; stop here
             break
     if not rows:

@@ -19,14 +19,14 @@ import yaml
 
 from ilcrun import trajectories
 from ilcrun._arrays import freeze, shared
-from ilcrun._h5read import open_read
 from ilcrun.config.experiment import config_location
 from ilcrun.config.schema import _path_str
 from ilcrun.controllers import Record, Task, make_law
 from ilcrun.drivers import open_driver
 from ilcrun.drivers.profile import load_profile, profile_from_text
 from ilcrun.errors import ConfigError, EnvironmentProblem, IlcrunError, RunFileError
-from ilcrun.store import DiskFull, RunWriter, complete_iterations, iteration_dir, read_state
+from ilcrun.runfile import FORMAT_ATTRS
+from ilcrun.store import DiskFull, RunWriter
 
 
 def rng_for(seed: int, iteration: int) -> np.random.Generator:
@@ -259,8 +259,7 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: 
     sync : {"auto", "iteration", "end", "none"}
         When the committed files are flushed to disk (:data:`ilcrun.store.SYNC_MODES`).
         Every commit is atomic in any mode, so a killed process loses at most the iteration
-        in flight (with "end" and "none" also the one before it, whose file is written by a
-        thread while the next iteration runs); the mode decides what a power loss can take. "auto": "iteration" on
+        in flight; the mode decides what a power loss can take. "auto": "iteration" on
         hardware (nothing committed is lost), "none" on simulated rigs (their runs repeat
         exactly from the config; flushing is left to the OS).
     """
@@ -319,7 +318,7 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
     """
 
     from ilcrun.config import resolve
-    from ilcrun.reader import open_run
+    from ilcrun.reader import complete_iterations, open_run
 
     path = Path(path)
     run = open_run(path)
@@ -333,28 +332,21 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
     profile = profile_from_text(run.rig_text, f"{path}:rig")
     rig = open_driver(profile)
     law, schedule = _prepare(cfg, rig)
-    done = complete_iterations(path)
-    rows, state, outcome = [], None, ("running", "")
-    try:
-        for i in done:
-            with open_read(iteration_dir(path) / f"{i:05d}.h5") as f:
-                rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
-                if i == done[-1]:
-                    state = read_state(f["state"])
-                    outcome = (_text(f.attrs.get("outcome", "running")), _text(f.attrs.get("outcome_reason", "")))
-        if done and outcome[0] == "failed" and "u_ff" not in state:
-            # the law's update failed after this trial (the trial is on record): resume runs the
-            # iteration again from the state before it (its trial repeats: the noise comes from (seed, i))
-            done, rows, outcome = done[:-1], rows[:-1], ("running", "")
-            state = None
-            if done:
-                i = done[-1]
-                with open_read(iteration_dir(path) / f"{done[-1]:05d}.h5") as f:
-                    state = read_state(f["state"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise RunFileError(f"{path}: iteration {i} cannot be read for resume ({exc})") from None
+    # the iteration files committed so far (the index may lag them by one), within what open_run lists
+    done = complete_iterations(path)[:len(run.iterations)]
+    rows = [run.metrics(i) for i in done]
+    state, outcome = None, ("running", "")
+    if done:
+        state = run.state(done[-1])
+        outcome = (str(rows[-1].get("outcome", "running")), str(rows[-1].get("outcome_reason", "")))
+    if done and outcome[0] == "failed" and "u_ff" not in state:
+        # the law's update failed after this trial (the trial is on record): resume runs the
+        # iteration again from the state before it (its trial repeats: the noise comes from (seed, i))
+        done, rows, outcome = done[:-1], rows[:-1], ("running", "")
+        state = run.state(done[-1]) if done else None
+    rows = [{k: v for k, v in r.items() if k not in ("outcome", "outcome_reason")} for r in rows]
     meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
-            and k not in ("format", "format_version", "status", "iterations_completed")}
+            and k not in (*FORMAT_ATTRS, "status", "iterations_completed")}
     meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
     writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
     writer.sync = sync_mode(sync, rig)
@@ -378,10 +370,6 @@ def resume_experiment(path, *, progress=None, sync: str = "auto") -> RunResult:
         writer.close()
         raise
     return _loop(cfg, rig, writer, law, schedule, start=len(done), state=state, progress=progress)
-
-
-def _text(v) -> str:
-    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 def _meta(cfg: dict, rig, schedule) -> dict:

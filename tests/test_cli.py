@@ -27,7 +27,7 @@ def test_inspect_state_shows_what_the_law_chose(tmp_path, cli):
     out = tmp_path / "c4.h5"
     code, _, err = cli("experiment", CONFIGS / "feng2017-c4.yaml", "--out", out, "--set", "iterations=3", "-q")
     assert code == 0, err
-    from ilcrun.store import iteration_dir
+    from ilcrun.runfile import iteration_dir
 
     with h5py.File(iteration_dir(out) / "00002.h5") as f:
         lead = int(f["state/fir_lead"][()].ravel()[0])

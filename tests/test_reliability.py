@@ -19,7 +19,9 @@ import pytest
 
 from ilcrun import load_config, open_run, resume_experiment, run_experiment
 from ilcrun.errors import RunFileError
-from ilcrun.store import RunWriter, complete_iterations, iteration_dir
+from ilcrun.reader import complete_iterations
+from ilcrun.runfile import iteration_dir
+from ilcrun.store import RunWriter
 
 from conftest import CONFIGS, ROOT
 
@@ -178,17 +180,11 @@ def test_killed_between_iteration_file_and_index(tmp_path, reference, monkeypatc
         assert_same_run(out, reference)
 
 
-def test_background_commits_index_only_committed_files(tmp_path, reference, monkeypatch):
-    """Without per-iteration flushes iteration files are committed by a thread while the next
-    iteration runs (slowed down here); every index written lists committed files only."""
-    from ilcrun import _h5image
-
-    real_write, real_index = _h5image.ImageWriter.write, RunWriter.write_index
+def test_every_index_lists_committed_files_only(tmp_path, reference, monkeypatch):
+    """With the index rewritten after every iteration, each index written lists only iteration
+    files already in place."""
+    real_index = RunWriter.write_index
     seen = []
-
-    def slow_write(self, path, plan):
-        time.sleep(0.02)
-        return real_write(self, path, plan)
 
     def write_index(self, status, *a, **kw):
         real_index(self, status, *a, **kw)
@@ -198,9 +194,8 @@ def test_background_commits_index_only_committed_files(tmp_path, reference, monk
         assert set(listed) <= set(complete_iterations(self.path)), (listed, status)
 
     monkeypatch.setattr("ilcrun.store.INDEX_INTERVAL_S", 0.0)
-    monkeypatch.setattr(_h5image.ImageWriter, "write", slow_write)
     monkeypatch.setattr(RunWriter, "write_index", write_index)
-    out = tmp_path / "bg.h5"
+    out = tmp_path / "every.h5"
     res = run_experiment(load_config(CONFIG, ["iterations=30"]), out, sync="none")
     monkeypatch.undo()
     assert res.iterations == 31 and seen[-1] == list(range(31)) and len(seen) >= 30
@@ -284,9 +279,7 @@ def test_second_ctrl_c_stops_at_once(tmp_path, cli):
     out = tmp_path / "c2.h5"
     # a trial of 100000 samples in the plain-Python kernel (about 1 s): both Ctrl-C land in it
     # (a compiled kernel would defer the signal handler to the end of the trial). Each file is
-    # committed before the next trial ('--sync iteration'), so iteration 0's file on disk means
-    # iteration 1 has just begun; committed in the background, the file could appear late in
-    # iteration 1 (that trial, pure Python, holds the GIL).
+    # committed before the next trial, so iteration 0's file on disk means iteration 1 has just begun.
     proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"ILCRUN_JIT": "never"},
                   options=("--sync", "iteration"))
     assert _wait_files(proc, out, 1)
@@ -501,26 +494,26 @@ def test_disk_full_while_running(tmp_path, cli, monkeypatch, reference):
 
 def test_disk_full_while_running_unsynced(tmp_path, cli, monkeypatch, reference):
     """Without per-iteration flushes (the default on a simulated rig) a full disk shows in the
-    write itself: the first iterations are written by h5py, later ones from the layout's image
-    (one writev each); the fourth of those fails."""
+    write itself: HDF5 fails to write the fifth iteration file (h5py raises OSError without errno)."""
     out = tmp_path / "full.h5"
-    real, count = os.writev, {"n": 0}
+    real, count = h5py.Group.create_dataset, {"n": 0}
 
-    def writev(fd, vecs):
-        count["n"] += 1
-        if count["n"] > 3:
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return real(fd, vecs)
+    def create_dataset(self, name, *a, **kw):
+        if name == "e":
+            count["n"] += 1
+            if count["n"] > 4:
+                raise OSError("Can't write data (file write failed: errno = 28, "
+                              "error message = 'No space left on device')")
+        return real(self, name, *a, **kw)
 
-    monkeypatch.setattr(os, "writev", writev)
+    monkeypatch.setattr(h5py.Group, "create_dataset", create_dataset)
     code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q")
     monkeypatch.undo()
     assert code == 3, err
     assert "disk full" in err and "--resume" in err and len(err.strip().splitlines()) == 1
     run = open_run(out)
-    n = len(run.iterations)
-    assert 4 <= n <= 5 and run.status == "failed"
-    for i in range(n):
+    assert len(run.iterations) == 4 and run.status == "failed"
+    for i in range(4):
         assert _iteration_bytes(out, i) == _iteration_bytes(reference, i)
     assert not [n for n in os.listdir(iteration_dir(out)) if n.endswith(".tmp")]
     code, stdout, err = cli("experiment", "--resume", out, "-q")

@@ -1,4 +1,5 @@
 import os
+import shutil
 
 import h5py
 import numpy as np
@@ -18,7 +19,7 @@ def small_run(tmp_path_factory):
 
 def test_plain_h5py_layout(small_run):
     with h5py.File(small_run) as f:
-        assert f.attrs["format"] == "ilcrun-run" and f.attrs["format_version"] == 1
+        assert f.attrs["format"] == "ilcrun-run" and f.attrs["format_version"] == 2
         assert f.attrs["status"] in ("completed", "converged")
         assert "lee2008-12bit" in f["rig"][()].decode()
         assert "scilc" in f["config"][()].decode()
@@ -30,6 +31,10 @@ def test_plain_h5py_layout(small_run):
         assert f["summary/rms_um"].shape == (4,)
         for k in ("started_utc", "ended_utc", "versions.numpy", "versions.h5py", "seed"):
             assert k in f.attrs
+    with h5py.File(f"{small_run}.d/00002.h5") as f:
+        assert f.attrs["format"] == "ilcrun-run" and f.attrs["format_version"] == 2
+        assert f.attrs["iteration"] == 2 and f.attrs["outcome"] == "running"
+        assert "u_ff" in f["state"]
 
 
 def test_open_run_api(small_run):
@@ -94,99 +99,79 @@ def test_unwritable_output(tmp_path, cli):
     assert code == 3 and "cannot create the run" in err and len(err.strip().splitlines()) == 1
 
 
-def test_fast_attributes_match_h5py(tmp_path):
-    import h5py
+# -- every iteration file stands alone ----------------------------------------------------------------
 
-    from ilcrun.store import _set_attr
-
-    values = {"f": 0.25, "nan": float("nan"), "i": 3, "np_f": np.float64(1.5), "f32": np.float32(2.5),
-              "np_i": np.int64(-4), "u8": np.uint8(7), "b": True, "s": "running", "empty": "", "uni": "µm",
-              "arr": np.arange(3.0)}
-    with h5py.File(tmp_path / "a.h5", "w", track_order=True) as a, \
-            h5py.File(tmp_path / "b.h5", "w", track_order=True) as b:
-        for k, v in values.items():
-            a.attrs[k] = v
-            _set_attr(b, k, v)
-        _set_attr(b, "i", 9)            # an existing name is replaced, as attrs[k] = v does
-        a.attrs["i"] = 9
-    with h5py.File(tmp_path / "a.h5", "r") as a, h5py.File(tmp_path / "b.h5", "r") as b:
-        assert list(a.attrs) == list(b.attrs)
-        for k in a.attrs:
-            ia, ib = a.attrs.get_id(k), b.attrs.get_id(k)
-            assert ia.get_type().equal(ib.get_type()), k
-            assert ia.shape == ib.shape, k
-            va, vb = a.attrs[k], b.attrs[k]
-            assert type(va) is type(vb), k
-            np.testing.assert_array_equal(va, vb)
+def _datasets(path) -> dict:
+    """Every dataset of an HDF5 file, read with plain h5py (no ilcrun), by path."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                out[name] = obj[()]
+        f.visititems(visit)
+        links = []
+        f.visit_links(lambda name: links.append(name)
+                      if not isinstance(f.get(name, getlink=True), h5py.HardLink) else None)
+    assert not links, f"{path} has soft or external links: {links}"
+    return out
 
 
-# -- arrays stored once per run -------------------------------------------------------------------
-
-def _link(path, name):
-    with h5py.File(path) as f:
-        link = f.get(name, getlink=True)
-    return (link.filename, link.path) if isinstance(link, h5py.ExternalLink) else None
-
-
-def test_read_only_arrays_that_repeat_are_stored_once_per_run(tmp_path):
-    """t, r and r_um (read-only, shared by the iterations of one reference) are stored by the
-    first iteration of each reference and linked from the others; u, y and e always have their
-    own. Read through the index, through plain h5py and through open_run, nothing differs."""
+@pytest.fixture(scope="module")
+def long_run(tmp_path_factory):
+    """A run with a reference change: iterations 0-1 share one reference, 2-4 another."""
     cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",
                       ["trajectory.cycles=100", "iterations=4", "schedule=[{iteration: 2, scale: 0.5}]"])
-    res = run_experiment(cfg, tmp_path / "r.h5")
-    d = tmp_path / "r.h5.d"
-    assert [_link(d / "00001.h5", k) for k in ("t", "r", "r_um")] == [("00000.h5", "/t"), ("00000.h5", "/r"),
-                                                                       ("00000.h5", "/r_um")]
-    assert _link(d / "00002.h5", "r") is None and _link(d / "00002.h5", "r_um") is None   # a new reference
-    assert _link(d / "00002.h5", "t") == ("00000.h5", "/t")              # of the same length: the same t
-    assert _link(d / "00003.h5", "r") == ("00002.h5", "/r") and _link(d / "00004.h5", "t") == ("00000.h5", "/t")
-    for i in range(5):
-        assert all(_link(d / f"{i:05d}.h5", k) is None for k in ("u", "u_ff", "y", "e"))
-    run = open_run(res.path)
-    its = list(run.iterations)
-    assert its[0].t.size == 10_000 and all(np.array_equal(it.t, its[0].t) for it in its)
-    assert np.array_equal(its[1].r, its[0].r) and np.array_equal(its[4].r, its[2].r)
-    assert np.allclose(its[2].r_um, 0.5 * its[0].r_um)
-    for i, it in enumerate(its):
-        assert np.array_equal(it.e, it.r - it.y)
-    with h5py.File(res.path) as f:
-        for i in range(5):
-            g = f[f"iterations/{i:05d}"]
-            assert g["t"].attrs["units"] == "s" and g["r_um"].attrs["units"] == "um"
-            assert np.array_equal(g["r"][:], its[i].r)
-    with h5py.File(d / "00004.h5") as f:                      # an iteration file opened on its own
-        assert np.array_equal(f["r"][:], its[2].r)
-    sizes = [(d / f"{i:05d}.h5").stat().st_size for i in range(5)]
-    assert sizes[1] < sizes[2] - 2 * 70_000 and sizes[3] < sizes[2] - 2 * 70_000   # r, r_um: 80 kB each
+    return run_experiment(cfg, tmp_path_factory.mktemp("long") / "r.h5").path
 
 
-def test_only_read_only_arrays_are_linked(tmp_path):
-    """The same array object passed again is linked only when nothing can have changed it since:
-    it and the arrays it views are read-only. A writable one, or a read-only view of a writable
-    array, is stored again (a driver may fill the same buffer every trial)."""
-    from ilcrun.store import RunWriter
+def test_an_iteration_file_copied_alone_gives_all_its_arrays(tmp_path, long_run):
+    """Copied alone into another folder, every iteration file opens with plain h5py and holds
+    all its arrays (none linked to another file), equal to what open_run reads in the run."""
+    run = open_run(long_run)
+    for i in (0, 1, 3, 4):
+        alone = tmp_path / f"copy{i}" / "it.h5"
+        alone.parent.mkdir()
+        shutil.copy(f"{long_run}.d/{i:05d}.h5", alone)
+        data = _datasets(alone)
+        it = run.iterations[i]
+        for k in ("t", "r", "r_um", "u", "u_ff", "y", "e"):
+            assert np.array_equal(data[k], getattr(it, k)), (i, k)
+            assert data[k].size == 10_000
+        assert {k[len("state/"):] for k in data if k.startswith("state/")} == set(it.state)
+        for k, v in it.state.items():
+            assert np.array_equal(data[f"state/{k}"], v), (i, k)
+        with h5py.File(alone) as f:
+            assert f.attrs["iteration"] == i and f["t"].attrs["units"] == "s" and f["r_um"].attrs["units"] == "um"
+    assert np.allclose(run.iterations[2].r_um, 0.5 * run.iterations[0].r_um)
 
-    w = RunWriter.create(tmp_path / "x.h5", {"name": "x"}, "a: 1\n", "b: 2\n", sync="none")
-    frozen = np.arange(20_000.0)
-    frozen.flags.writeable = False
-    buffer = np.arange(20_000.0)
-    base = np.arange(40_000.0)
-    view = base[:20_000]
-    view.flags.writeable = False
-    small = np.arange(100.0)
-    small.flags.writeable = False
-    for i in range(3):
-        buffer[:] = i                                          # refilled in place, as a DAQ buffer
-        w.write_iteration(i, {"t": frozen, "y": buffer, "e": view, "r": small}, {"rms_v": 1.0}, {"u_ff": frozen})
-    w.write_index("completed", ended=True)
-    w.close()
-    d = tmp_path / "x.h5.d"
-    assert _link(d / "00002.h5", "t") == ("00000.h5", "/t")
-    assert _link(d / "00002.h5", "state/u_ff") == ("00000.h5", "/state/u_ff")
-    assert all(_link(d / "00002.h5", k) is None for k in ("y", "e", "r"))
-    with h5py.File(tmp_path / "x.h5") as f:
-        assert [f[f"iterations/{i:05d}/y"][0] for i in range(3)] == [0.0, 1.0, 2.0]
+
+def test_part_of_a_run_folder_copied_keeps_working(tmp_path, long_run):
+    """The index and the first iterations copied to another folder without the later iteration
+    files: the copied iterations read in full, through open_run and through the index's links
+    in plain h5py; the missing ones are reported."""
+    dst = tmp_path / long_run.name
+    shutil.copy(long_run, dst)
+    (tmp_path / f"{long_run.name}.d").mkdir()
+    for i in (0, 1, 2):
+        shutil.copy(f"{long_run}.d/{i:05d}.h5", tmp_path / f"{long_run.name}.d")
+    full, part = open_run(long_run), open_run(dst)
+    for i in (0, 1, 2):
+        a, b = full.iterations[i], part.iterations[i]
+        for k in ("t", "r", "r_um", "u", "u_ff", "y", "e"):
+            assert np.array_equal(getattr(a, k), getattr(b, k)), (i, k)
+    with h5py.File(dst) as f:
+        assert np.array_equal(f["iterations/00002/e"][:], full.iterations[2].e)
+    assert [i for i, _ in part.damaged(read=False)] == [3, 4]
+    with pytest.raises(RunFileError, match="00003.h5 is missing"):
+        part.iterations[3]
+
+
+def test_iteration_files_are_plain_contiguous_datasets(long_run):
+    """Written by h5py's ordinary API: contiguous, uncompressed float64 arrays (see the run-file
+    reference for the measured size and time of compression)."""
+    with h5py.File(f"{long_run}.d/00003.h5") as f:
+        for k in ("t", "r", "r_um", "u", "u_ff", "y", "e"):
+            assert f[k].dtype == np.float64 and f[k].chunks is None and f[k].compression is None, k
 
 
 def test_a_resumed_long_record_run_equals_the_uninterrupted_one(tmp_path):
@@ -212,7 +197,7 @@ def test_a_run_open_in_plain_h5py_reads_through_ilcrun(lee_runs):
     import h5py
 
     from ilcrun import open_run
-    from ilcrun.store import complete_iterations
+    from ilcrun.reader import complete_iterations
 
     path = lee_runs["lee2008-scilc-bsn"]
     with h5py.File(path) as f:              # the user's handle: HDF5's default locking

@@ -40,7 +40,7 @@ def _summary_lines(run) -> list[str]:
         if nf == nf and nf is not None:
             lines.append(f"noise floor {run.attrs.get('noise_floor_um'):.4f} um ({nf:.3f} % of stroke); "
                          f"final/floor = {s['rms_pct'][-1] / nf:.2f}")
-        from ilcrun.store import extra_metric_keys
+        from ilcrun.runfile import extra_metric_keys
 
         for k in extra_metric_keys([dict.fromkeys(s, 0.0)]):
             lines.append(f"{k:<8s} initial {s[k][0]:.6g}  final {s[k][-1]:.6g}  "
@@ -62,8 +62,7 @@ def _summary_lines(run) -> list[str]:
               help="When the run's files are flushed to disk: after every iteration (nothing committed is "
                    "lost on a power cut), once at the end, or left to the OS. auto: 'iteration' on hardware, "
                    "'none' on simulated rigs (their runs repeat exactly). A killed process loses at most the "
-                   "iteration in flight; with end or none also the one before it, whose file is written "
-                   "while the next iteration runs.")
+                   "iteration in flight.")
 def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     """Run the experiment CONFIG and record every iteration in one run file.
 
@@ -97,7 +96,7 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
         result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
     run = open_run(result.path)
     if as_json:
-        from ilcrun.store import extra_metric_keys
+        from ilcrun.runfile import extra_metric_keys
 
         s = run.summary
         click.echo(json.dumps({"path": str(run.path), "status": run.status, "stop_reason": result.stop_reason,

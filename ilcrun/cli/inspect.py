@@ -65,7 +65,7 @@ def inspect_cmd(run, as_json, show_config, show_state):
         for k in range(len(s["iteration"])):
             click.echo(f"  {s['iteration'][k]:4d}  {s['rms_um'][k]:10.4f}  {s['rms_pct'][k]:6.3f}  "
                        f"{s['max_um'][k]:10.4f}  {s['max_pct'][k]:6.3f}  {s['clipped'][k]:7d}  {s['reference_id'][k]:3d}")
-    from ilcrun.store import extra_metric_keys
+    from ilcrun.runfile import extra_metric_keys
 
     extra = extra_metric_keys([dict.fromkeys(s, 0.0)])
     if extra and len(s["iteration"]):

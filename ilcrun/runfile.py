@@ -1,0 +1,149 @@
+"""The run-file layout: names, paths and format constants, the format check and the run's lock
+file - what both the writer (:mod:`ilcrun.store`) and the reader (:mod:`ilcrun.reader`) need to
+find things in a run. Neither imports the other.
+
+Layout (``format = "ilcrun-run"``, ``format_version = 2``) - a run ``NAME.h5`` is a small
+index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.d/``::
+
+    NAME.h5                     the index
+      attrs: format, format_version, name, status, started_utc, updated_utc, ended_utc,
+             stop_reason, seed, iterations_planned, iterations_completed, fs_hz, stroke_um,
+             sensor_gain_v_per_um, sensor_units, law, rig_name, noise_floor_v,
+             noise_floor_um, noise_floor_pct, versions.* (ilcrun, numpy, scipy, h5py, python)
+      config                    the resolved config, YAML text
+      rig                       the rig profile, YAML text
+      summary/                  one array per metric, one value per iteration (SUMMARY_KEYS,
+                                then the extra metrics of the law and the driver)
+      iterations/00000 ...      external links to NAME.h5.d/00000.h5 (its group "/"): a
+                                convenience for plain h5py (ilcrun finds the files by name)
+    NAME.h5.d/00007.h5          iteration 7, everything in the file itself
+      t (s), r, r_um (um), u (V), u_ff (V), y, e      1-D float64, each with a "units" attribute
+                                (r, y, e in the rig's sensor units: V unless it says otherwise)
+      attrs: format, format_version, iteration, the metrics (SUMMARY_KEYS but "iteration",
+             then the extra ones), outcome, outcome_reason
+      state/                    the learning law's state for the next iteration
+      channels/                 extra per-channel records of multi-channel drivers
+    NAME.h5.d/lock              flock-ed by the process writing the run
+    NAME.h5.d/.00007.h5.tmp     a file being written (renamed into place when complete)
+
+``outcome`` / ``outcome_reason`` of an iteration file are the run's status after it
+(``running`` while the run goes on). A run is live while its lock is held
+(:func:`writer_alive`); an index that says ``running`` with no live writer belongs to an
+interrupted run.
+"""
+
+from __future__ import annotations
+
+import fcntl
+from pathlib import Path
+
+import numpy as np
+
+from ilcrun.errors import RunFileError
+
+FORMAT = "ilcrun-run"
+FORMAT_VERSION = 2
+#: the attributes that say what a file is (the index and every iteration file have them)
+FORMAT_ATTRS = ("format", "format_version")
+STATUSES = ("running", "completed", "converged", "diverged", "aborted", "failed", "interrupted")
+
+# -- files and folders ------------------------------------------------------------------------------
+LOCK_NAME = "lock"
+TEMP_GLOB = ".*.tmp"
+
+# -- the index ----------------------------------------------------------------------------------------
+CONFIG = "config"
+RIG = "rig"
+SUMMARY = "summary"
+ITERATIONS = "iterations"
+#: the per-iteration numbers every run records, in this order (then the extra ones, see
+#: :func:`extra_metric_keys`); those of INT_SUMMARY_KEYS are integers, the rest float64
+SUMMARY_KEYS = ("iteration", "rms_v", "max_v", "rms_um", "max_um", "rms_pct", "max_pct",
+                "clipped", "saturated", "reference_id")
+INT_SUMMARY_KEYS = ("iteration", "clipped", "saturated", "reference_id")
+
+# -- an iteration file ----------------------------------------------------------------------------------
+#: the signals of an iteration and their units; r, y and e are in the rig's sensor units
+#: (the index's ``sensor_units`` where the rig names them)
+SIGNALS = ("t", "r", "r_um", "u", "u_ff", "y", "e")
+UNITS = {"t": "s", "r": "V", "r_um": "um", "u": "V", "u_ff": "V", "y": "V", "e": "V"}
+SENSOR_SIGNALS = ("r", "y", "e")
+UNITS_ATTR = "units"
+STATE = "state"
+CHANNELS = "channels"
+ITERATION_ATTR = "iteration"
+OUTCOME_ATTR = "outcome"
+OUTCOME_REASON_ATTR = "outcome_reason"
+
+
+def iteration_dir(path) -> Path:
+    """The folder ``NAME.h5.d`` of the run ``NAME.h5``."""
+    p = Path(path)
+    return p.with_name(p.name + ".d")
+
+
+def iteration_name(i: int) -> str:
+    """``00007``: the name of iteration 7's link in the index and (with ``.h5``) of its file."""
+    return f"{i:05d}"
+
+
+def iteration_path(path, i: int) -> Path:
+    """The file of iteration ``i`` of the run ``path``."""
+    return iteration_dir(path) / f"{iteration_name(i)}.h5"
+
+
+def temp_path(final: Path) -> Path:
+    """The name a file is written under before it is renamed to ``final``."""
+    return final.with_name("." + final.name + ".tmp")
+
+
+def lock_path(path) -> Path:
+    return iteration_dir(path) / LOCK_NAME
+
+
+# -- checking --------------------------------------------------------------------------------------------
+def format_problem(attrs: dict) -> str | None:
+    """Why a file with these attributes is not a run file this ilcrun reads (None if it is)."""
+    if attrs.get("format") != FORMAT:
+        return f"not an ilcrun run (no format='{FORMAT}' attribute)"
+    ver = attrs.get("format_version")
+    if ver != FORMAT_VERSION:
+        older = isinstance(ver, int) and ver < FORMAT_VERSION
+        return (f"run-file format_version {ver!r}; this ilcrun reads version {FORMAT_VERSION} only "
+                + ("(run the experiment again to record it in this version)" if older else "(upgrade ilcrun)"))
+    return None
+
+
+def check_format(attrs: dict, path) -> None:
+    """Raise :class:`RunFileError` unless ``attrs`` are those of a run file of this version."""
+    why = format_problem(attrs)
+    if why is not None:
+        raise RunFileError(f"{path} is an HDF5 file but {why}" if why.startswith("not") else f"{path} has {why}")
+
+
+def writer_alive(path) -> bool:
+    """True when a process holds the run's lock (the run is being written now)."""
+    lock = lock_path(path)
+    if not lock.exists():
+        return False
+    try:
+        with open(lock, "r") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            return False
+    except OSError:
+        return False
+
+
+def extra_metric_keys(rows) -> list:
+    """Per-iteration numbers beyond SUMMARY_KEYS that laws or drivers recorded, in first-seen order."""
+    keys = {}
+    for r in rows:
+        for k, v in r.items():
+            if k not in SUMMARY_KEYS and isinstance(v, (int, float, np.integer, np.floating)) \
+                    and not isinstance(v, bool):
+                keys.setdefault(k, None)
+    return list(keys)
