@@ -10,7 +10,7 @@ Crash safety (a run killed at any moment stays readable):
   change, and at most once every ``INDEX_INTERVAL_S`` seconds while the run goes on. So the
   index of a live or killed run may lag the folder; :func:`ilcrun.open_run` adds the
   committed iteration files beyond it, and ``--resume`` works from the files
-  (:func:`ilcrun.runfile.complete_iterations`);
+  (:func:`ilcrun.reader.complete_iterations`);
 * each iteration file holds everything resume needs: the learning law's state for the next
   iteration (``state/``) and the run's outcome after it (attrs ``outcome`` and
   ``outcome_reason``); noise of iteration i comes from ``(seed, i)``, the schedule from i.
@@ -93,11 +93,13 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
         os.replace(tmp, final)
         if sync and sync_dir:
             _fsync_path(final.parent)
-    except OSError as exc:
+    except BaseException as exc:        # no partial file left behind, whatever stopped the write
         try:
             tmp.unlink()
         except OSError:
             pass
+        if not isinstance(exc, OSError):
+            raise
         if _disk_full(exc):
             raise DiskFull(f"disk full while writing {final}") from None
         raise EnvironmentProblem(f"cannot write {final}: {exc.strerror or exc}") from None
