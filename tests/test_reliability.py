@@ -399,11 +399,11 @@ def test_truncated_or_missing_iteration_file(tmp_path, small, cli):
 
 def test_structural_check_of_iteration_files(tmp_path, small):
     """damaged(read=False) (what inspect uses) flags what a whole read flags for truncation,
-    appended bytes and foreign files, and passes whole files of both writers."""
+    appended bytes and foreign files, and passes whole files, small and large."""
     from ilcrun.reader import _file_problem
 
     assert open_run(small).damaged(read=False) == [] == open_run(small).damaged()
-    big = tmp_path / "big.h5"                     # h5py's own layout (files > 4 MB skip the image)
+    big = tmp_path / "big.h5"                     # a file of more than 4 MB
     with h5py.File(big, "w") as f:
         f["e"] = np.zeros(600_000)
     assert _file_problem(big) is None
