@@ -87,7 +87,7 @@ def _data(r, s, damaged, config, state) -> dict:
 
 
 def _text(r, s, damaged, config, state) -> str:
-    from ilcrun.store import extra_metric_keys
+    from ilcrun.runfile import extra_metric_keys
 
     a = r.attrs
     n = len(s["iteration"])

@@ -29,7 +29,7 @@ def _series(result, key) -> np.ndarray:
 
 def _summary_lines(result) -> list[str]:
     """The summary of a run, from its :class:`~ilcrun.runner.RunResult` (the file is not re-read)."""
-    from ilcrun.store import extra_metric_keys
+    from ilcrun.runfile import extra_metric_keys
 
     meta = result.meta
     lines = [f"run      {result.path}", f"status   {result.status}" + (f" ({result.stop_reason})"
@@ -69,8 +69,7 @@ def _summary_lines(result) -> list[str]:
               help="When the run's files are flushed to disk: after every iteration (nothing committed is "
                    "lost on a power cut), once at the end, or left to the OS. auto: 'iteration' on hardware, "
                    "'none' on simulated rigs (their runs repeat exactly). A killed process loses at most the "
-                   "iteration in flight; with end or none also the one before it, whose file is written "
-                   "while the next iteration runs.")
+                   "iteration in flight.")
 def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     """Run the experiment CONFIG and record every iteration in one run file.
 
@@ -102,7 +101,7 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
         out = out or str(Path("runs") / f"{cfg['name']}.h5")
         result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
     if as_json:
-        from ilcrun.store import extra_metric_keys
+        from ilcrun.runfile import extra_metric_keys
 
         click.echo(json.dumps({"path": str(result.path), "status": result.status, "stop_reason": result.stop_reason,
                                "iterations": len(result.rows),
