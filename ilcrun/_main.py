@@ -49,11 +49,6 @@ def local_jobs(argv) -> int:
 def main(argv=None):
     args = sys.argv[1:] if argv is None else list(argv)
     if local_jobs(args) > 1:
-        from ilcrun._blas import one_blas_thread
-        from ilcrun.sweep._timeline import mark
-
-        one_blas_thread()       # inherited by the fork server, which imports numpy
-        mark("entry: workers starting")
         from ilcrun.sweep._workers import start_workers_early
 
         start_workers_early()

@@ -28,89 +28,32 @@ the transpose ``psi_bar_j^T`` of eq. 3.42.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ilcrun._jit import compiled
-
 TWO_PI = 2.0 * np.pi
 
 RBF_KINDS = ("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic")
-#: Kinds the compiled kernel evaluates (the same IEEE operations as numpy: +, *, /, sqrt);
-#: the Gaussian stays on numpy, whose exp may round differently from the compiled one, and
-#: the inverse multiquadric too (compiled, it was no faster than numpy).
-_KERNEL_CODE = {"multiquadric": 1, "inverse_quadratic": 3}
 
 
 def rbf_kernel(kind: str, r, eta: float):
-    """Radial kernel ``psi(r)`` of Table 3.1 for distance ``r`` and shape ``eta``."""
-    q = (eta * np.asarray(r, dtype=float)) ** 2
+    """Radial kernel ``psi(r)`` of Table 3.1 for distance ``r`` and shape ``eta``.
+
+    Formed in one new array (``(n, M)`` distance matrices of long records are large).
+    """
+    if kind not in RBF_KINDS:
+        raise ValueError(f"unknown radial basis kind {kind!r}; expected one of {RBF_KINDS}")
+    q = np.asarray(eta * np.asarray(r, dtype=float))
+    np.square(q, out=q)
     if kind == "gaussian":
-        return np.exp(-q)
+        return np.exp(np.negative(q, out=q), out=q)
+    q += 1.0
     if kind == "multiquadric":
-        return np.sqrt(1.0 + q)
+        return np.sqrt(q, out=q)
     if kind == "inverse_multiquadric":
-        return 1.0 / np.sqrt(1.0 + q)
-    if kind == "inverse_quadratic":
-        return 1.0 / (1.0 + q)
-    raise ValueError(f"unknown radial basis kind {kind!r}; expected one of {RBF_KINDS}")
-
-
-def rbf_matrix_kernel(a, centres, eta, code, out):
-    """``out[i, k] = psi(|a_i - c_k|)`` for kind ``code`` of :data:`_KERNEL_CODE`, without temporaries.
-
-    The operations per entry are those of :func:`rbf_kernel` in the same order, so the
-    result equals numpy's bit for bit; it only avoids the five ``(n, M)`` temporaries.
-    """
-    m = centres.size
-    for i in range(a.size):
-        ai = a[i]
-        if code == 1:
-            for k in range(m):
-                t = eta * abs(ai - centres[k])
-                out[i, k] = math.sqrt(1.0 + t * t)
-        elif code == 2:  # not dispatched here (see _KERNEL_CODE), kept for completeness
-            for k in range(m):
-                t = eta * abs(ai - centres[k])
-                out[i, k] = 1.0 / math.sqrt(1.0 + t * t)
-        else:
-            for k in range(m):
-                t = eta * abs(ai - centres[k])
-                out[i, k] = 1.0 / (1.0 + t * t)
-    return out
-
-
-rbf_matrix_jit = compiled(rbf_matrix_kernel, error_model="numpy",  # 1 + t^2 >= 1: no division by zero
-                          aot=[("f8[::1]", "f8[::1]", "f8", "i8", "f8[:, ::1]")])
-
-
-def rbf_combination_kernel(a, centres, eta, code, theta, out):
-    """``out[i] = sum_k theta_k psi(|a_i - c_k|)`` (k in order) without forming the matrix.
-
-    Summed function by function over all samples (the order of the terms of every
-    ``out[i]`` is still ``k = 0, 1, ...``), so the inner loop runs over the samples.
-    """
-    m = centres.size
-    for i in range(a.size):
-        out[i] = 0.0
-    for k in range(m):
-        ck = centres[k]
-        tk = theta[k]
-        if code == 1:
-            for i in range(a.size):
-                t = eta * abs(a[i] - ck)
-                out[i] += tk * math.sqrt(1.0 + t * t)
-        else:
-            for i in range(a.size):
-                t = eta * abs(a[i] - ck)
-                out[i] += tk * (1.0 / (1.0 + t * t))
-    return out
-
-
-rbf_combination_jit = compiled(rbf_combination_kernel, error_model="numpy",
-                               aot=[("f8[::1]", "f8[::1]", "f8", "i8", "f8[::1]", "f8[::1]")])
+        np.sqrt(q, out=q)
+    return np.divide(1.0, q, out=q)
 
 
 @dataclass(frozen=True)
@@ -149,34 +92,23 @@ class RBFBasis:
 
     def __call__(self, alpha):
         a = np.asarray(alpha, dtype=float).reshape(-1)
-        code = _KERNEL_CODE.get(self.kind)
-        if code is None or rbf_matrix_jit.wants_python(a.size):
-            return rbf_kernel(self.kind, np.abs(a[:, None] - self.centres[None, :]), self.eta)
-        out = np.empty((a.size, self.n_basis))
-        return rbf_matrix_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code, out)
+        r = np.subtract(a[:, None], self.centres[None, :])
+        return rbf_kernel(self.kind, np.abs(r, out=r), self.eta)
 
     def combine(self, alpha, theta):
         """``psi(alpha)^T theta`` (eq. 3.4), equal to ``self(alpha) @ theta`` up to rounding.
 
-        Summed over the functions in order, per sample, without the ``(n, M)`` matrix:
-        compiled for long records, vectorised over the samples for short ones (the two
-        give the same bits, so the path never changes a result).
+        Summed over the functions in order, vectorised over the samples, without the
+        ``(n, M)`` matrix.
         """
         a = np.asarray(alpha, dtype=float).reshape(-1)
         theta = np.asarray(theta, dtype=float).reshape(-1)
-        code = _KERNEL_CODE.get(self.kind)
-        if code is None or theta.size != self.n_basis:
+        if theta.size != self.n_basis:
             return self(a) @ theta
-        if rbf_combination_jit.wants_python(a.size):
-            # the kernel's operations in the kernel's order, vectorised over the samples:
-            # the same bits whichever path runs
-            out = np.zeros(a.size)
-            for ck, tk in zip(self.centres, theta):
-                t = self.eta * np.abs(a - ck)
-                out += tk * (np.sqrt(1.0 + t * t) if code == 1 else 1.0 / (1.0 + t * t))
-            return out
-        return rbf_combination_jit.impl(np.ascontiguousarray(a), self.centres, float(self.eta), code,
-                                        np.ascontiguousarray(theta), np.empty(a.size))
+        out = np.zeros(a.size)
+        for ck, tk in zip(self.centres, theta):
+            out += tk * rbf_kernel(self.kind, np.abs(a - ck), self.eta)
+        return out
 
 
 @dataclass(frozen=True)

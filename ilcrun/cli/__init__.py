@@ -5,8 +5,6 @@ Commands are imported only when they run, so ``ilcrun --help`` answers fast.
 
 from __future__ import annotations
 
-import atexit
-import gc
 import importlib
 import sys
 
@@ -62,29 +60,10 @@ def cli():
     """
 
 
-def skip_final_collection():
-    """Let this process's exit skip the interpreter's last full garbage collection.
-
-    At exit, Python walks every object still alive looking for cycles; with numpy,
-    scipy, h5py and numba loaded that costs 0.15-0.3 s of every command, longer than
-    many a sweep point. Freezing the heap from the last exit handler
-    (:func:`gc.freeze`) leaves those objects to the end of the process; everything
-    that must be released at exit is released explicitly (run files are closed by
-    their writers, HDF5 closes whatever is left when its library shuts down).
-    Calling this again does not register a second handler.
-    """
-    atexit.unregister(gc.freeze)
-    atexit.register(gc.freeze)
-
-
 def main(argv=None):
     """Entry point: runs the CLI, turns user errors into one line and an exit code."""
-    from ilcrun._blas import one_blas_thread
     from ilcrun.errors import IlcrunError
 
-    one_blas_thread()              # before any command imports numpy (see ilcrun._blas)
-
-    skip_final_collection()
     try:
         rv = cli.main(args=argv, prog_name="ilcrun", standalone_mode=False)
     except IlcrunError as exc:

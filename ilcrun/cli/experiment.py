@@ -79,13 +79,11 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
       ilcrun experiment configs/lee2008-scilc-bsn.yaml --set controller.filter.half_width=5
       ilcrun experiment --resume runs/scilc.h5
     """
-    from ilcrun._memory import keep_freed_memory
     from ilcrun.config import load_config
     from ilcrun.errors import IlcrunError
     from ilcrun.reader import open_run
     from ilcrun.runner import resume_experiment, run_experiment
 
-    keep_freed_memory()         # iterations free and allocate records of equal size (ilcrun._memory)
     show = _progress_printer(quiet)
     if resume:
         if config or overrides:

@@ -73,26 +73,17 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
       ilcrun sweep my-sweep.yaml --out runs/sweeps/b --dask tcp://10.0.0.5:8786
       ilcrun analyze runs/sweeps/scilc-gain-robustness
     """
-    from ilcrun.sweep._timeline import mark
-
-    mark("sweep command")
     from ilcrun.sweep._workers import start_workers_early
 
     local = not dask_address and not dry_run
     if local and jobs is not None and jobs > 1:
         start_workers_early()       # its preload overlaps loading and expanding the spec
-    mark("workers starting")
-    from ilcrun._memory import keep_freed_memory
     from ilcrun.sweep import expand, load_sweep, run_sweep
 
-    keep_freed_memory()             # for points run in this process (ilcrun._memory)
-    mark("imports done")
     sw = load_sweep(spec)
-    mark("spec loaded")
     if local and jobs is None and sw.jobs > 1 and sw.executor == "local":
         start_workers_early()
     points = expand(sw)
-    mark("points expanded")
     if check and not sw.checks:
         raise click.UsageError(f"--check: the spec {sw.source} has no 'check' assertions")
     out_dir = Path(out or Path("runs") / "sweeps" / sw.name)
@@ -125,5 +116,4 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
                 click.echo(f"  #{r['index']} {r['name']} ({r['status']}): " + "; ".join(why))
         else:
             click.echo(f"check    passed on all {len(result.rows)} points ({len(sw.checks)} assertions)")
-    mark("sweep command done")
     return result.exit_code

@@ -35,8 +35,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun._jit import compiled
-
 TWO_PI = 2.0 * np.pi
 #: Reset interval of each shear group: the other group alone holds the mover (eq. 1.4, 5.1).
 RESET_INTERVAL = {1: (4.0 * np.pi / 3.0, 5.0 * np.pi / 3.0), 2: (np.pi / 3.0, 2.0 * np.pi / 3.0)}
@@ -274,55 +272,11 @@ def trend_line_deviation(y, alpha, windows=None):
 
 
 def trend_line_rms(y, alpha, windows=None) -> float:
-    """RMS over all steps of :func:`trend_line_deviation`, without the deviation itself.
-
-    The deviations of :func:`trend_line_deviation` are summed squared step by step in a
-    compiled loop (:func:`trend_line_ss_kernel`) instead of being kept. ``windows``: as in
-    :func:`window_error`.
-    """
-    y = np.ascontiguousarray(y, dtype=float)
-    alpha = np.ascontiguousarray(alpha, dtype=float)
-    wins = step_windows(alpha) if windows is None else windows
-    if not wins:
+    """RMS over all steps of :func:`trend_line_deviation`. ``windows``: as in :func:`window_error`."""
+    dev = trend_line_deviation(y, alpha, windows)
+    if not dev:
         raise ValueError("no complete step in the record")
-    bounds = np.array([(sl.start, sl.stop) for sl, _, _ in wins], dtype=np.int64).reshape(-1, 2)
-    # each step's angle origin 2 pi k, as step_windows took it off (alpha_rel = alpha - 2 pi k)
-    origin = np.array([alpha[sl.start] - rel[0] for sl, rel, _ in wins], dtype=float)
-    origin = TWO_PI * np.round(origin / TWO_PI)
-    starts, stops = np.ascontiguousarray(bounds[:, 0]), np.ascontiguousarray(bounds[:, 1])
-    ss = trend_line_ss_jit(y, alpha, starts, stops, origin)
-    return float(np.sqrt(max(ss, 0.0) / (stops - starts).sum()))
-
-
-def trend_line_ss_kernel(y, alpha, starts, stops, origin):
-    """Sum over the steps ``[starts[j], stops[j])`` of the squared deviations of ``y`` from its
-    least-squares line in ``a = alpha - origin[j]``: on the centred data, slope ``b = S_av /
-    S_aa`` (0 where the angle has no spread), deviation ``(y - y_mean) - b (a - a_mean)``."""
-    total = 0.0
-    for j in range(starts.size):
-        s, e = starts[j], stops[j]
-        n = e - s
-        sa = 0.0
-        sv = 0.0
-        for i in range(s, e):
-            sa += alpha[i] - origin[j]
-            sv += y[i]
-        ma = sa / n
-        mv = sv / n
-        s_aa = 0.0
-        s_av = 0.0
-        for i in range(s, e):
-            ac = (alpha[i] - origin[j]) - ma
-            s_aa += ac * ac
-            s_av += ac * (y[i] - mv)
-        b = s_av / s_aa if s_aa > 0 else 0.0
-        for i in range(s, e):       # the deviations themselves: no cancellation of large sums
-            d = (y[i] - mv) - b * ((alpha[i] - origin[j]) - ma)
-            total += d * d
-    return total
-
-
-trend_line_ss_jit = compiled(trend_line_ss_kernel, aot=[("f8[::1]", "f8[::1]", "i8[::1]", "i8[::1]", "f8[::1]")])
+    return windows_rms(dev)
 
 
 def windows_rms(windows) -> float:

@@ -14,10 +14,11 @@ commands before n and the loop has no algebraic loop.
 recursions that cannot be (the slew limit and the hysteresis);
 :func:`closed_loop` steps sample by sample through :func:`closed_loop_kernel`.
 The loop kernels (:func:`closed_loop_kernel`, :func:`slew_limit_kernel`,
-:func:`bouc_wen_kernel`, :func:`play_hysteresis_kernel`) are written in plain loops over float arrays: each is the
-pure-Python reference and, through :func:`ilcrun._jit.compiled`, the numba-compiled
-code that runs (cached on disk, compiled on first use; a process's first few ten
-thousand samples run as Python, see :mod:`ilcrun._jit`). One kernel serves every rig.
+:func:`bouc_wen_kernel`, :func:`play_hysteresis_kernel`) are plain loops over float
+arrays compiled by ``numba.njit(cache=True)``: compiled on first use, then loaded
+from numba's on-disk cache (``__pycache__`` beside this file, or the user's cache
+folder when that is not writable; ``NUMBA_CACHE_DIR`` overrides both). Each keeps its
+Python definition as ``.py_func``. One kernel serves every rig.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilcrun._jit import compiled
+import numba
 
 
 @dataclass(frozen=True)
@@ -114,10 +115,11 @@ def limit_command(u, lo: float, hi: float, slew_step: float, u0: float = 0.0):
     u = np.asarray(u, float)
     out = np.clip(u, lo, hi)
     if np.isfinite(slew_step) and out.size and np.any(np.abs(np.diff(out, prepend=u0)) > slew_step):
-        slew_limit_jit(out, float(u0), float(slew_step))
+        slew_limit_kernel(out, float(u0), float(slew_step))
     return out, int(np.count_nonzero(out != u))
 
 
+@numba.njit(cache=True, nogil=True)
 def slew_limit_kernel(out, u0, step):
     """In place: limit each sample's change from the previous (limited) one to +-step."""
     prev = u0
@@ -127,6 +129,7 @@ def slew_limit_kernel(out, u0, step):
         prev = v
 
 
+@numba.njit(cache=True, nogil=True)
 def bouc_wen_kernel(v, alpha, beta, gamma, h):
     """Fill ``h`` with the Bouc-Wen hysteresis state of the record ``v`` (see :func:`bouc_wen`)."""
     hp = 0.0
@@ -157,10 +160,11 @@ def bouc_wen(v, alpha: float, beta: float, gamma: float):
     """
     v = np.ascontiguousarray(v, float)
     h = np.empty_like(v)
-    bouc_wen_jit(v, float(alpha), float(beta), float(gamma), h)
+    bouc_wen_kernel(v, float(alpha), float(beta), float(gamma), h)
     return h
 
 
+@numba.njit(cache=True, nogil=True)
 def play_hysteresis_kernel(v, hyst, out):
     """Fill ``out`` with the Prandtl-Ishlinskii output of the record ``v`` (see :func:`play_hysteresis`)."""
     n_play = int(hyst[1])
@@ -185,7 +189,7 @@ def play_hysteresis(v, hyst):
     """
     v = np.ascontiguousarray(v, float)
     out = np.empty_like(v)
-    play_hysteresis_jit(v, np.ascontiguousarray(hyst, float), out)
+    play_hysteresis_kernel(v, np.ascontiguousarray(hyst, float), out)
     return out
 
 
@@ -209,6 +213,7 @@ def open_loop(chain: Chain, u_ff, noise):
     return y, v_dac, clipped, sat
 
 
+@numba.njit(cache=True, nogil=True)
 def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     """Sample-by-sample closed loop. Fills ``y`` (sensor V) and ``u`` (DAC V); returns [clipped, saturated].
 
@@ -296,12 +301,6 @@ def closed_loop_kernel(u_ff, r, noise, b, a, cb, ca, p, hyst, y, u):
     return clipped, saturated
 
 
-closed_loop_jit = compiled(closed_loop_kernel, aot=[("f8[::1]",) * 11])
-slew_limit_jit = compiled(slew_limit_kernel, aot=[("f8[::1]", "f8", "f8")])
-bouc_wen_jit = compiled(bouc_wen_kernel, aot=[("f8[::1]", "f8", "f8", "f8", "f8[::1]")])
-play_hysteresis_jit = compiled(play_hysteresis_kernel, aot=[("f8[::1]", "f8[::1]", "f8[::1]")])
-
-
 def kernel_params(c: Chain) -> np.ndarray:
     """The ``p`` vector of :func:`closed_loop_kernel` for a chain."""
     return np.array([c.dac_bits, c.dac_lo, c.dac_hi, c.adc_bits, c.adc_lo, c.adc_hi, c.amp_gain, c.amp_lo,
@@ -319,6 +318,6 @@ def closed_loop(chain: Chain, u_ff, r, noise, cb, ca):
     u_ff = np.ascontiguousarray(u_ff, float)
     y = np.empty_like(u_ff)
     u = np.empty_like(u_ff)
-    clipped, sat = closed_loop_jit(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
+    clipped, sat = closed_loop_kernel(u_ff, np.ascontiguousarray(r, float), np.ascontiguousarray(noise, float),
                                       c.b, c.a, cb, ca, p, c.hyst, y, u)
     return y, u, int(clipped), int(sat)

@@ -38,11 +38,8 @@ slightly as the drive frequency rises and the effect flattens above ~20 Hz
 Shear hysteresis (section 4.1, Fig. 4.2): a rate-independent Prandtl-Ishlinskii
 operator ``H[s] = w0 s + sum_i w_i P_{r_i}[s]`` with play operators of radii
 ``hyst_radii_v``. The play recursion ``p_n = clip(p_{n-1}, s_n - r, s_n + r)``
-runs compiled sample by sample for long records; short ones use a vectorised
-form: clips compose into clips, so the prefix compositions are an associative
-scan done by log2(N) doubling steps (:func:`play_operator`; both give the same
-numbers). The play states start as if the current branch had been running since
-the last reversal.
+runs sample by sample in the compiled trial (:func:`shear_position_kernel`). The
+play states start as if the current branch had been running since the last reversal.
 
 Disturbance (ch. 4). A tilted clamp (Fig. 4.8, section 4.3) displaces the
 mover at the sitoff and liftoff moments: ``d(alpha) = sum_k A_k S(wrap(alpha -
@@ -94,10 +91,10 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ilcrun._arrays import freeze, frozen, same_bits
-from ilcrun._jit import compiled
 from ilcrun.controllers.waveform_enhancement import same_angle_samples
 
 TWO_PI = 2.0 * np.pi
@@ -146,6 +143,8 @@ class StepperParams:
             raise ValueError(f"tilt displacements must sum to zero to repeat every step, sum={total:g} m")
         if len(self.hyst_radii_v) != len(self.hyst_weights):
             raise ValueError("hyst_radii_v and hyst_weights must have equal length")
+        if any(r < 0 for r in self.hyst_radii_v):
+            raise ValueError(f"hyst_radii_v must be non-negative, got {self.hyst_radii_v}")
         if self.encoder_resolution_nm < 0 or self.noise_nm < 0:
             raise ValueError("encoder resolution and noise must be non-negative")
 
@@ -183,72 +182,13 @@ def standard_waveforms(alpha, params: StepperParams | None = None, channels=CHAN
 
     Returns ``{"clamp1", "shear1", "clamp2", "shear2"}`` -> volts (periodic in alpha):
     ``np.interp(np.mod(alpha, 2 pi), knots, volts)`` per channel
-    (:func:`waveform_tables`); ``channels`` selects some of them. Long records take the
-    compiled :func:`periodic_interp_kernel`, which wraps each angle once for all
-    channels and gives the same numbers bit for bit.
+    (:func:`waveform_tables`); ``channels`` selects some of them.
     """
     tables = dict(zip(CHANNELS, zip(*waveform_tables(params))))
     xp, fp = [tables[c][0] for c in channels], [tables[c][1] for c in channels]
     alpha = np.asarray(alpha, dtype=float)
-    if periodic_interp_jit.wants_python(alpha.size):
-        a = np.mod(alpha, TWO_PI)
-        return {c: np.interp(a, x, f) for c, x, f in zip(channels, xp, fp)}
-    n_knots = np.array([x.size for x in xp], dtype=np.int64)
-    XP = np.zeros((len(xp), int(n_knots.max())))
-    FP = np.zeros_like(XP)
-    for t, (x, f) in enumerate(zip(xp, fp)):
-        XP[t, :x.size] = x
-        FP[t, :f.size] = f
-    out = periodic_interp_jit.impl(np.ascontiguousarray(alpha.reshape(-1)), TWO_PI, XP, FP, n_knots,
-                                   np.empty((len(xp), alpha.size)))
-    return {c: out[t].reshape(alpha.shape) for t, c in enumerate(channels)}
-
-
-def periodic_interp_kernel(alpha, period, xp, fp, n_knots, out):
-    """``out[t, i] = np.interp(alpha[i] mod period, xp[t, :n_t], fp[t, :n_t])`` for every table ``t``.
-
-    The operations of numpy's ``interp`` (the interval by ``xp[j] <= x < xp[j+1]``,
-    starting from the previous sample's interval; a sample on a knot takes its value;
-    the slope ``(fp[j+1] - fp[j]) / (xp[j+1] - xp[j])`` times ``x - xp[j]`` plus
-    ``fp[j]``; the end values outside) and of ``np.mod`` (the floored remainder),
-    for increasing knots; compiled by :data:`periodic_interp_jit`.
-    """
-    x = np.empty(alpha.size)
-    for i in range(alpha.size):
-        x[i] = alpha[i] % period
-    for t in range(n_knots.size):
-        n = n_knots[t]
-        slope = np.zeros(n)
-        for j in range(n - 1):
-            slope[j] = (fp[t, j + 1] - fp[t, j]) / (xp[t, j + 1] - xp[t, j])
-        j = 0
-        for i in range(x.size):
-            xi = x[i]
-            if xi != xi:
-                out[t, i] = xi
-            elif xi < xp[t, 0]:
-                out[t, i] = fp[t, 0]
-            elif xi >= xp[t, n - 1]:
-                out[t, i] = fp[t, n - 1]
-            else:
-                if not (xp[t, j] <= xi and xi < xp[t, j + 1]):
-                    j = 0
-                    while xp[t, j + 1] <= xi:
-                        j += 1
-                if xp[t, j] == xi:
-                    out[t, i] = fp[t, j]
-                else:
-                    v = slope[j] * (xi - xp[t, j]) + fp[t, j]
-                    if v != v:
-                        v = slope[j] * (xi - xp[t, j + 1]) + fp[t, j + 1]
-                        if v != v and fp[t, j] == fp[t, j + 1]:
-                            v = fp[t, j]
-                    out[t, i] = v
-    return out
-
-
-periodic_interp_jit = compiled(periodic_interp_kernel, error_model="numpy",  # increasing knots: no zero division
-                               aot=[("f8[::1]", "f8", "f8[:, ::1]", "f8[:, ::1]", "i8[::1]", "f8[:, ::1]")])
+    a = np.mod(alpha, TWO_PI)
+    return {c: np.interp(a, x, f) for c, x, f in zip(channels, xp, fp)}
 
 
 def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None, standard=None):
@@ -271,94 +211,17 @@ def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | N
     return v
 
 
-def play_operator(x, radii, p0):
-    """Play (backlash) operators ``p_n = clip(p_{n-1}, x_n - r, x_n + r)``.
-
-    ``x``: (N,) input; ``radii``: (R,); ``p0``: (R,) state before sample 0.
-    Returns (R, N). Long records run the recursion compiled
-    (:func:`play_operator_kernel`); short ones the vectorised scan
-    (:func:`play_operator_scan`). Both select the same values (min and max are exact),
-    so they agree bit for bit.
-    """
-    x = np.ascontiguousarray(x, dtype=float)
-    r = np.ascontiguousarray(radii, dtype=float).reshape(-1)
-    p0 = np.ascontiguousarray(np.broadcast_to(np.asarray(p0, float), r.shape))
-    if play_operator_jit.wants_python(x.size) or np.any(r < 0):
-        return play_operator_scan(x, r, p0)
-    return play_operator_jit.impl(x, r, p0, np.empty((r.size, x.size)))
-
-
-def play_operator_kernel(x, r, p0, out):
-    """The play recursion sample by sample (compiled by :data:`play_operator_jit`)."""
-    for j in range(r.size):
-        p = p0[j]
-        rj = r[j]
-        for n in range(x.size):
-            lo = x[n] - rj
-            hi = x[n] + rj
-            p = min(max(p, lo), hi)
-            out[j, n] = p
-    return out
-
-
-play_operator_jit = compiled(play_operator_kernel, aot=[("f8[::1]", "f8[::1]", "f8[::1]", "f8[:, ::1]")])
-
-
-def play_operator_scan(x, radii, p0):
-    """:func:`play_operator` vectorised with numpy.
-
-    Each step is the clip map ``c_n(p) = clip(p, lo_n, hi_n)``;
-    ``clip(., C, D) o clip(., A, B) = clip(., clip(A, C, D), clip(B, C, D))``, so
-    the prefix compositions follow from a Hillis-Steele scan in ceil(log2 N) passes.
-    """
-    x = np.asarray(x, dtype=float)
-    r = np.asarray(radii, dtype=float)[:, None]
-    lo = x[None, :] - r
-    hi = x[None, :] + r
-    n = x.size
-    s = 1
-    while s < n:
-        lo_l, hi_l = lo[:, s:], hi[:, s:]
-        new_lo = np.minimum(np.maximum(lo[:, :-s], lo_l), hi_l)
-        new_hi = np.minimum(np.maximum(hi[:, :-s], lo_l), hi_l)
-        lo[:, s:] = new_lo
-        hi[:, s:] = new_hi
-        s *= 2
-    return np.minimum(np.maximum(np.asarray(p0, float)[:, None], lo), hi)
-
-
 def contact_relay(v, on_v: float, off_v: float):
     """Contact state of a clamp: on above ``on_v`` (sitoff), off below ``off_v`` (liftoff).
 
     Before any crossing the clamp is in contact unless retracted past liftoff; a sample
-    that reaches both thresholds (only if ``on_v <= off_v``) counts as off. Long records
-    run the relay compiled (:func:`contact_relay_kernel`), short ones
-    :func:`contact_relay_numpy`; the two give the same booleans.
+    that reaches both thresholds (only if ``on_v <= off_v``) counts as off. Vectorised with
+    running maxima of the crossing indices; the trial runs the same relay sample by sample
+    inside :func:`shear_position_kernel`.
     """
-    v = np.ascontiguousarray(v, dtype=float)
-    if v.size == 0 or contact_relay_jit.wants_python(v.size):
-        return contact_relay_numpy(v, on_v, off_v)
-    return contact_relay_jit.impl(v, float(on_v), float(off_v), np.empty(v.size, dtype=np.bool_))
-
-
-def contact_relay_kernel(v, on_v, off_v, out):
-    """The relay sample by sample (compiled by :data:`contact_relay_jit`)."""
-    state = v[0] > off_v
-    for n in range(v.size):
-        if v[n] <= off_v:
-            state = False
-        elif v[n] >= on_v:
-            state = True
-        out[n] = state
-    return out
-
-
-contact_relay_jit = compiled(contact_relay_kernel, aot=[("f8[::1]", "f8", "f8", "b1[::1]")])
-
-
-def contact_relay_numpy(v, on_v: float, off_v: float):
-    """:func:`contact_relay` vectorised with running maxima of the crossing indices."""
     v = np.asarray(v, dtype=float)
+    if v.size == 0:
+        return np.zeros(0, dtype=bool)
     idx = np.arange(v.size)
     last_on = np.maximum.accumulate(np.where(v >= on_v, idx, -1))
     last_off = np.maximum.accumulate(np.where(v <= off_v, idx, -1))
@@ -406,83 +269,25 @@ def _wrap_pm_pi(x):
 
 
 def angle_offsets(alpha, centres):
-    """``wrap(alpha - c_k)`` to ``[-pi, pi)`` for each angle ``c_k`` of ``centres``: shape ``(K, N)``.
-
-    ``np.mod(alpha - c_k + pi, 2 pi) - pi``; long records take the compiled
-    :func:`angle_offsets_kernel` (the same operations, the same bits).
-    """
-    a = np.ascontiguousarray(alpha, dtype=float).reshape(-1)
-    c = np.ascontiguousarray(centres, dtype=float).reshape(-1)
-    if angle_offsets_jit.wants_python(a.size):
-        return np.array([_wrap_pm_pi(a - ck) for ck in c]).reshape(c.size, a.size)
-    return angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
+    """``wrap(alpha - c_k)`` to ``[-pi, pi)`` for each angle ``c_k`` of ``centres``: shape ``(K, N)``."""
+    a = np.asarray(alpha, dtype=float).reshape(-1)
+    c = np.asarray(centres, dtype=float).reshape(-1, 1)
+    return _wrap_pm_pi(a[None, :] - c)
 
 
-def angle_offsets_kernel(a, centres, half_period, period, out):
-    """``out[k, i] = ((a[i] - centres[k]) + half_period) mod period - half_period`` (floored remainder)."""
-    for k in range(centres.size):
-        ck = centres[k]
-        for i in range(a.size):
-            out[k, i] = ((a[i] - ck) + half_period) % period - half_period
-    return out
-
-
-angle_offsets_jit = compiled(angle_offsets_kernel, error_model="numpy",  # period > 0: no zero division
-                             aot=[("f8[::1]", "f8[::1]", "f8", "f8", "f8[:, ::1]")])
-
-
-def mover_position(c1, c2, dh1, dh2, gain, d):
-    """Mover position [m] from the contacts, the shear increments and the angle terms (section 1.1).
-
-    Each sample the mover follows the mean increment of the engaged shear groups
-    (weights ``w_g = c_g / (c_1 + c_2)``, 0 with no contact) times the shear gain, and
-    the tilt ``d`` relative to its first sample:
-    ``y = cumsum(gain (w_1 dh_1 + w_2 dh_2)) + d - d[0]``. Long records take the
-    compiled :func:`mover_position_kernel` (the same operations in the same order).
-    """
-    c1 = np.ascontiguousarray(c1, dtype=np.bool_)
-    c2 = np.ascontiguousarray(c2, dtype=np.bool_)
-    if c1.size == 0 or mover_position_jit.wants_python(c1.size):
-        n_on = c1.astype(float) + c2.astype(float)
-        w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
-        w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
-        return np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
-    arrays = (np.ascontiguousarray(x, dtype=float) for x in (dh1, dh2, gain, d))
-    return mover_position_jit.impl(c1, c2, *arrays, np.empty(c1.size))
-
-
-def mover_position_kernel(c1, c2, dh1, dh2, gain, d, out):
-    """:func:`mover_position` sample by sample (compiled by :data:`mover_position_jit`)."""
-    acc = 0.0
-    d0 = d[0]
-    for i in range(c1.size):
-        f1 = 1.0 if c1[i] else 0.0
-        f2 = 1.0 if c2[i] else 0.0
-        n_on = f1 + f2
-        w1 = f1 / n_on if n_on > 0 else 0.0
-        w2 = f2 / n_on if n_on > 0 else 0.0
-        x = gain[i] * (w1 * dh1[i] + w2 * dh2[i])
-        acc = x if i == 0 else acc + x
-        out[i] = (acc + d[i]) - d0
-    return out
-
-
-mover_position_jit = compiled(mover_position_kernel, aot=[("b1[::1]", "b1[::1]") + ("f8[::1]",) * 5])
-
-
+@numba.njit(cache=True, nogil=True)
 def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii, weights, w0, p0, gain, d, out):
     """The mover position of :meth:`PiezoStepper.simulate` in one pass over the samples.
 
-    Per sample ``n``, the operations of the separate pieces in the same order: the amplifier
-    limits (``limits = (shear low, shear high, clamp low, clamp high)`` [V], ``min(max(v,
-    low), high)`` as ``np.clip``), the contact relays of both clamps (``relays = (sitoff 1,
-    liftoff 1, sitoff 2, liftoff 2)`` [V], :func:`contact_relay_kernel`), the play
-    operators of both shears (``p0``: (2, R) states before sample 0,
-    :func:`play_operator_kernel`), the Prandtl-Ishlinskii output ``h = w0 s + w_1 p_1 +
-    ... + w_R p_R`` (added term after term) and its increment ``h_n - h_{n-1}`` (``h_{-1}``
-    the first limited voltage, as ``np.diff(h, prepend=s[0])``), then
-    :func:`mover_position_kernel`. So it gives the numbers of those pieces bit for bit
-    (tested); it only keeps no intermediate records. Compiled by :data:`shear_position_jit`.
+    Per sample ``n``: the amplifier limits (``limits = (shear low, shear high, clamp low,
+    clamp high)`` [V], ``min(max(v, low), high)``), the contact relays of both clamps
+    (``relays = (sitoff 1, liftoff 1, sitoff 2, liftoff 2)`` [V], as :func:`contact_relay`),
+    the play operators of both shears ``p = clip(p, s - r, s + r)`` (``p0``: (2, R) states
+    before sample 0), the Prandtl-Ishlinskii output ``h = w0 s + w_1 p_1 + ... + w_R p_R``
+    and its increment ``dh_n = h_n - h_{n-1}`` (``h_{-1}`` the first limited voltage). The
+    mover follows the mean increment of the engaged groups (weights ``w_g = c_g / (c_1 +
+    c_2)``, 0 with no contact) times the shear gain, plus the tilt relative to its first
+    sample: ``out = cumsum(gain (w_1 dh_1 + w_2 dh_2)) + d - d[0]`` (section 1.1).
     """
     n_r = radii.size
     p1 = np.empty(n_r)
@@ -525,7 +330,7 @@ def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii,
         dh2 = h2 - h2_prev
         h1_prev = h1
         h2_prev = h2
-        # f_i / (f_1 + f_2) of mover_position_kernel, selected: the quotients are exact (1, 1/2, 0)
+        # w_g = c_g / (c_1 + c_2), selected: the quotients are exact (1, 1/2, 0)
         if st1:
             w1 = 0.5 if st2 else 1.0
             w2 = 0.5 if st2 else 0.0
@@ -537,9 +342,6 @@ def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii,
         out[i] = (acc + d[i]) - d0
     return out
 
-
-shear_position_jit = compiled(shear_position_kernel,
-                              aot=[("f8[::1]",) * 7 + ("f8[::1]", "f8", "f8[:, ::1]", "f8[::1]", "f8[::1]", "f8[::1]")])
 
 
 def _broadcast(x, shape):
@@ -650,21 +452,6 @@ class PiezoStepper:
             return self.rate_factor(f)
         return np.repeat(self.rate_factor(flat[first]), np.diff(np.append(first, flat.size))).reshape(f.shape)
 
-    def hysteresis(self, s, direction: int = 1):
-        """Prandtl-Ishlinskii output (volts-equivalent) of one shear channel."""
-        p = self.params
-        s = np.asarray(s, dtype=float)
-        if not p.hyst_radii_v:
-            return s.copy()
-        r = np.asarray(p.hyst_radii_v, float)
-        w = np.asarray(p.hyst_weights, float)
-        p0 = s[0] - np.sign(direction or 1) * r
-        play = play_operator(s, r, p0)
-        h = p.hyst_w0 * s
-        for wi, pi in zip(w, play):     # one term after the other, as the compiled trial adds them
-            h += wi * pi
-        return h
-
     @staticmethod
     def _by_direction(fn, a, sign):
         """``fn(a, +1)`` where ``sign > 0``, else ``fn(a, -1)``; each evaluated only if needed."""
@@ -735,8 +522,8 @@ class PiezoStepper:
         return dict(self._waveform_cache.get((a,), lambda: self._periodic(a, compute, split)))
 
     # -- the experiment ---------------------------------------------------------
-    def _position_compiled(self, v, direction: int, gain, d):
-        """The mover position of :meth:`simulate` by :func:`shear_position_kernel` (long records)."""
+    def _position(self, v, direction: int, gain, d):
+        """The mover position of :meth:`simulate` by :func:`shear_position_kernel`."""
         p = self.params
         f8 = lambda x: np.ascontiguousarray(x, dtype=float)  # noqa: E731
         if p.hyst_radii_v:
@@ -747,8 +534,8 @@ class PiezoStepper:
         p0 = np.array([[s - np.sign(direction or 1) * ri for ri in r] for s in s0]).reshape(2, r.size)
         limits = f8(tuple(p.shear_limit_v) + tuple(p.clamp_limit_v))
         relays = f8((p.sitoff_v[0], p.liftoff_v[0], p.sitoff_v[1], p.liftoff_v[1]))
-        return shear_position_jit.impl(f8(v["shear1"]), f8(v["shear2"]), f8(v["clamp1"]), f8(v["clamp2"]),
-                                       limits, relays, r, w, w0, p0, f8(gain), f8(d), np.empty(gain.size))
+        return shear_position_kernel(f8(v["shear1"]), f8(v["shear2"]), f8(v["clamp1"]), f8(v["clamp2"]),
+                                     limits, relays, r, w, w0, p0, f8(gain), f8(d), np.empty(gain.size))
 
     def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator, counts: bool = False, split=None):
         """Mover position [m] at the encoder samples of one experiment.
@@ -760,8 +547,9 @@ class PiezoStepper:
         encoder counts (``round(y / resolution)``, the encoder's own output) instead of metres.
         ``split``: ``(windows, groups)`` of ``alpha`` when the caller has them (see :meth:`_periodic`).
         """
-        p = self.params
         a = np.asarray(alpha, dtype=float)
+        if a.ndim != 1:
+            raise ValueError(f"alpha must be one record (1-D), got shape {a.shape}")
         f = _broadcast(drive_hz, a.shape)
         missing = [c for c in CHANNELS if c not in voltages]
         if missing:
@@ -769,18 +557,7 @@ class PiezoStepper:
         v = {c: np.broadcast_to(np.asarray(voltages[c], dtype=float), a.shape) for c in CHANNELS}
         direction = 1 if np.mean(f) >= 0 else -1
         gain, d = self.angle_terms(a, f, split)
-        if a.ndim == 1 and a.size and not shear_position_jit.wants_python(a.size):
-            y = self._position_compiled(v, direction, gain, d)
-        else:
-            for c in ("shear1", "shear2"):
-                v[c] = np.clip(v[c], *p.shear_limit_v)
-            for c in ("clamp1", "clamp2"):
-                v[c] = np.clip(v[c], *p.clamp_limit_v)
-            c1 = contact_relay(v["clamp1"], p.sitoff_v[0], p.liftoff_v[0])
-            c2 = contact_relay(v["clamp2"], p.sitoff_v[1], p.liftoff_v[1])
-            dh1 = np.diff(self.hysteresis(v["shear1"], direction), prepend=v["shear1"][0])
-            dh2 = np.diff(self.hysteresis(v["shear2"], direction), prepend=v["shear2"][0])
-            y = mover_position(c1, c2, dh1, dh2, gain, d)
+        y = self._position(v, direction, gain, d) if a.size else np.zeros(0)
         return self._encoder(y, rng, counts)
 
     def _encoder(self, y, rng, counts: bool):

@@ -18,11 +18,7 @@ and every millisecond before that start delays the first point.
 import os
 import sys
 
-PRELOAD = ["ilcrun.sweep._threads", "ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py",
-           "ilcrun.sweep._preload"]
-
-
-from ilcrun._blas import BLAS_THREAD_VARIABLES, one_blas_thread  # noqa: F401  (workers' initializer)
+PRELOAD = ["ilcrun.runner", "ilcrun.sweep.execute", "ilcrun.reader", "h5py"]
 
 
 def thread_count() -> int:

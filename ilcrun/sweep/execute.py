@@ -20,7 +20,6 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ilcrun.errors import EnvironmentProblem, IlcrunError
-from ilcrun.sweep._timeline import mark
 
 FINAL = ("completed", "converged", "diverged")
 OK_STATUSES = FINAL
@@ -36,18 +35,12 @@ def _worker_init():
     # Ctrl-C belongs to the sweep: an idle worker ignores it; a running point handles it
     # itself (run_experiment finishes the iteration and records 'aborted').
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from ilcrun._memory import keep_freed_memory
-    from ilcrun.sweep._workers import one_blas_thread
-
-    one_blas_thread()   # in time for spawned workers; forked ones have numpy loaded already
-    keep_freed_memory()
 
 
 def run_point(task: dict) -> dict:
     """Run one point (in whatever process executes it) and return its summary row."""
     from ilcrun.runner import run_experiment
 
-    mark(f"point {task['name']} start")
     t0 = time.perf_counter()
     row: dict = {}
     hook = task.get("hook")
@@ -62,7 +55,6 @@ def run_point(task: dict) -> dict:
         row = _partial_row(task) | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     row["wall_s"] = round(time.perf_counter() - t0, 3)
     row["pid"] = os.getpid()
-    mark(f"point {task['name']} end")
     return row
 
 
@@ -395,7 +387,6 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         for r in summary.rows:
             _apply_checks(sweep, r)
     summary.write()
-    mark("final summary written")
     failures = [(r, r["_check_failed"]) for r in summary.rows if r.get("_check_failed")] if check else []
     for r in summary.rows:
         r.pop("_check_failed", None)
@@ -460,7 +451,6 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     from concurrent.futures.process import BrokenProcessPool
 
     queue = deque(todo)
-    mark("pool start")
     pool = _pool(jobs, method)
     running: dict = {}
 
@@ -531,9 +521,7 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
         _kill_pool(pool)
         raise
     finally:
-        mark("pool shutdown")
         pool.shutdown(wait=True, cancel_futures=True)
-        mark("pool shut down")
 
 
 def _dask_client(executor, address):
