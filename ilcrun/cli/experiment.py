@@ -79,11 +79,14 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
       ilcrun experiment configs/lee2008-scilc-bsn.yaml --set controller.filter.half_width=5
       ilcrun experiment --resume runs/scilc.h5
     """
+    from threadpoolctl import threadpool_limits
+
     from ilcrun.config import load_config
     from ilcrun.errors import IlcrunError
     from ilcrun.reader import open_run
     from ilcrun.runner import resume_experiment, run_experiment
 
+    threadpool_limits(1, user_api="blas")   # BLAS sums in an order set by its threads: one, on every machine
     show = _progress_printer(quiet)
     if resume:
         if config or overrides:

@@ -35,6 +35,12 @@ def _worker_init():
     # Ctrl-C belongs to the sweep: an idle worker ignores it; a running point handles it
     # itself (run_experiment finishes the iteration and records 'aborted').
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # One BLAS thread, as 'ilcrun experiment' runs: threaded BLAS adds partial sums in an order
+    # that depends on its thread count, and a point must give the numbers of the same run alone.
+    import numpy  # noqa: F401  (loads numpy's BLAS, so that the limit reaches it)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1, user_api="blas")
 
 
 def run_point(task: dict) -> dict:
