@@ -455,7 +455,7 @@ def test_surely_conditioned_never_contradicts_the_singular_value_test():
             assert f.direct[k] == (sv[-1] > sv[0] / mc)
 
 
-def test_upper_triangular_inverse_is_lapacks_to_rounding(kernel_path):
+def test_upper_triangular_inverse_is_lapacks_to_rounding():
     from scipy.linalg.lapack import dtrtrs
 
     from ilcrun._linalg import upper_triangular_inverse

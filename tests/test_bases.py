@@ -63,32 +63,20 @@ def test_bad_basis_parameters_raise():
         make_basis("fourier", 30)
 
 
-@pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric"])
-def test_compiled_rbf_matrix_equals_numpy_bit_for_bit(kind, kernel_path):
-    from ilcrun.bases import rbf_kernel, rbf_matrix_jit
-
+@pytest.mark.parametrize("kind", ["gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic"])
+def test_rbf_matrix_is_table_3_1_of_the_distances(kind):
     b = RBFBasis(kind, 30, 1.3)
-    a = np.random.default_rng(3).uniform(-1.0, 8.0, 5000)
-    ref = rbf_kernel(kind, np.abs(a[:, None] - b.centres[None, :]), 1.3)
-    args = (a, b.centres, 1.3, {"multiquadric": 1, "inverse_quadratic": 3}[kind], np.empty((a.size, 30)))
-    assert kernel_path == "jit" or rbf_matrix_jit.aot_function(*args) is not None
-    got = rbf_matrix_jit.impl(*args)
-    assert np.array_equal(got, ref)
+    a = np.random.default_rng(3).uniform(-1.0, 8.0, 500)
+    q = (1.3 * np.abs(a[:, None] - b.centres[None, :])) ** 2
+    ref = {"gaussian": np.exp(-q), "multiquadric": np.sqrt(1.0 + q), "inverse_multiquadric": 1.0 / np.sqrt(1.0 + q),
+           "inverse_quadratic": 1.0 / (1.0 + q)}[kind]
+    assert np.array_equal(b(a), ref)
 
 
 @pytest.mark.parametrize("kind", ["inverse_quadratic", "multiquadric", "gaussian"])
-def test_combine_equals_matrix_times_theta(kind, monkeypatch, kernel_path):
-    from ilcrun.bases import rbf_combination_jit
-
+def test_combine_equals_matrix_times_theta(kind):
     b = RBFBasis(kind, 30, 1.0)
     a = np.random.default_rng(5).uniform(0.0, 2 * np.pi, 3000)
     theta = np.random.default_rng(6).normal(size=30)
     ref = b(a) @ theta
     assert np.allclose(b.combine(a, theta), ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
-    if kind != "gaussian":
-        code = {"multiquadric": 1, "inverse_quadratic": 3}[kind]
-        assert kernel_path == "jit" or rbf_combination_jit.aot_function(a, b.centres, 1.0, code, theta, np.empty(a.size))
-        got = rbf_combination_jit.impl(a, b.centres, 1.0, code, theta, np.empty(a.size))
-        assert np.allclose(got, ref, rtol=1e-13, atol=1e-13 * np.max(np.abs(ref)))
-        monkeypatch.setenv("ILCRUN_JIT", "never")
-        assert np.array_equal(b.combine(a, theta), got)  # the Python path gives the compiled bits

@@ -17,14 +17,14 @@ def rng():
                                   ([1.0, 2.0, 3.0, 4.0, 5.0], [1.5, 0.2]),          # b longer
                                   ([0.3, 0.1], [1.0]),                              # FIR
                                   ([0.7], [1.0, -0.9])])                            # one tap
-def test_lfilter_is_scipys_bit_for_bit(rng, kernel_path, b, a):
+def test_lfilter_is_scipys_bit_for_bit(rng, b, a):
     x = rng.standard_normal(3000)
     assert np.array_equal(dsp.lfilter(b, a, x), signal.lfilter(b, a, x))
 
 
 @pytest.mark.parametrize("b, a", [([0.1, 0.2, 0.3], [1.0, -0.5, 0.2]), ([0.5, 0.1], [2.0, -0.3, 0.1, 0.05]),
                                   ([0.3, 0.1], [1.0]), ([0.7], [1.0])])
-def test_lfilter_initial_delays_are_scipys_and_filter_block_by_block(rng, kernel_path, b, a):
+def test_lfilter_initial_delays_are_scipys_and_filter_block_by_block(rng, b, a):
     x = rng.standard_normal(3000)
     n = max(len(a), len(b)) - 1
     zi = rng.standard_normal(n)
@@ -61,7 +61,7 @@ def test_butter_sos_rejects_bad_cutoffs():
             dsp.butter_sos(4, fc, 2500.0)
 
 
-def test_sosfilt_and_its_initial_state_are_scipys(rng, kernel_path):
+def test_sosfilt_and_its_initial_state_are_scipys(rng):
     sos = signal.butter(5, 180.0, fs=2500.0, output="sos")
     x = rng.standard_normal(5000)
     assert np.array_equal(dsp.sosfilt(sos, x), signal.sosfilt(sos, x))
@@ -73,7 +73,7 @@ def test_sosfilt_and_its_initial_state_are_scipys(rng, kernel_path):
 
 
 @pytest.mark.parametrize("padlen", [None, 0, 10, 40])
-def test_sosfiltfilt_is_scipys(rng, kernel_path, padlen):
+def test_sosfiltfilt_is_scipys(rng, padlen):
     sos = signal.butter(4, 120.0, fs=2500.0, output="sos")
     x = rng.standard_normal(800).cumsum()
     assert np.array_equal(dsp.sosfiltfilt(sos, x, padlen=padlen), signal.sosfiltfilt(sos, x, padlen=padlen))

@@ -1,4 +1,4 @@
-"""The compiled loop kernels equal their pure-Python definitions bit for bit."""
+"""The compiled loop kernels equal their Python definitions (``.py_func``) bit for bit; numba's cache is used."""
 
 import os
 import subprocess
@@ -53,13 +53,8 @@ def _run(fn, chain, cb, ca, u, r, noise):
     return y, uo, tuple(int(c) for c in counts)
 
 
-def _ran_compiled(lazy, kernel_path, *args):
-    """In the ahead-of-time run, the call with ``args`` takes the compiled module, not the JIT."""
-    return kernel_path == "jit" or lazy.aot_function(*args) is not None
-
-
 @pytest.mark.parametrize("case", ["lee-p", "feng", "feng-hyst-slew", "feng-plays", "lee-unstable-saturating"])
-def test_closed_loop_compiled_equals_python(case, kernel_path):
+def test_closed_loop_compiled_equals_python(case):
     if case == "lee-p":
         chain, cb, ca, amp = _lee_chain(), [-5.0], [1.0], 2.0
     elif case == "feng":
@@ -71,41 +66,35 @@ def test_closed_loop_compiled_equals_python(case, kernel_path):
     else:  # a positive loop gain: the loop runs into every limit
         chain, cb, ca, amp = _lee_chain(), [40.0], [1.0], 4.0
     u, r, noise = _inputs(3000, amp)
-    y_py, u_py, c_py = _run(K.closed_loop_kernel, chain, cb, ca, u, r, noise)
-    y_nb, u_nb, c_nb = _run(K.closed_loop_jit.impl, chain, cb, ca, u, r, noise)
-    z = np.zeros(3)
-    assert _ran_compiled(K.closed_loop_jit, kernel_path, *([z] * 11))
-    assert K.closed_loop_jit.py_func is K.closed_loop_kernel
-    assert K.closed_loop_jit.impl is not K.closed_loop_kernel  # really compiled
+    y_py, u_py, c_py = _run(K.closed_loop_kernel.py_func, chain, cb, ca, u, r, noise)
+    y_nb, u_nb, c_nb = _run(K.closed_loop_kernel, chain, cb, ca, u, r, noise)
+    assert K.closed_loop_kernel.signatures        # really compiled
     assert np.array_equal(y_py, y_nb) and np.array_equal(u_py, u_nb)
     assert c_py == c_nb
     if case == "lee-unstable-saturating":
         assert c_py[0] > 0 and c_py[1] > 0
 
 
-def test_bouc_wen_and_slew_compiled_equal_python(kernel_path):
+def test_bouc_wen_and_slew_compiled_equal_python():
     u, _, _ = _inputs(5000, 3.0, seed=1)
-    assert _ran_compiled(K.bouc_wen_jit, kernel_path, u, 0.9, 0.4, 0.3, u)
-    assert _ran_compiled(K.slew_limit_jit, kernel_path, u, 0.1, 0.05)
     h_py = np.empty_like(u)
-    K.bouc_wen_kernel(u, 0.9, 0.4, 0.3, h_py)
+    K.bouc_wen_kernel.py_func(u, 0.9, 0.4, 0.3, h_py)
     h_nb = np.empty_like(u)
-    K.bouc_wen_jit.impl(u, 0.9, 0.4, 0.3, h_nb)
+    K.bouc_wen_kernel(u, 0.9, 0.4, 0.3, h_nb)
     assert np.all(np.isfinite(h_py)) and np.array_equal(h_nb, h_py)
     s_py = u.copy()
-    K.slew_limit_kernel(s_py, 0.1, 0.05)
+    K.slew_limit_kernel.py_func(s_py, 0.1, 0.05)
     s_nb = u.copy()
-    K.slew_limit_jit.impl(s_nb, 0.1, 0.05)
+    K.slew_limit_kernel(s_nb, 0.1, 0.05)
     assert np.array_equal(s_py, s_nb)
     assert np.max(np.abs(np.diff(s_nb, prepend=0.1))) <= 0.05 + 1e-15
 
 
-def test_play_hysteresis_compiled_equals_python_and_the_play_operators(kernel_path):
+def test_play_hysteresis_compiled_equals_python_and_the_play_operators():
     u, _, _ = _inputs(5000, 3.0, seed=3)
-    assert _ran_compiled(K.play_hysteresis_jit, kernel_path, u, PLAYS, u)
     h_py, h_nb = np.empty_like(u), np.empty_like(u)
-    K.play_hysteresis_kernel(u, PLAYS, h_py)
-    K.play_hysteresis_jit.impl(u, PLAYS, h_nb)
+    K.play_hysteresis_kernel.py_func(u, PLAYS, h_py)
+    K.play_hysteresis_kernel(u, PLAYS, h_nb)
     assert np.array_equal(h_py, h_nb)
     # the definition: w0 v + sum_i w_i p_i with the play operators started at 0
     r, w = PLAYS[3:6], PLAYS[6:9]
@@ -136,50 +125,31 @@ def test_open_loop_with_hysteresis_and_slew_uses_the_kernels():
     assert np.array_equal(ua, K.quantize(lim, 16, -10.0, 10.0))
 
 
-@pytest.mark.slow
-def test_uncacheable_location_still_runs(tmp_path):
-    """No writable cache folder: the kernel compiles without a cache and gives the same result."""
-    code = ("import numba.core.caching as c; c.CacheImpl._locator_classes = []\n"
-            "import numpy as np\n"
-            "from ilcrun.drivers import kernel as K\n"
-            "h = K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
-            "ref = np.empty(100); K.bouc_wen_kernel(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3, ref)\n"
-            "assert np.array_equal(h, ref)\n"
-            "assert type(K.bouc_wen_jit.impl._cache).__name__ == 'NullCache'\n"
-            "print('ok')\n")
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ILCRUN_JIT="always", ILCRUN_AOT="never")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
-    assert out.returncode == 0, out.stderr
-    assert "ok" in out.stdout
+_CACHE_PROBE = ("import sys, numpy as np\n"
+                "from ilcrun.drivers import kernel as K\n"
+                "K.limit_command(np.arange(5.0), -9.0, 9.0, 0.5)\n"
+                "s = K.slew_limit_kernel.stats\n"
+                "print('hits', sum(s.cache_hits.values()), 'misses', sum(s.cache_misses.values()), s.cache_path)\n")
 
 
-@pytest.mark.slow
-def test_cache_reused_from_a_non_editable_install(tmp_path):
-    """Installed with pip (not editable), a second process loads the compiled kernel from the cache."""
-    target = tmp_path / "site"
-    # the JIT's cache is the subject: built without the ahead-of-time module
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(ROOT)],
-                       capture_output=True, text=True, env=dict(os.environ, ILCRUN_AOT="never"))
-    if r.returncode != 0:
-        pytest.skip(f"pip could not build the package here: {r.stderr.strip().splitlines()[-1:]}")
-    code = ("import numpy as np, ilcrun\n"
-            "assert 'site' in ilcrun.__file__\n"
-            "from ilcrun.drivers import kernel as K\n"
-            "K.bouc_wen(np.sin(np.arange(100) / 7.0), 0.9, 0.4, 0.3)\n"
-            "print('hits', sum(K.bouc_wen_jit.impl.stats.cache_hits.values()))\n")
-    env = dict(os.environ, PYTHONPATH=str(target), ILCRUN_JIT="always", ILCRUN_AOT="never")
-    env.pop("NUMBA_CACHE_DIR", None)
-    outs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
-            for _ in range(2)]
-    assert all(o.returncode == 0 for o in outs), [o.stderr for o in outs]
-    assert "hits 0" in outs[0].stdout and "hits 1" in outs[1].stdout
+def _probe(env, cwd):
+    out = subprocess.run([sys.executable, "-c", _CACHE_PROBE], capture_output=True, text=True, cwd=cwd, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def test_a_second_process_loads_the_kernel_from_the_cache(tmp_path):
+    """The first process compiles and saves the kernel; the next one loads it without compiling."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    first, second = _probe(env, tmp_path), _probe(env, tmp_path)
+    assert "hits 0 misses 1" in first and "hits 1 misses 0" in second
+    assert str(tmp_path / "cache") in second
 
 
 def test_start_up_imports_no_compiler():
-    """`ilcrun --help`, `--version` and importing the kernel module leave numba and scipy.signal unimported."""
+    """`ilcrun --help` and `--version` leave numba, scipy.signal and h5py unimported."""
     code = ("import sys\n"
             "from ilcrun.cli import main\n"
-            "import ilcrun.drivers.kernel, ilcrun.drivers.sim, ilcrun.controllers.lee2008\n"
             "for args in (['--help'], ['--version']):\n"
             "    try:\n"
             "        main(args)\n"
@@ -192,30 +162,11 @@ def test_start_up_imports_no_compiler():
     assert "HEAVY []" in out.stdout, out.stdout[-300:]
 
 
-def _double(x, out):
-    for i in range(x.shape[0]):
-        out[i] = 2.0 * x[i]
-
-
-def test_small_jobs_run_python_then_the_compiled_kernel(monkeypatch):
-    from ilcrun._jit import compiled
-
-    monkeypatch.delenv("ILCRUN_JIT", raising=False)
-    k = compiled(_double, python_budget=10)
-    out = np.empty(8)
-    k(np.ones(6), out[:6])
-    k(np.ones(4), out[:4])
-    assert k._impl is None                                # within the budget: no numba
-    k(np.ones(8), out)                                    # over it: compiled from now on
-    assert k._impl is not None and k._impl is not _double
-    assert np.array_equal(out, np.full(8, 2.0))
-
-
-def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged(kernel_path):
+def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged():
     alpha, beta, gamma = 0.131, 2.0, 2.0            # the Feng 2017 rig's hysteresis
     t = np.arange(4000) / 2500.0
     fast = 2.0 * np.sin(2 * np.pi * 500.0 * t)      # 2 V at 500 Hz: (beta + gamma) |dv| up to 10
-    for fn in (K.bouc_wen_kernel, K.bouc_wen_jit.impl):
+    for fn in (K.bouc_wen_kernel.py_func, K.bouc_wen_kernel):
         h = np.empty_like(fast)
         fn(fast, alpha, beta, gamma, h)
         # every sub-step moves h at most to its asymptote alpha / (beta + gamma) (dv, h of one sign)
@@ -223,96 +174,10 @@ def test_bouc_wen_fast_commands_stay_bounded_and_slow_ones_are_unchanged(kernel_
         assert np.all(np.isfinite(h)) and np.max(np.abs(h)) <= alpha / (beta + gamma) + 1e-12
     slow = 0.6 * np.sin(2 * np.pi * 20.0 * t)      # (beta + gamma) |dv| <= 0.12: one step per sample
     h = np.empty_like(slow)
-    K.bouc_wen_jit.impl(slow, alpha, beta, gamma, h)
+    K.bouc_wen_kernel(slow, alpha, beta, gamma, h)
     ref, hp, vp = np.empty_like(slow), 0.0, 0.0
     for n, v in enumerate(slow):
         dv = v - vp
         hp = hp + alpha * dv - beta * abs(dv) * hp - gamma * dv * abs(hp)
         ref[n], vp = hp, v
     assert np.array_equal(h, ref)
-
-
-def _iteration_arrays(path):
-    import h5py
-
-    out = {}
-    with h5py.File(path) as f:
-        for name in f["iterations"]:
-            f[f"iterations/{name}"].visititems(
-                lambda k, o: out.__setitem__(f"{name}/{k}", o[()].tobytes()) if hasattr(o, "dtype") else None)
-    return out
-
-
-@pytest.mark.parametrize("config, sets", [
-    ("lee2008-scilc-bsn", ["trajectory.cycles=600", "iterations=2"]),   # 60 000 samples: compiled
-    ("feng2017-c4", ["iterations=2"]),
-    ("aarnoudse2019-walking-basis", ["iterations=2"]),
-    ("aarnoudse2019-walking-grid", ["iterations=1"]),
-])
-def test_runs_on_the_ahead_of_time_kernels_equal_jit_runs(tmp_path, monkeypatch, aot_module, config, sets):
-    from ilcrun import _jit, load_config, run_experiment
-
-    monkeypatch.setenv("ILCRUN_JIT", "always")
-    cfg = load_config(ROOT / "configs" / f"{config}.yaml", sets)
-    got = {}
-    try:
-        for mode, module in (("jit", False), ("aot", aot_module)):
-            _jit._AOT_MODULE = module
-            for k in _jit.KERNELS:
-                k._aot_funcs = None
-            got[mode] = _iteration_arrays(run_experiment(cfg, tmp_path / f"{mode}.h5").path)
-            used = [k.py_func.__name__ for k in _jit.KERNELS if k._aot_funcs]
-            assert (mode == "jit") != bool(used)
-    finally:
-        _jit._AOT_MODULE = None
-        for k in _jit.KERNELS:
-            k._aot_funcs = None
-    assert got["jit"].keys() == got["aot"].keys() and len(got["jit"]) > 10
-    assert [k for k in got["jit"] if got["jit"][k] != got["aot"][k]] == []
-
-
-def test_a_run_on_the_ahead_of_time_kernels_imports_neither_numba_nor_slow_scipy_modules(tmp_path, aot_module):
-    code = ("import importlib.util, sys\n"
-            f"spec = importlib.util.spec_from_file_location('ilcrun._aot', {aot_module.__file__!r})\n"
-            "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); sys.modules['ilcrun._aot'] = m\n"
-            "from ilcrun.cli import main\n"
-            "runs = (('lee2008-scilc-bsn', ['trajectory.cycles=600', 'iterations=1']),\n"
-            "        ('aarnoudse2019-walking-basis', ['iterations=2']), ('feng2017-c4', ['iterations=3']),\n"
-            "        ('feng2017-c1', ['iterations=3']), ('feng2017-fig10-open', ['iterations=1']))\n"
-            "for cfg, sets in runs:\n"
-            "    args = ['experiment', cfg, '--out', cfg + '.h5', '-q']\n"
-            "    try:\n"
-            "        main(args + [x for s in sets for x in ('--set', s)])\n"
-            "    except SystemExit as exc:\n"
-            "        assert exc.code in (0, None), exc.code\n"
-            "print('NUMBA', 'numba' in sys.modules, 'SCIPY', [m for m in ('scipy.signal', 'scipy.ndimage', 'scipy.linalg') if m in sys.modules])\n")
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    env.pop("ILCRUN_JIT", None)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "NUMBA False" in out.stdout
-    assert "SCIPY []" in out.stdout      # ilcrun.filters.dsp and ilcrun._linalg instead: 0.2-0.7 s less per process
-
-
-def test_a_changed_kernel_is_not_taken_from_an_older_build(aot_module):
-    """A kernel whose Python definition differs from the one compiled runs on the JIT instead."""
-    from ilcrun import _jit
-
-    def slew_limit_kernel(out, u0, step):      # the name of a compiled kernel, another body
-        for n in range(out.shape[0]):
-            out[n] = min(max(out[n], u0 - step), u0 + step)
-
-    saved = _jit._AOT_MODULE
-    changed = _jit.compiled(slew_limit_kernel, aot=[("f8[::1]", "f8", "f8")])
-    try:
-        _jit._AOT_MODULE = aot_module
-        K.slew_limit_jit._aot_funcs = None
-        assert K.slew_limit_jit.aot_variants() and changed.aot_variants() == []
-        x = np.linspace(-1.0, 1.0, 9)
-        out = x.copy()
-        changed(out, 0.0, 0.5)
-        assert np.array_equal(out, np.clip(x, -0.5, 0.5))
-    finally:
-        _jit.KERNELS.remove(changed)
-        _jit._AOT_MODULE = saved
-        K.slew_limit_jit._aot_funcs = None

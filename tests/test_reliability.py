@@ -282,12 +282,12 @@ def test_one_ctrl_c_finishes_the_iteration(tmp_path):
 
 def test_second_ctrl_c_stops_at_once(tmp_path, cli):
     out = tmp_path / "c2.h5"
-    # a trial of 100000 samples in the plain-Python kernel (about 1 s): both Ctrl-C land in it
+    # a trial of 100000 samples in the kernel run as Python (NUMBA_DISABLE_JIT, about 1 s): both Ctrl-C land in it
     # (a compiled kernel would defer the signal handler to the end of the trial). Each file is
     # committed before the next trial ('--sync iteration'), so iteration 0's file on disk means
     # iteration 1 has just begun; committed in the background, the file could appear late in
     # iteration 1 (that trial, pure Python, holds the GIL).
-    proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"ILCRUN_JIT": "never"},
+    proc = _start(out, "iterations=2", "trajectory.cycles=1000", env={"NUMBA_DISABLE_JIT": "1"},
                   options=("--sync", "iteration"))
     assert _wait_files(proc, out, 1)
     time.sleep(0.1)                      # into iteration 1 (not while iteration 0 is committed)

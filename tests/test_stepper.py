@@ -6,7 +6,7 @@ import pytest
 from ilcrun.controllers.waveform_enhancement import tracking_error, trend_line_deviation, windows_rms
 from ilcrun.drivers.schedules import alpha_trajectory
 from ilcrun.drivers.stepper import (C_R_M_PER_RAD, PiezoStepper, StepperParams, contact_events, contact_relay,
-                                    experiment_voltages, play_operator, standard_waveforms)
+                                    experiment_voltages, shear_position_kernel, standard_waveforms)
 
 TWO_PI = 2 * np.pi
 
@@ -32,7 +32,7 @@ def test_standard_waveforms_fig_1_3():
     g1 = (a > np.pi / 3 + 0.01) & (a < 2 * np.pi / 3 - 0.01)
     assert np.allclose(d1[g1], ramp) and np.all(d2[g1] < -ramp)  # shear 2 resets, group 1 holds
     assert np.all(w["clamp2"][g1] == -150) and np.all(w["clamp1"][g1] == 150)
-    for n in (60001, 11):  # compiled and numpy path: a selection gives the same channels
+    for n in (60001, 11):  # a selection gives the same channels
         part = standard_waveforms(a[:n], channels=("shear2", "clamp1"))
         full = standard_waveforms(a[:n])
         assert list(part) == ["shear2", "clamp1"]
@@ -48,20 +48,6 @@ def test_contact_events_follow_table_4_1_and_flip_for_negative_direction():
     neg = contact_events(p, -1)
     for k in ev:  # section 4.4: the same clamp moments sit at pi - alpha for f < 0
         assert np.isclose(np.mod(np.pi - ev[k], TWO_PI), neg[k], atol=1e-3)
-
-
-def test_play_operator_scan_equals_recursion():
-    rng = np.random.default_rng(1)
-    x = np.cumsum(rng.normal(0, 5, 3001))
-    r = np.array([0.0, 3.0, 20.0])
-    p0 = np.array([x[0], x[0] + 1.0, x[0] - 15.0])
-    got = play_operator(x, r, p0)
-    ref = np.empty_like(got)
-    state = p0.copy()
-    for n, xn in enumerate(x):
-        state = np.clip(state, xn - r, xn + r)
-        ref[:, n] = state
-    assert np.allclose(got, ref)
 
 
 def test_contact_relay_has_sitoff_liftoff_hysteresis():
@@ -158,104 +144,48 @@ def test_bad_inputs_raise():
         experiment_voltages(a, "running")
 
 
-def test_compiled_play_and_relay_equal_the_numpy_forms(kernel_path):
-    from ilcrun.drivers.stepper import (contact_relay_jit, contact_relay_numpy, play_operator_jit,
-                                        play_operator_scan)
-
-    rng = np.random.default_rng(7)
-    x = np.cumsum(rng.normal(0.0, 5.0, 4001))
-    r = np.array([8.0, 25.0, 60.0])
-    p0 = x[0] - r
-    assert kernel_path == "jit" or play_operator_jit.aot_function(x, r, p0, np.empty((3, x.size))) is not None
-    assert np.array_equal(play_operator_jit.impl(x, r, p0, np.empty((3, x.size))), play_operator_scan(x, r, p0))
-    v = 100.0 * np.sin(np.arange(4001) / 50.0) + rng.normal(0.0, 3.0, 4001)
-    for on, off in ((-9.5, -20.5), (-20.5, -9.5)):
-        assert kernel_path == "jit" or contact_relay_jit.aot_function(v, on, off, np.empty(v.size, dtype=bool))
-        got = contact_relay_jit.impl(v, on, off, np.empty(v.size, dtype=bool))
-        assert np.array_equal(got, contact_relay_numpy(v, on, off))
-
-
-def test_compiled_waveforms_equal_numpy_interp_of_the_wrapped_angle(kernel_path):
-    from ilcrun.drivers.stepper import CHANNELS, periodic_interp_jit, periodic_interp_kernel, waveform_tables
-
-    third = np.pi / 3.0
-    special = np.array([0.0, -0.0, TWO_PI, -TWO_PI, 1e-300, -1e-20, np.nextafter(TWO_PI, 0.0), third, 2 * third,
-                        np.pi, 4 * third, 5 * third, 1e6, -1e6, 7 * np.pi, np.inf, -np.inf, np.nan])
-    rng = np.random.default_rng(3)
-    a = np.concatenate([special, rng.uniform(-50.0, 50.0, 3000), np.arange(3000) * (TWO_PI * 7.0 / 1e4),
-                        -np.arange(3000) * (TWO_PI * 3.0 / 1e4), np.array([0, 1, 2, 4, 5, 6]) * third + 6 * np.pi])
-    xp, fp = waveform_tables(StepperParams(clamp_v=(-140.0, 160.0), shear_v=(-120.0, 150.0)))
-    n_knots = np.array([x.size for x in xp])
-    XP, FP = np.zeros((4, 6)), np.zeros((4, 6))
-    for t, (x, f) in enumerate(zip(xp, fp)):
-        XP[t, :x.size], FP[t, :f.size] = x, f
-    with np.errstate(invalid="ignore"):
-        ref = [np.interp(np.mod(a, TWO_PI), x, f) for x, f in zip(xp, fp)]
-        py = periodic_interp_kernel(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
-    assert kernel_path == "jit" or periodic_interp_jit.aot_function(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
-    got = periodic_interp_jit.impl(a, TWO_PI, XP, FP, n_knots, np.empty((4, a.size)))
-    for t in range(len(CHANNELS)):
-        assert np.array_equal(py[t], ref[t], equal_nan=True) and np.array_equal(got[t], ref[t], equal_nan=True)
-
-
-def test_compiled_angle_offsets_equal_the_numpy_wrap(kernel_path):
-    from ilcrun.drivers.stepper import _wrap_pm_pi, angle_offsets_jit, angle_offsets_kernel
-
-    rng = np.random.default_rng(4)
-    a = np.concatenate([np.array([0.0, -0.0, np.pi, -np.pi, TWO_PI, 1e6, np.inf, np.nan]),
-                        rng.uniform(-60.0, 60.0, 4000), np.arange(4000) * (TWO_PI * 9.0 / 1e4)])
-    c = np.array(list(contact_events().values()) + [0.0, np.pi])
-    with np.errstate(invalid="ignore"):
-        ref = np.array([_wrap_pm_pi(a - ck) for ck in c])
-        py = angle_offsets_kernel(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
-    assert kernel_path == "jit" or angle_offsets_jit.aot_function(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
-    got = angle_offsets_jit.impl(a, c, np.pi, TWO_PI, np.empty((c.size, a.size)))
-    assert np.array_equal(py, ref, equal_nan=True) and np.array_equal(got, ref, equal_nan=True)
-
-
-def test_compiled_mover_position_equals_the_numpy_form(kernel_path):
-    from ilcrun.drivers.stepper import mover_position_jit, mover_position_kernel
-
-    rng = np.random.default_rng(6)
-    n = 5000
-    c1, c2 = rng.random(n) < 0.7, rng.random(n) < 0.6
-    dh1, dh2 = rng.normal(0.0, 1.0, n), rng.normal(0.0, 1.0, n)
-    gain, d = 6e-9 * (1.0 + 0.1 * rng.random(n)), 1e-7 * np.sin(np.arange(n) / 30.0) + 1e-8
+def _position_from_pieces(params, v, direction, gain, d):
+    """The mover position of section 1.1 step by step with numpy and a Python play loop."""
+    p = params
+    s = {c: np.clip(v[c], *p.shear_limit_v) for c in ("shear1", "shear2")}
+    c1 = contact_relay(np.clip(v["clamp1"], *p.clamp_limit_v), p.sitoff_v[0], p.liftoff_v[0])
+    c2 = contact_relay(np.clip(v["clamp2"], *p.clamp_limit_v), p.sitoff_v[1], p.liftoff_v[1])
+    dh = []
+    for c in ("shear1", "shear2"):
+        r = np.asarray(p.hyst_radii_v, float)
+        h, state = p.hyst_w0 * s[c] if r.size else s[c].copy(), s[c][0] - direction * r
+        plays = np.empty((r.size, s[c].size))
+        for n, x in enumerate(s[c]):
+            state = np.minimum(np.maximum(state, x - r), x + r)
+            plays[:, n] = state
+        for w, play in zip(p.hyst_weights, plays):
+            h += w * play
+        dh.append(np.diff(h, prepend=s[c][0]))
     n_on = c1.astype(float) + c2.astype(float)
     w1 = np.divide(c1, n_on, out=np.zeros_like(n_on), where=n_on > 0)
     w2 = np.divide(c2, n_on, out=np.zeros_like(n_on), where=n_on > 0)
-    ref = np.cumsum(gain * (w1 * dh1 + w2 * dh2)) + d - d[0]
-    py = mover_position_kernel(c1, c2, dh1, dh2, gain, d, np.empty(n))
-    assert kernel_path == "jit" or mover_position_jit.aot_function(c1, c2, dh1, dh2, gain, d, np.empty(n))
-    got = mover_position_jit.impl(c1, c2, dh1, dh2, gain, d, np.empty(n))
-    assert np.array_equal(py, ref) and np.array_equal(got, ref)
+    return np.cumsum(gain * (w1 * dh[0] + w2 * dh[1])) + d - d[0]
 
 
 @pytest.mark.parametrize("direction", [1, -1])
-def test_compiled_trial_equals_the_separate_pieces(kernel_path, monkeypatch, direction):
-    from ilcrun.drivers.stepper import shear_position_jit
+def test_compiled_trial_equals_its_python_definition_and_the_separate_pieces(monkeypatch, direction):
+    import ilcrun.drivers.stepper as S
 
-    st = PiezoStepper()
     n = 6000
     alpha = direction * np.arange(n) * (TWO_PI * 9.0 / 1e4)
     rng = np.random.default_rng(8)
-    v = experiment_voltages(alpha, "walking", (40.0 * rng.normal(size=n), 120.0 * np.sin(alpha)), st.params)
-    v["clamp1"] = v["clamp1"] * 1.8 + rng.normal(0.0, 4.0, n)      # past the amplifier limits, noisy relays
-    assert np.abs(v["shear2"]).max() > 250.0 and np.abs(v["clamp1"]).max() > 250.0
-    f = np.full(n, direction * 9.0)
-    args = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(4), np.zeros(4), np.zeros(3), np.zeros(3),
-            0.5, np.zeros((2, 3)), np.zeros(n), np.zeros(n), np.empty(n))
-    assert kernel_path == "jit" or shear_position_jit.aot_function(*args) is not None
-    monkeypatch.setenv("ILCRUN_JIT", "always")
-    got = st.simulate(v, alpha, f, np.random.default_rng(1))
-    monkeypatch.setenv("ILCRUN_JIT", "never")
-    ref = PiezoStepper().simulate(v, alpha, f, np.random.default_rng(1))
-    assert np.array_equal(got, ref)
-    plain = PiezoStepper(StepperParams(hyst_radii_v=(), hyst_weights=()))
-    monkeypatch.setenv("ILCRUN_JIT", "always")
-    got = plain.simulate(v, alpha, f, np.random.default_rng(2))
-    monkeypatch.setenv("ILCRUN_JIT", "never")
-    assert np.array_equal(got, PiezoStepper(plain.params).simulate(v, alpha, f, np.random.default_rng(2)))
+    for params in (StepperParams(), StepperParams(hyst_radii_v=(), hyst_weights=())):
+        st = PiezoStepper(params)
+        v = experiment_voltages(alpha, "walking", (40.0 * rng.normal(size=n), 120.0 * np.sin(alpha)), params)
+        v["clamp1"] = v["clamp1"] * 1.8 + rng.normal(0.0, 4.0, n)      # past the amplifier limits, noisy relays
+        assert np.abs(v["shear2"]).max() > 250.0 and np.abs(v["clamp1"]).max() > 250.0
+        gain, d = st.angle_terms(alpha, np.full(n, direction * 9.0))
+        got = st._position(v, direction, gain, d)
+        assert shear_position_kernel.signatures          # really compiled
+        assert np.array_equal(got, _position_from_pieces(params, v, direction, gain, d))
+        with monkeypatch.context() as m:                # the kernel's Python definition gives the same bits
+            m.setattr(S, "shear_position_kernel", shear_position_kernel.py_func)
+            assert np.array_equal(st._position(v, direction, gain, d), got)
 
 
 @pytest.mark.parametrize("profile", [7.0, -3.0, ((0.0, 2.0), (1.0, 3.0))])

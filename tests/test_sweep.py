@@ -376,12 +376,12 @@ def test_entry_point_reads_local_jobs(argv, jobs):
     assert local_jobs(argv) == jobs
 
 
-def _sweep_timeline(tmp_path, method=None):
-    """(pid of the sweep process, its timeline events) of a 4-point sweep with --jobs 2."""
-    timeline = tmp_path / "timeline"
+@pytest.mark.parametrize("method", ["forkserver", None])
+def test_parallel_sweep_runs_through_either_start_method(tmp_path, method):
+    """`python -m ilcrun sweep --jobs 2` runs every point, through a fork server or the default."""
     p = spec(tmp_path, SMALL)
     out = tmp_path / "o"
-    env = dict(os.environ, ILCRUN_TIMELINE=str(timeline))
+    env = dict(os.environ)
     env.pop("ILCRUN_SWEEP_START_METHOD", None)
     if method:
         env["ILCRUN_SWEEP_START_METHOD"] = method
@@ -390,27 +390,6 @@ def _sweep_timeline(tmp_path, method=None):
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "summary.json").read_text())["rows"]
     assert len(rows) == 4 and all(r["status"] in ("converged", "completed") for r in rows)
-    events = [line.split(" ", 3) for line in timeline.read_text().splitlines()]
-    me = next(pid for _, pid, _, ev in events if ev == "sweep command")
-    return me, events
-
-
-def test_entry_point_starts_the_fork_server_before_the_command(tmp_path):
-    """With the forkserver start method, `python -m ilcrun sweep --jobs 2` starts the fork
-    server before it imports the command line, and the sweep runs as usual through it."""
-    me, events = _sweep_timeline(tmp_path, "forkserver")
-    mine = [ev for _, pid, _, ev in events if pid == me]
-    assert mine.index("entry: workers starting") < mine.index("sweep command")
-    server = {pid for _, pid, _, ev in events if ev == "preload done"}
-    assert len(server) == 1 and me not in server
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers are forked directly on Linux only")
-def test_workers_are_forked_from_the_sweep_process_by_default(tmp_path):
-    me, events = _sweep_timeline(tmp_path)
-    assert not any(ev == "preload done" for _, _, _, ev in events)       # no fork server
-    workers = {pid for _, pid, _, ev in events if ev.startswith("point ") and ev.endswith(" start")}
-    assert 1 <= len(workers) <= 2 and me not in workers                 # one may take every point
 
 
 def test_start_method_forks_only_a_single_threaded_process(monkeypatch):
