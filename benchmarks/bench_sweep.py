@@ -2,7 +2,7 @@
 
 Not collected by pytest (no test_ prefix). Run from the repository root:
 
-    python tests/benchmarks/bench_sweep.py [--repeat 2] [--methods default,forkserver,spawn,fork] [--timeline]
+    python benchmarks/bench_sweep.py [--repeat 2] [--methods default,forkserver,spawn,fork]
 
 Each measurement is a fresh ``python -m ilcrun sweep SPEC --jobs N --out NEW_DIR -q`` process,
 so interpreter start-up, imports, worker start-up and the summary are all counted. The
@@ -21,10 +21,6 @@ much faster two processes of a fixed Python loop finish at once than one after t
 other (2.00x on two free cores; less where the host shares them), the ceiling of the
 --jobs 2 speed-up beside it. So is the "point capacity": the same with two one-point sweeps
 of the spec's first point (the sweep's own work, with no pool and no queue between points).
-
---timeline runs every sweep with ILCRUN_TIMELINE (see ilcrun/sweep/_timeline.py) and
-prints its events in seconds from the start of the process, with each process's CPU
-time, and per worker the points it ran and how long it waited between them.
 """
 
 from __future__ import annotations
@@ -40,7 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 
 # Two 16-point sweeps: tiny points (Lee 2008, 51 x 500 samples, ~0.07 s each: fixed costs
 # such as interpreter start-up and loading the compiled kernel weigh) and points of more
@@ -170,17 +166,14 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def run(spec: Path, out: Path, jobs: int, method: str | None, timeline: Path | None = None) -> tuple[float, float]:
+def run(spec: Path, out: Path, jobs: int, method: str | None) -> tuple[float, float, float]:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("ILCRUN_SWEEP_START_METHOD", None)
     if method and method != "default":
         env["ILCRUN_SWEEP_START_METHOD"] = method
-    if timeline is not None:
-        env["ILCRUN_TIMELINE"] = str(timeline)
     c0 = _children_cpu()
     s0 = _cpu_ticks()
     t0 = time.perf_counter()
-    w0 = time.time()
     r = subprocess.run([sys.executable, "-m", "ilcrun", "sweep", str(spec), "--jobs", str(jobs), "--out", str(out),
                         "-q"], cwd=ROOT, env=env, capture_output=True, text=True)
     dt = time.perf_counter() - t0
@@ -188,33 +181,7 @@ def run(spec: Path, out: Path, jobs: int, method: str | None, timeline: Path | N
     steal = (s1[0] - s0[0]) / max(1, s1[1] - s0[1])
     if r.returncode != 0:
         sys.exit(f"sweep failed (exit {r.returncode}): {r.stderr.strip()}")
-    if timeline is not None:
-        show_timeline(timeline, w0, dt)
     return dt, _children_cpu() - c0, steal
-
-
-def show_timeline(path: Path, w0: float, wall: float):
-    """Print the events of one sweep (see ilcrun/sweep/_timeline.py) in seconds from its start."""
-    pids: dict = {}
-    points: dict = {}
-    for line in path.read_text().splitlines():
-        t, pid, cpu, event = line.split(" ", 3)
-        who = pids.setdefault(pid, f"p{len(pids)}")
-        t = float(t) - w0
-        if event.startswith("point "):
-            name, what = event[6:].rsplit(" ", 1)
-            points.setdefault((who, name), {})[what] = t
-            continue
-        print(f"    {t:6.3f} s  {who:4s} cpu {float(cpu):6.3f} s  {event}")
-    busy: dict = {}
-    for (who, name), tt in sorted(points.items(), key=lambda kv: kv[1].get("start", 0)):
-        busy.setdefault(who, []).append((tt.get("start", float("nan")), tt.get("end", float("nan"))))
-    for who, spans in busy.items():
-        run = sum(b - a for a, b in spans)
-        gaps = [b[0] - a[1] for a, b in zip(spans, spans[1:])]
-        print(f"    {who:4s} {len(spans)} points from {spans[0][0]:6.3f} s to {spans[-1][1]:6.3f} s, "
-              f"running {run:5.2f} s of them; waits between points {sum(gaps):.3f} s (longest {max(gaps, default=0):.3f} s)")
-    print(f"    {wall:6.3f} s       process exit")
 
 
 def main():
@@ -224,7 +191,6 @@ def main():
                     help="start methods of the worker processes for --jobs 2 (default: the sweep's own choice)")
     ap.add_argument("--tmp", default=None, help="folder for the runs (e.g. /dev/shm to leave out disk flushes)")
     ap.add_argument("--sweeps", default="lee,feng,lee-long", help="which 16-point sweeps: lee, feng, lee-long, feng-c4")
-    ap.add_argument("--timeline", action="store_true", help="print the phases of every run (ILCRUN_TIMELINE)")
     args = ap.parse_args()
     print(f"machine speed: a fixed Python loop takes {_loop_time():.3f} s")
     for name in [x for x in args.sweeps.split(",") if x]:
@@ -250,10 +216,7 @@ def bench(name, args):
                 jobs = 1 if label == "jobs 1" else 2
                 method = None if jobs == 1 else label.split("(")[1].rstrip(")")
                 load = os.getloadavg()[0]
-                if args.timeline:
-                    print(f"  {label}:")
-                tl = tmp / f"timeline{k}.txt" if args.timeline else None
-                dt, cpu, steal = run(spec, tmp / f"out{k}", jobs, method, tl)
+                dt, cpu, steal = run(spec, tmp / f"out{k}", jobs, method)
                 times[label].append(dt)
                 print(f"  {label:20s} wall {dt:6.2f} s  cpu {cpu:6.2f} s  (load average before: {load:.1f}, "
                       f"steal {100 * steal:.0f} %)", flush=True)

@@ -1,6 +1,6 @@
 """Benchmark: our SPWVD against tftb's reference implementation.
 
-Run as ``python tests/benchmarks/bench_tfr.py`` (not collected by pytest).
+Run as ``python benchmarks/bench_tfr.py`` (not collected by pytest).
 
 Both get the same analytic signal (2048 samples), the same windows
 (Hamming, 511-point lag/frequency window, 205-point time window) and 2048
@@ -21,7 +21,7 @@ import numpy as np
 from scipy.signal import hilbert
 from scipy.signal.windows import hamming
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from ilcrun.analysis.tfr import wigner_ville  # noqa: E402
 
