@@ -362,19 +362,7 @@ def test_analyze_refuses_what_a_sweep_folder_cannot_give(tmp_path, cli):
     assert code == 0 and "point 1" in stdout, err
 
 
-# -- the command's entry point --------------------------------------------------------------------
-
-@pytest.mark.parametrize("argv, jobs", [
-    (["sweep", "s.yaml", "--jobs", "2"], 2), (["sweep", "s.yaml", "-j3"], 3), (["sweep", "--jobs=2", "s.yaml"], 2),
-    (["sweep", "s.yaml", "-j", "2", "--out", "o"], 2), (["sweep", "s.yaml"], 0),
-    (["sweep", "s.yaml", "--jobs", "2", "--dask", "tcp://h:8786"], 0), (["sweep", "s.yaml", "-j2", "--dry-run"], 0),
-    (["sweep", "s.yaml", "--jobs", "two"], 0), (["sweep", "s.yaml", "--jobs"], 0), (["sweep", "--help", "-j2"], 0),
-    (["experiment", "c.yaml", "--jobs", "2"], 0), ([], 0)])
-def test_entry_point_reads_local_jobs(argv, jobs):
-    from ilcrun._main import local_jobs
-
-    assert local_jobs(argv) == jobs
-
+# -- local worker processes ---------------------------------------------------------------------
 
 @pytest.mark.parametrize("method", ["forkserver", None])
 def test_parallel_sweep_runs_through_either_start_method(tmp_path, method):

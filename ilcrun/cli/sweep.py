@@ -73,19 +73,12 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
       ilcrun sweep my-sweep.yaml --out runs/sweeps/b --dask tcp://10.0.0.5:8786
       ilcrun analyze runs/sweeps/scilc-gain-robustness
     """
-    from ilcrun.sweep._workers import start_workers_early
-
-    local = not dask_address and not dry_run
-    if local and jobs is not None and jobs > 1:
-        start_workers_early()       # its preload overlaps loading and expanding the spec
     from threadpoolctl import threadpool_limits
 
     from ilcrun.sweep import expand, load_sweep, run_sweep
 
     threadpool_limits(1, user_api="blas")   # for points run in this process (see the worker's initializer)
     sw = load_sweep(spec)
-    if local and jobs is None and sw.jobs > 1 and sw.executor == "local":
-        start_workers_early()
     points = expand(sw)
     if check and not sw.checks:
         raise click.UsageError(f"--check: the spec {sw.source} has no 'check' assertions")

@@ -7,9 +7,7 @@
     result = run_sweep(sweep, "runs/sweeps/gains", jobs=2, check=True)
     result.rows, result.failures, result.exit_code
 
-The names are imported on first use: ``ilcrun sweep --jobs N`` starts its worker
-processes (:func:`ilcrun.sweep._workers.start_workers_early`) before it imports the
-spec machinery (YAML, the config schema), so their start-up begins that much earlier.
+The names are imported on first use.
 """
 
 _LAZY = {
