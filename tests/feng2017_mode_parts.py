@@ -28,10 +28,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy  # noqa: E402,F401  (loads numpy's BLAS, limited next)
-from threadpoolctl import threadpool_limits  # noqa: E402
+from ilcrun._blas import one_blas_thread
 
-threadpool_limits(1, user_api="blas")  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
