@@ -2,6 +2,7 @@
 
     python benchmarks/run.py                          # print the table
     python benchmarks/run.py --markdown table.md      # and write it as markdown
+    python benchmarks/run.py --docs                   # and put it into docs/performance.md
     python benchmarks/run.py --quick                  # fewer repeats (a smoke run)
 
 Rows (see docs/performance.md for what each means):
@@ -164,7 +165,7 @@ def law_updates(repeat):
         if cfg["law"] == "excitation":
             continue            # not a learning law: the identification input, no update
         if cfg["law"].startswith("alpha_"):
-            rows.append((label, _alpha_update(cfg["law"], repeat), "piezo-stepper, walking at 5 Hz"))
+            rows.append((label, _alpha_update(cfg["law"], repeat), "piezo-stepper walking, 1 Hz"))
             continue
         law, note = None, ""
         for rig in rigs:        # the first rig the law accepts (model-based laws need a model)
@@ -193,7 +194,8 @@ def law_updates(repeat):
 
 def _alpha_update(law_name, repeat):
     """A commutation-angle law needs a real task (an angle per sample): one walking trial of the
-    piezo-stepper of N samples at 5 Hz, then the time of ``law.update`` on it."""
+    piezo-stepper of N samples (its ready config's first drive frequency, 1 Hz), then the time of
+    ``law.update`` on it."""
     from ilcrun import load_config
     from ilcrun.controllers import Record, make_law
     from ilcrun.drive import DriveSchedule
@@ -202,7 +204,7 @@ def _alpha_update(law_name, repeat):
 
     base = ROOT / "configs" / ("aarnoudse2019-walking-basis.yaml" if law_name == "alpha_basis"
                                else "aarnoudse2019-walking-grid.yaml")
-    cfg = load_config(base, [f"drive.duration_s={N_UPDATE / 1e4}", "drive.mode=constant", "drive.frequency_hz=5.0"])
+    cfg = load_config(base, [f"drive.duration_s={N_UPDATE / 1e4:g}"])     # the config's first drive frequency
     rig = open_driver(load_profile(cfg["_rig_path"])[0])
     sched = DriveSchedule(cfg, rig)
     law = make_law(cfg["controller"], rig)
@@ -231,18 +233,16 @@ def lee_process(runs, cold=False):
 # -- (d) the stepper walking run -----------------------------------------------------------------
 def stepper_walking(runs):
     """(simulated s / wall s in process, the same for whole ``ilcrun experiment`` processes)."""
-    import h5py
-
     from ilcrun import load_config, run_experiment
+    from ilcrun.reader import open_run
 
     path = ROOT / "configs" / "aarnoudse2019-walking-10s.yaml"
     cfg = load_config(path)
     with tempfile.TemporaryDirectory() as d:
         run_experiment(load_config(path, ["iterations=1"]), Path(d) / "warm.h5")
         wall = min(_timed(lambda k=k: run_experiment(cfg, Path(d) / f"r{k}.h5")) for k in range(runs))
-        with h5py.File(Path(d) / "r0.h5") as f:
-            samples = sum(f[f"iterations/{k}/e"].shape[0] for k in f["iterations"])
-            sim_s = samples / float(f.attrs["fs_hz"])
+        run = open_run(Path(d) / "r0.h5")
+        sim_s = sum(it.e.size for it in run.iterations) / float(run.attrs["fs_hz"])
         args = ["experiment", str(path), "--out", str(Path(d) / "p.h5"), "--force", "-q"]
         proc = statistics.median(process_time(args, env_with_tree(), d) for _ in range(runs))
     return sim_s / wall, sim_s / proc
@@ -299,9 +299,24 @@ def markdown(rows, head):
     return "\n".join(lines) + "\n"
 
 
+DOCS = ROOT / "docs" / "performance.md"
+BEGIN, END = "<!-- benchmark table: written by python benchmarks/run.py --docs -->", "<!-- end of benchmark table -->"
+
+
+def write_into_docs(text):
+    """Replace the part of docs/performance.md between the two markers by ``text``."""
+    page = DOCS.read_text()
+    head, found, rest = page.partition(BEGIN)
+    _, found_end, tail = rest.partition(END)
+    if not (found and found_end):
+        raise SystemExit(f"{DOCS}: the markers of the benchmark table are missing")
+    DOCS.write_text(f"{head}{BEGIN}\n{text}{END}{tail}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--markdown", metavar="FILE", help="also write the table as markdown to FILE")
+    ap.add_argument("--docs", action="store_true", help="also replace the table in docs/performance.md")
     ap.add_argument("--quick", action="store_true", help="fewer repeats (a smoke run)")
     args = ap.parse_args(argv)
     load0 = os.getloadavg()[0]
@@ -313,6 +328,8 @@ def main(argv=None):
     print(text)
     if args.markdown:
         Path(args.markdown).write_text(text)
+    if args.docs:
+        write_into_docs(text)
     return 0 if all(ok for *_, ok in rows) else 1
 
 
