@@ -1,8 +1,9 @@
 """Analysis of a recorded run: convergence, WVD and DWT reports per iteration.
 
 These functions take a run (a :class:`ilcrun.reader.Run` or a path to one)
-and return plain dicts of numbers and arrays; ``ilcrun analyze`` only wraps
-them and draws the figures.  Nothing here writes to the run file.
+and return plain dicts of numbers and arrays; the analyses of ``ilcrun analyze``
+(:mod:`ilcrun.analysis.report`) call them and draw the figures.  Nothing here
+writes to the run file.
 
 * :func:`rms_convergence` - per-iteration RMS / MAX (Lee et al. 2008, Fig. 12),
   the reference id and drive frequency of each iteration and where they changed.
@@ -27,7 +28,7 @@ import os
 import numpy as np
 
 from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_frequency, wigner_ville
-from ilcrun.analysis.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
+from ilcrun.filters.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
 __all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs", "errors_at"]

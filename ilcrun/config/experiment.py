@@ -15,10 +15,10 @@ from ilcrun.errors import ConfigError
 def controller_schema() -> Tagged:
     """The ``controller`` section: one variant per registered learning law."""
     from ilcrun.config.schema import LazyVariants
-    from ilcrun.controllers import LAWS, law_class
+    from ilcrun.controllers import available_laws, law_class
 
     # Only the law a config names is imported to validate it; the JSON Schema imports all.
-    laws = LazyVariants({name: (lambda n=name: law_class(n).CONFIG) for name in LAWS})
+    laws = LazyVariants({name: (lambda n=name: law_class(n).CONFIG) for name in available_laws()})
     return Tagged("law", laws, doc="the learning law and its parameters")
 
 
@@ -37,7 +37,7 @@ class Optional:
 
 
 def experiment_schema() -> Section:
-    from ilcrun.drive import DRIVE_SCHEMA
+    from ilcrun.config.drive import DRIVE_SCHEMA
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 
     schedule_item = Section({
@@ -135,7 +135,7 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
         raise ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "
                         "(a drive-frequency schedule of a commutated actuator)")
     if cfg["drive"] is not None:
-        from ilcrun.drive import drive_profiles
+        from ilcrun.config.drive import drive_profiles
 
         drive_profiles(cfg["drive"], ctx)
         if cfg["schedule"]:
@@ -220,3 +220,35 @@ def json_schema() -> dict:
     s["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     s["title"] = "ilcrun experiment config"
     return s
+
+
+def catalog() -> dict:
+    """What ``ilcrun drivers`` lists: registered drivers, built-in rig profiles, ready experiments.
+
+    Returns
+    -------
+    dict
+        ``drivers``: name -> "module:attr" (:func:`ilcrun.drivers.available_drivers`);
+        ``rigs``: profile name -> its ``driver``, ``fs_hz`` and ``description``;
+        ``experiments``: name -> path of the ready config.
+    """
+    from ilcrun.drivers import available_drivers
+    from ilcrun.drivers.profile import builtin_profiles, load_profile
+
+    rigs = {}
+    for name in builtin_profiles():
+        prof, _ = load_profile(name)
+        rigs[name] = {"driver": prof["driver"], "fs_hz": prof["fs_hz"], "description": prof["description"]}
+    return {"drivers": available_drivers(), "rigs": rigs,
+            "experiments": {k: str(v) for k, v in builtin_configs().items()}}
+
+
+def catalog_text(cat: dict) -> str:
+    """:func:`catalog` as ``ilcrun drivers`` prints it: one line per driver, rig profile and experiment."""
+    lines = ["drivers (entry-point group ilcrun.drivers):"]
+    lines += [f"  {k:14s} {v}" for k, v in cat["drivers"].items()]
+    lines.append("rig profiles:")
+    lines += [f"  {k:24s} {v['driver']:5s} {v['fs_hz']:8g} Hz  {v['description']}" for k, v in cat["rigs"].items()]
+    lines.append("ready experiments:")
+    lines += [f"  {k}" for k in cat["experiments"]]
+    return "\n".join(lines)

@@ -1,11 +1,12 @@
 """Batch sweeps: one experiment config, many points, one run per point and a summary table.
 
-    from ilcrun.sweep import load_sweep, expand, run_sweep
+    from ilcrun.sweep import load_sweep, expand, run_sweep, sweep_report
 
     sweep = load_sweep("configs/sweeps/scilc-gain-robustness.yaml")
     points = expand(sweep)                 # [Point(index, params, name, config, hash)]
     result = run_sweep(sweep, "runs/sweeps/gains", jobs=2, check=True)
     result.rows, result.failures, result.exit_code
+    print(sweep_report(result, sweep, points).text)   # what `ilcrun sweep` prints
 
 The names are imported on first use.
 """
@@ -21,6 +22,9 @@ _LAZY = {
     "builtin_sweeps": "ilcrun.sweep.spec",
     "find_sweep": "ilcrun.sweep.spec",
     "json_schema": "ilcrun.sweep.spec",
+    "sweep_report": "ilcrun.sweep.report",
+    "SweepReport": "ilcrun.sweep.report",
+    "summary_table": "ilcrun.sweep.report",
 }
 
 __all__ = list(_LAZY)

@@ -1,6 +1,6 @@
 """Where the Feng 2017 projection laws' error comes from on the simulated axis.
 
-    python tests/feng2017_projection_parts.py
+    python studies/feng2017_projection_parts.py
 
 * C3 (configs/feng2017-c3.yaml, iterations 0-12) with the FIR window of eq. (12) at
   lead 0 (the causal FIR as printed), 5 (centred) and 10, and with the default
@@ -18,18 +18,19 @@
 import tempfile
 from pathlib import Path
 
-from ilcrun._blas import one_blas_thread
+import numpy  # noqa: F401  (threadpoolctl limits the BLAS already loaded)
+from threadpoolctl import threadpool_limits
 
-one_blas_thread()  # as the ilcrun command does: the same numbers as 'ilcrun experiment'
+threadpool_limits(1)  # one BLAS thread, as the ilcrun command runs: the same numbers as 'ilcrun experiment'
 
 import h5py  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ilcrun import load_config, open_run, run_experiment  # noqa: E402
 from ilcrun.controllers.feng2017 import fir_basis  # noqa: E402
-from ilcrun.drivers import open_driver  # noqa: E402
+from ilcrun.drivers import driver_info  # noqa: E402
 from ilcrun.drivers.profile import load_profile  # noqa: E402
-from ilcrun.runner import _prepare  # noqa: E402
+from ilcrun.runner import prepare  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SHOW = [1, 5, 10, 11, 12]
@@ -51,7 +52,7 @@ def main():
             print(line)
             if lead == 0:          # iteration 0 runs C_fb alone: the same record for every lead
                 prof, _ = load_profile(cfg["_rig_path"])
-                law, _ = _prepare(cfg, open_driver(prof))
+                law = prepare(cfg, prof).law
                 it0 = run.iterations[0]
                 y = law.model.sp(law.learn({}, it0))
                 J = []
@@ -68,7 +69,7 @@ def main():
                   + "   MAX " + " ".join(f"{1000 * v:6.1f}" for v in s["max_um"][17:21]))
         cfg = load_config(CONFIGS / "feng2017-c1.yaml", ["iterations=20"])
         prof, _ = load_profile(cfg["_rig_path"])
-        rig = open_driver(prof)
+        rig = driver_info(prof)
         run = open_run(run_experiment(cfg, Path(tmp) / "c1.h5").path)
         print("C1, error RMS nm per 50-sample block")
         for i in (10, 20):
