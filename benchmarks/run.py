@@ -132,12 +132,12 @@ def _required_value(key, f, fs):
 
 
 def law_variants(fs):
-    """(label, controller config) for every registered law and, where it has one, every filter kind."""
+    """(label, controller config) for every registered law (built-in or plugged in) and, where it has one, every filter kind."""
     from ilcrun.config.schema import Tagged
-    from ilcrun.controllers import LAWS, law_class
+    from ilcrun.controllers import available_laws, law_class
 
     out = []
-    for name in LAWS:
+    for name in available_laws():
         sec = law_class(name).CONFIG
         flt = sec.fields.get("filter")
         if isinstance(flt, Tagged):
@@ -154,35 +154,37 @@ def law_updates(repeat):
     from ilcrun.config.experiment import controller_schema
     from ilcrun.config.schema import Context
     from ilcrun.controllers import Record, Task, make_law
-    from ilcrun.drivers import open_driver
     from ilcrun.drivers.profile import builtin_profiles, load_profile
+    from ilcrun.runner import make_problem
 
-    rigs = [open_driver(load_profile(p)[0]) for p in builtin_profiles().values()]
-    rigs = [r for r in rigs if r.profile["driver"] == "sim"]
+    profiles = [load_profile(p)[0] for p in builtin_profiles().values()]
+    profiles = [p for p in profiles if p["driver"] == "sim"]
     schema = controller_schema()
     rows = []
-    for label, cfg in law_variants(rigs[0].fs_hz):
+    for label, cfg in law_variants(profiles[0]["fs_hz"]):
         if cfg["law"] == "excitation":
             continue            # not a learning law: the identification input, no update
         if cfg["law"].startswith("alpha_"):
             rows.append((label, _alpha_update(cfg["law"], repeat), "piezo-stepper walking, 1 Hz"))
             continue
         law, note = None, ""
-        for rig in rigs:        # the first rig the law accepts (model-based laws need a model)
+        for prof in profiles:   # the first rig the law accepts (model-based laws need a model)
+            info = make_problem(prof).info
+            fs = info.fs_hz
+            t = np.arange(N_UPDATE) / fs
+            r_um = 10.0 + 10.0 * np.sin(2 * np.pi * 10.0 * t)
+            task = Task(iteration=0, t_s=t, r=info.um_to_sensor(r_um), r_um=r_um, fs_hz=fs)
             try:
-                law = make_law(schema.validate(cfg, ("controller",), Context(source="<bench>")), rig)
-                note = f"rig {rig.profile['name']}"
+                law = make_law(schema.validate(cfg, ("controller",), Context(source="<bench>")),
+                               make_problem(prof, [task]))
+                note = f"rig {prof['name']}"
                 break
             except Exception as exc:
                 note = f"not built: {type(exc).__name__}: {exc}"[:100]
         if law is None:
             rows.append((label, None, note))
             continue
-        fs = rig.fs_hz
-        t = np.arange(N_UPDATE) / fs
-        r_um = 10.0 + 10.0 * np.sin(2 * np.pi * 10.0 * t)
-        r = rig.um_to_sensor(r_um)
-        task = Task(iteration=0, t_s=t, r=r, r_um=r_um, fs_hz=fs)
+        r = task.r
         state = law.start(task)
         u_ff = np.asarray(state["u_ff"], float)
         y = r + 0.01 * np.sin(2 * np.pi * 30.0 * t) + 1e-3 * np.random.default_rng(1).standard_normal(N_UPDATE)
@@ -194,25 +196,26 @@ def law_updates(repeat):
 
 def _alpha_update(law_name, repeat):
     """A commutation-angle law needs a real task (an angle per sample): one walking trial of the
-    piezo-stepper of N samples (its ready config's first drive frequency, 1 Hz), then the time of
-    ``law.update`` on it."""
+    piezo-stepper of N samples (its ready config's first drive frequency, 1 Hz), as the runner
+    runs it, then the time of ``law.update`` on it."""
     from ilcrun import load_config
-    from ilcrun.controllers import Record, make_law
-    from ilcrun.drive import DriveSchedule
-    from ilcrun.drivers import open_driver
+    from ilcrun.controllers import Record
+    from ilcrun.drivers import make_driver
+    from ilcrun.drivers.limits import limited
     from ilcrun.drivers.profile import load_profile
+    from ilcrun.runner import prepare
 
     base = ROOT / "configs" / ("aarnoudse2019-walking-basis.yaml" if law_name == "alpha_basis"
                                else "aarnoudse2019-walking-grid.yaml")
     cfg = load_config(base, [f"drive.duration_s={N_UPDATE / 1e4:g}"])     # the config's first drive frequency
-    rig = open_driver(load_profile(cfg["_rig_path"])[0])
-    sched = DriveSchedule(cfg, rig)
-    law = make_law(cfg["controller"], rig)
-    task = sched.task(0)
+    profile, _ = load_profile(cfg["_rig_path"])
+    prep = prepare(cfg, profile)
+    law, task = prep.law, prep.tasks.task(0)
     state = law.start(task)
     u_ff = np.asarray(state["u_ff"], float)
-    trial = rig.run_task(task, u_ff, rng=np.random.default_rng(1), channels_ff=law.channel_feedforward(state))
-    rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=sched.error(task, trial.y), channels=trial.channels)
+    with limited(make_driver(profile, seed=cfg["seed"])) as driver:
+        trial = driver.trial(u_ff, task, feedback=prep.feedback, channels=law.channel_feedforward(state) or None)
+    rec = Record(u=trial.u, u_ff=u_ff, y=trial.y, e=prep.tasks.error(task, trial.y), channels=trial.channels)
     law.update(state, task, rec, task)
     return best_time(lambda: law.update(state, task, rec, task), repeat)
 
