@@ -8,9 +8,7 @@
     result.rows, result.failures, result.exit_code
     print(sweep_report(result, sweep, points).text)   # what `ilcrun sweep` prints
 
-The names are imported on first use: ``ilcrun sweep --jobs N`` starts its worker
-processes (:func:`ilcrun.sweep._workers.start_workers_early`) before it imports the
-spec machinery (YAML, the config schema), so their start-up begins that much earlier.
+The names are imported on first use.
 """
 
 _LAZY = {
