@@ -19,7 +19,6 @@ def lint_imports(root: Path) -> subprocess.CompletedProcess:
 
 
 def test_contracts_kept():
-    pytest.importorskip("importlinter")
     res = lint_imports(ROOT)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "0 broken" in res.stdout
@@ -32,7 +31,6 @@ def test_contracts_kept():
     ("ilcrun/analysis/run.py", "import ilcrun.analysis.report", "no import cycles"),        # report imports run
 ])
 def test_a_violation_breaks_a_contract(tmp_path, module, line, broken):
-    pytest.importorskip("importlinter")
     shutil.copytree(ROOT / "ilcrun", tmp_path / "ilcrun", ignore=shutil.ignore_patterns("__pycache__", "*.so"))
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
     path = tmp_path / module
