@@ -66,14 +66,19 @@ def _subscribers(writer, progress, extra) -> list:
     return subs + list(extra)
 
 
+def _disk_full(exc: DiskFull, writer: RunWriter) -> EnvironmentProblem:
+    """A full disk met by ``writer``: one line that says what survived and how to go on."""
+    return EnvironmentProblem(
+        f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
+        f"(free some space, then: ilcrun experiment --resume {writer.path})")
+
+
 def _recorded(cfg, profile, prep, writer, meta, progress, subscribers, **where) -> RunResult:
     """The loop with the writer subscribed; a full disk ends as one :class:`EnvironmentProblem`."""
     try:
         return run_loop(cfg, profile, prep, writer.path, meta, _subscribers(writer, progress, subscribers), **where)
     except DiskFull as exc:
-        raise EnvironmentProblem(
-            f"{exc}; the run stopped with {len(writer.rows)} complete iterations, which stay readable "
-            f"(free some space, then: ilcrun experiment --resume {writer.path})") from None
+        raise _disk_full(exc, writer) from None
 
 
 def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: str = "auto",
@@ -156,6 +161,8 @@ def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()
         # the run had reached its end (killed before the final index was written)
         try:
             writer.write_index(outcome[0], stop_reason=outcome[1], ended=True)
+        except DiskFull as exc:
+            raise _disk_full(exc, writer) from None
         finally:
             writer.close()
         g = abs(prep.info.sensor_gain_per_um)
@@ -168,8 +175,10 @@ def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()
         raise RunFileError(f"{path}: iteration {done[-1]} holds no learning-law state to resume from")
     try:
         writer.write_index("running")     # list an iteration committed just before the kill at once
-    except BaseException:
+    except BaseException as exc:
         writer.close()
+        if isinstance(exc, DiskFull):
+            raise _disk_full(exc, writer) from None
         raise
     return _recorded(cfg, profile, prep, writer, meta, progress, subscribers,
                      start=len(done), state=state, rows=list(writer.rows))

@@ -26,6 +26,10 @@ Crash safety (a run killed at any moment stays readable):
 * while a run is written its folder holds a ``lock`` file flock-ed by the writer; a reader
   that finds status ``running`` and no live lock reports the run as ``interrupted``. The
   index is never opened for writing in place, so readers can open it at any time.
+* each file is built in memory and written with plain ``os.write``: a full disk or quota
+  (ENOSPC, EDQUOT) at any write - lock file, first index, iteration file, index rewrite -
+  raises :class:`DiskFull` (exit 3), removes the temporary file and leaves every committed
+  file as it was, so ``--resume`` continues once there is space.
 
 Plain h5py reads a run naturally: ``h5py.File("NAME.h5")["iterations/00007/e"][:]``, and an
 iteration file on its own: ``h5py.File("NAME.h5.d/00007.h5")["e"][:]``.
@@ -75,6 +79,11 @@ def _fsync_path(d: Path):
 def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place.
 
+    The file is built in memory (h5py's ``core`` driver without a backing store) and its
+    image (``FileID.get_file_image``) written out with plain ``os.write``: HDF5 itself never
+    writes to the disk, so a full disk fails in that write, not inside an HDF5 file the
+    library would go on flushing (and could crash on). Any failure removes the temporary file.
+
     With ``sync`` the file's data is flushed to disk before the rename, so whichever version
     the name points to after a power loss is complete. ``sync_dir`` also flushes the folder,
     which makes the rename itself durable at once (otherwise the journal commits it shortly
@@ -83,13 +92,21 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """
     import h5py
 
+    with h5py.File(final, "w", driver="core", backing_store=False, track_order=True) as f:
+        fill(f)
+        f.flush()                       # the image is taken from what is flushed
+        image = f.id.get_file_image()
     tmp = rf.temp_path(final)
     try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            fill(f)
-        if sync:
-            with open(tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view):]
+            if sync:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, final)
         if sync and sync_dir:
             _fsync_path(final.parent)
@@ -100,14 +117,20 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
             pass
         if not isinstance(exc, OSError):
             raise
-        if _disk_full(exc):
-            raise DiskFull(f"disk full while writing {final}") from None
-        raise EnvironmentProblem(f"cannot write {final}: {exc.strerror or exc}") from None
+        raise _write_error(exc, str(final)) from None
 
 
 def _disk_full(exc: OSError) -> bool:
-    # h5py reports a failed write of the HDF5 library as OSError without errno
-    return exc.errno in (errno.ENOSPC, errno.EDQUOT) or "no space left" in str(exc).lower()
+    return exc.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+def _write_error(exc: OSError, target: str, verb: str = "write") -> EnvironmentProblem:
+    """The one-line error for ``exc`` met when trying to ``verb`` ``target``: :class:`DiskFull`
+    when the disk or the quota is full (ENOSPC, EDQUOT), else :class:`EnvironmentProblem`."""
+    why = exc.strerror or str(exc)
+    if _disk_full(exc):
+        return DiskFull(f"disk full: cannot {verb} {target} ({why})")
+    return EnvironmentProblem(f"cannot {verb} {target}: {why}")
 
 
 class DiskFull(EnvironmentProblem):
@@ -172,12 +195,16 @@ class RunWriter:
             parent.mkdir(parents=True, exist_ok=True)
             d.mkdir()
         except OSError as exc:
-            raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
+            raise _write_error(exc, f"the run at {path}", "create") from None
         if not os.access(parent, os.W_OK):
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
         w.sync = sync
-        w._lock()
+        try:
+            w._lock()
+        except EnvironmentProblem:      # the folder made above holds nothing yet: no run was created
+            _remove_run(path)
+            raise
         try:
             w.write_index("running")
         except BaseException:
@@ -198,20 +225,31 @@ class RunWriter:
         return w
 
     def _lock(self):
+        """Take the run's lock (held until :meth:`close`) and write this process's id into it."""
+        lock = rf.lock_path(self.path)
         try:
-            self._lock_fh = open(rf.lock_path(self.path), "a+")
+            fh = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT, 0o666), "r+")   # not O_APPEND: see below
         except OSError as exc:
-            raise EnvironmentProblem(f"cannot write the lock file of {self.path}: {exc.strerror or exc}") from None
+            raise _write_error(exc, f"the lock file of {self.path}") from None
         try:
-            fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            self._lock_fh.close()
-            self._lock_fh = None
+            fh.close()
             raise IlcrunError(f"{self.path} is being written by another process") from None
-        self._lock_fh.seek(0)
-        self._lock_fh.truncate()
-        self._lock_fh.write(f"{os.getpid()}\n")
-        self._lock_fh.flush()
+        try:
+            # the id over the old one, then cut: the file keeps its block (no space needed on resume)
+            fh.seek(0)
+            fh.write(f"{os.getpid()}\n")
+            fh.truncate()
+            fh.flush()
+        except OSError as exc:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            try:
+                fh.close()
+            except OSError:
+                pass
+            raise _write_error(exc, f"the lock file of {self.path}") from None
+        self._lock_fh = fh
 
     def close(self):
         if self._lock_fh is not None:

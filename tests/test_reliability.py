@@ -487,35 +487,6 @@ def test_disk_full_while_running(tmp_path, cli, monkeypatch, reference):
     assert_same_run(out, reference)
 
 
-def test_disk_full_while_running_unsynced(tmp_path, cli, monkeypatch, reference):
-    """Without per-iteration flushes (the default on a simulated rig) a full disk shows in the
-    write itself: HDF5 fails to write the fifth iteration file (h5py raises OSError without errno)."""
-    out = tmp_path / "full.h5"
-    real, count = h5py.Group.create_dataset, {"n": 0}
-
-    def create_dataset(self, name, *a, **kw):
-        if name == "e":
-            count["n"] += 1
-            if count["n"] > 4:
-                raise OSError("Can't write data (file write failed: errno = 28, "
-                              "error message = 'No space left on device')")
-        return real(self, name, *a, **kw)
-
-    monkeypatch.setattr(h5py.Group, "create_dataset", create_dataset)
-    code, stdout, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=30", "-q")
-    monkeypatch.undo()
-    assert code == 3, err
-    assert "disk full" in err and "--resume" in err and len(err.strip().splitlines()) == 1
-    run = open_run(out)
-    assert len(run.iterations) == 4 and run.status == "failed"
-    for i in range(4):
-        assert _iteration_bytes(out, i) == _iteration_bytes(reference, i)
-    assert not [n for n in os.listdir(iteration_dir(out)) if n.endswith(".tmp")]
-    code, stdout, err = cli("experiment", "--resume", out, "-q")
-    assert code == 0, err
-    assert_same_run(out, reference)
-
-
 def test_disk_full_at_start_leaves_nothing(tmp_path, cli, monkeypatch):
     out = tmp_path / "full0.h5"
     _full_disk_after(monkeypatch, 0)

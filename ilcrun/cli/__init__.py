@@ -6,6 +6,7 @@ Commands are imported only when they run, so ``ilcrun --help`` answers fast.
 from __future__ import annotations
 
 import atexit
+import errno
 import gc
 import importlib
 import sys
@@ -80,7 +81,7 @@ def skip_final_collection():
 def main(argv=None):
     """Entry point: runs the CLI, turns user errors into one line and an exit code."""
     from ilcrun._blas import one_blas_thread
-    from ilcrun.errors import IlcrunError
+    from ilcrun.errors import EXIT_ENVIRONMENT, IlcrunError
 
     one_blas_thread()              # before any command imports numpy (see ilcrun._blas)
 
@@ -106,4 +107,11 @@ def main(argv=None):
         sys.exit(1)
     except BrokenPipeError:
         sys.exit(0)
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        # a full disk met by a write no command maps itself (an output file, the terminal's redirect)
+        where = f" ({exc.filename})" if exc.filename else ""
+        click.echo(f"ilcrun: error: disk full: {exc.strerror}{where}", err=True)
+        sys.exit(EXIT_ENVIRONMENT)
     sys.exit(rv if isinstance(rv, int) else 0)

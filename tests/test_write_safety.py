@@ -1,0 +1,253 @@
+"""The run writer against a full disk at each of its write points (on a small tmpfs mounted
+by the test)."""
+
+from __future__ import annotations
+
+import errno
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from ilcrun import load_config, open_run, run_experiment
+from ilcrun.errors import EXIT_ENVIRONMENT, EnvironmentProblem
+from ilcrun.runfile import iteration_dir, iteration_path, lock_path
+from ilcrun.runner import Iteration
+from ilcrun.store import DiskFull
+
+from conftest import CONFIGS, ROOT
+
+CONFIG = CONFIGS / "lee2008-scilc-bsn.yaml"
+N = 12                                     # iterations of the short runs here (N + 1 files)
+
+
+def _cfg(n=N):
+    return load_config(CONFIG, [f"iterations={n}"])
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def _iteration(path, i):
+    with h5py.File(iteration_path(path, i), "r") as f:
+        out = {k: f[k][()].tobytes() for k in f if isinstance(f[k], h5py.Dataset)}
+        out.update({f"state/{k}": f["state"][k][()].tobytes() for k in f.get("state", {})})
+        out.update({f"attr/{k}": np.asarray(v).tobytes() for k, v in f.attrs.items()})
+    return out
+
+
+def assert_same_run(a, b):
+    """Bit-identical iteration files and the same index (times aside)."""
+    ra, rb = open_run(a), open_run(b)
+    assert (ra.status, len(ra.iterations)) == (rb.status, len(rb.iterations))
+    for i in range(len(ra.iterations)):
+        assert _iteration(a, i) == _iteration(b, i), f"iteration {i}"
+    with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
+        for k in set(fa.attrs) | set(fb.attrs):
+            if not k.endswith("_utc"):
+                assert np.asarray(fa.attrs[k]).tobytes() == np.asarray(fb.attrs[k]).tobytes(), k
+        for k in fa["summary"]:
+            assert fa["summary"][k][:].tobytes() == fb["summary"][k][:].tobytes(), k
+        assert list(fa["iterations"]) == list(fb["iterations"])
+
+
+def _no_temporaries(out):
+    names = os.listdir(out.parent) + (os.listdir(iteration_dir(out)) if iteration_dir(out).is_dir() else [])
+    return not [n for n in names if n.endswith(".tmp")]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run every other one here is compared with."""
+    return run_experiment(_cfg(), tmp_path_factory.mktemp("ref") / "ref.h5").path
+
+
+def _at_iteration(k, action):
+    """A subscriber that calls ``action()`` once, after iteration k is recorded."""
+    def sub(ev):
+        if isinstance(ev, Iteration) and ev.i == k:
+            action()
+    return sub
+
+
+# -- a full disk -----------------------------------------------------------------------------------------
+
+PAGE = 4096
+
+
+@pytest.fixture
+def disk(tmp_path):
+    """A 3 MB tmpfs, mounted for the test (root only; skipped where mounting is not allowed)."""
+    d = tmp_path / "disk"
+    d.mkdir()
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command")
+    p = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(d)], capture_output=True, text=True)
+    if p.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {p.stderr.strip()}")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], capture_output=True)
+
+
+class Filler:
+    """A file that takes all the space of ``disk`` but ``leave`` bytes (whole pages)."""
+
+    def __init__(self, disk):
+        self.path = disk / "filler"
+
+    def fill(self, leave=0):
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+        try:
+            chunk = b"\xff" * (256 * 1024)
+            while True:
+                try:
+                    os.write(fd, chunk)
+                except OSError as exc:
+                    assert exc.errno == errno.ENOSPC
+                    break
+            os.ftruncate(fd, max(0, os.fstat(fd).st_size - math.ceil(leave / PAGE) * PAGE))
+        finally:
+            os.close(fd)
+
+    def free(self):
+        self.path.unlink()
+
+
+def _stopped_by_full_disk(call):
+    with pytest.raises(EnvironmentProblem) as exc:
+        call()
+    msg = str(exc.value)
+    assert exc.value.exit_code == EXIT_ENVIRONMENT and "disk full" in msg and "\n" not in msg, msg
+    return msg
+
+
+@pytest.mark.parametrize("point", ["lock file", "first index"])
+def test_disk_full_at_the_start_leaves_nothing(disk, cli, point):
+    """No room for the lock file's process id, or for the first index: exit 3, one line, and no
+    run folder, run file or temporary file is left; once there is room the same command runs."""
+    filler = Filler(disk)
+    filler.fill(leave=0 if point == "lock file" else PAGE)      # a page: the lock file's
+    out = disk / "runs" / "r.h5"
+    code, _, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=2", "-q")
+    assert code == EXIT_ENVIRONMENT and "disk full" in err and len(err.strip().splitlines()) == 1, err
+    assert ("lock file" in err) == (point == "lock file"), err
+    assert os.listdir(out.parent) == []
+    filler.free()
+    code, _, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=2", "-q")
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("sync", ["none", "iteration"])
+@pytest.mark.parametrize("point", ["iteration file", "index rewrite"])
+def test_disk_full_mid_run_then_resume(disk, reference, monkeypatch, point, sync):
+    """The disk fills after iteration 4: the next iteration file fails, or it fits and the index
+    that follows it fails (the index rewritten after every iteration). Exit 3 with what survived,
+    no temporary file, every committed iteration intact; a resume with too little room fails the
+    same way; after space is freed, resume gives the uninterrupted run bit for bit."""
+    from ilcrun import resume_experiment
+
+    monkeypatch.setattr("ilcrun.store.INDEX_INTERVAL_S", 0.0)
+    filler = Filler(disk)
+    out = disk / "r.h5"
+    k = 4
+    one_file = os.path.getsize(iteration_path(reference, 0))
+    leave = one_file if point == "index rewrite" else 0
+    msg = _stopped_by_full_disk(lambda: run_experiment(
+        _cfg(), out, sync=sync, subscribers=[_at_iteration(k, lambda: filler.fill(leave))]))
+    done = k + 1 + (point == "index rewrite")
+    bad = iteration_path(out, done) if point == "iteration file" else out
+    assert f"cannot write {bad} (" in msg, msg
+    assert f"{done} complete iterations" in msg and f"--resume {out}" in msg, msg
+    assert _no_temporaries(out)
+    run = open_run(out)
+    assert len(run.iterations) == done and run.status == "interrupted"
+    for i in range(done):
+        assert _iteration(out, i) == _iteration(reference, i)
+
+    # resume with room for nothing, then for the index but not one more iteration file
+    for room in (0, os.path.getsize(out) + PAGE):
+        filler.free()
+        filler.fill(leave=room)
+        msg = _stopped_by_full_disk(lambda: resume_experiment(out, sync=sync))
+        assert f"--resume {out}" in msg and _no_temporaries(out), msg
+        assert len(open_run(out).iterations) == done
+    filler.free()
+    assert resume_experiment(out, sync=sync).status == open_run(reference).status
+    assert_same_run(out, reference)
+    assert _no_temporaries(out)
+    assert lock_path(out).read_text() == f"{os.getpid()}\n"     # the id written over the old one
+
+
+def test_disk_full_in_a_separate_process_then_resume(disk, reference):
+    """The command itself on a disk that fills mid-run: exit 3 and one line (no crash inside
+    HDF5, no traceback), then '--resume' after freeing space: the uninterrupted run."""
+    filler = Filler(disk)
+    one_file = os.path.getsize(iteration_path(reference, 0))
+    filler.fill(leave=os.path.getsize(reference) + PAGE + 5 * one_file)
+    out = disk / "r.h5"
+    base = [sys.executable, "-m", "ilcrun", "experiment", "-q"]
+    p = subprocess.run(base + [str(CONFIG), "--out", str(out), "--set", f"iterations={N}"],
+                       capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=120)
+    assert p.returncode == EXIT_ENVIRONMENT, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "disk full" in p.stderr, p.stderr
+    assert _no_temporaries(out)
+    filler.free()
+    p = subprocess.run(base + ["--resume", str(out)], capture_output=True, text=True, env=_env(), cwd=ROOT,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert_same_run(out, reference)
+
+
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EDQUOT])
+def test_a_full_disk_or_quota_in_the_write_itself(tmp_path, reference, monkeypatch, code):
+    """Without a tmpfs: the write of the sixth iteration file fails with ENOSPC or EDQUOT."""
+    real, count = os.write, {"n": 0}
+
+    def write(fd, data):
+        if str(iteration_dir(tmp_path / "q.h5")) in os.readlink(f"/proc/self/fd/{fd}"):
+            count["n"] += 1
+            if count["n"] > 5:
+                raise OSError(code, os.strerror(code))
+        return real(fd, data)
+
+    monkeypatch.setattr(os, "write", write)
+    out = tmp_path / "q.h5"
+    msg = _stopped_by_full_disk(lambda: run_experiment(_cfg(), out))
+    monkeypatch.undo()
+    assert "5 complete iterations" in msg and os.strerror(code) in msg, msg
+    assert _no_temporaries(out)
+    from ilcrun import resume_experiment
+
+    resume_experiment(out)
+    assert_same_run(out, reference)
+
+
+def test_disk_full_is_exit_3_whatever_write_meets_it(cli, monkeypatch, tmp_path):
+    """A full disk met outside the run writer (here: the summary printed to a full disk) is
+    still one line and exit 3."""
+    import click
+
+    def echo(*a, **kw):
+        if not kw.get("err"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(*a, **kw)
+
+    real = click.echo
+    monkeypatch.setattr(click, "echo", echo)
+    code, _, err = cli("drivers")
+    monkeypatch.undo()
+    assert code == EXIT_ENVIRONMENT and err.strip() == "ilcrun: error: disk full: No space left on device"
+
+
+def test_disk_full_class_is_an_environment_problem():
+    assert issubclass(DiskFull, EnvironmentProblem)
