@@ -101,6 +101,15 @@ def lock_path(path) -> Path:
     return iteration_dir(path) / LOCK_NAME
 
 
+def lock_pid(path) -> int | None:
+    """The process id the run's lock file names (its writer's, while the lock is held), or None."""
+    try:
+        text = lock_path(path).read_text(errors="replace").strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
 # -- checking --------------------------------------------------------------------------------------------
 def format_problem(attrs: dict) -> str | None:
     """Why a file with these attributes is not a run file this ilcrun reads (None if it is)."""

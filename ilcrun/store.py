@@ -29,7 +29,10 @@ Crash safety (a run killed at any moment stays readable):
 * each file is built in memory and written with plain ``os.write``: a full disk or quota
   (ENOSPC, EDQUOT) at any write - lock file, first index, iteration file, index rewrite -
   raises :class:`DiskFull` (exit 3), removes the temporary file and leaves every committed
-  file as it was, so ``--resume`` continues once there is space.
+  file as it was, so ``--resume`` continues once there is space;
+* ``--force`` removes an existing run only while holding its lock, so a live run is refused;
+  a writer checks before each write that the lock file is still its own, so a writer whose
+  run was removed (or replaced) stops with :class:`RunRemoved` instead of writing on.
 
 Plain h5py reads a run naturally: ``h5py.File("NAME.h5")["iterations/00007/e"][:]``, and an
 iteration file on its own: ``h5py.File("NAME.h5.d/00007.h5")["e"][:]``.
@@ -137,6 +140,10 @@ class DiskFull(EnvironmentProblem):
     """The disk (or quota) filled up while a run was written."""
 
 
+class RunRemoved(EnvironmentProblem):
+    """Files of a run were removed (or the run replaced) while its writer was writing it."""
+
+
 def _format_attrs(f):
     """The attributes that say what a file is (the index and every iteration file carry them)."""
     f.attrs["format"] = rf.FORMAT
@@ -164,6 +171,7 @@ class RunWriter:
         self.rig_text = rig_text
         self.rows: list[dict] = list(resume_rows or [])
         self._lock_fh = None
+        self._lock_id = None                  # (st_dev, st_ino) of the lock file this writer holds
         self.index_interval_s = INDEX_INTERVAL_S
         #: when committed files are flushed to disk: "iteration", "end" or "none" (see SYNC_MODES)
         self.sync = "iteration"
@@ -235,7 +243,7 @@ class RunWriter:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             fh.close()
-            raise IlcrunError(f"{self.path} is being written by another process") from None
+            raise IlcrunError(f"{self.path} is being written by {_writer_name(self.path)}") from None
         try:
             # the id over the old one, then cut: the file keeps its block (no space needed on resume)
             fh.seek(0)
@@ -250,6 +258,21 @@ class RunWriter:
                 pass
             raise _write_error(exc, f"the lock file of {self.path}") from None
         self._lock_fh = fh
+        st = os.fstat(fh.fileno())
+        self._lock_id = (st.st_dev, st.st_ino)
+
+    def _check_own(self):
+        """Raise :class:`RunRemoved` unless the run's lock file is still the one this writer holds:
+        a writer whose run was removed (or replaced by another) stops instead of writing on."""
+        lock = rf.lock_path(self.path)
+        try:
+            st = os.stat(lock)
+            ours = (st.st_dev, st.st_ino) == self._lock_id
+        except OSError:
+            ours = False
+        if not ours:
+            raise RunRemoved(f"{self.path} was removed or replaced while this process was writing it "
+                             f"(its lock file {lock} is gone or another's); the run is incomplete")
 
     def close(self):
         if self._lock_fh is not None:
@@ -286,7 +309,7 @@ class RunWriter:
                     g.create_dataset(k, data=np.asarray(v))
 
         final = rf.iteration_path(self.path, i)
-        _atomic_h5(final, fill, sync=self.sync == "iteration")
+        self._write(final, fill, sync=self.sync == "iteration")
         if self.sync == "end":
             self._unsynced.append(final)
         if self.rows and self.rows[-1]["iteration"] >= i:      # a resumed run writes over later rows
@@ -332,11 +355,29 @@ class RunWriter:
         # the previous iteration's index - still consistent, and the newer iteration file is
         # on disk for resume. The first index and the final one are flushed with the folder.
         final = status != "running" or ended
+        if final:
+            self._check_files()
         if final and self._unsynced:
             self._flush_unsynced()      # every iteration file on disk before the index says the run ended
-        _atomic_h5(self.path, fill, sync_dir=not interim,
-                   sync=self.sync == "iteration" or (final and self.sync == "end"))
+        self._write(self.path, fill, sync_dir=not interim,
+                    sync=self.sync == "iteration" or (final and self.sync == "end"))
         self._index_written = time.monotonic()
+
+    def _write(self, final: Path, fill, **kw):
+        """:func:`_atomic_h5` into this writer's own run only (see :meth:`_check_own`)."""
+        self._check_own()
+        try:
+            _atomic_h5(final, fill, **kw)
+        except EnvironmentProblem:
+            self._check_own()           # a write that failed because the run was removed says so
+            raise
+
+    def _check_files(self):
+        """Raise :class:`RunRemoved` when iteration files this writer committed are gone."""
+        gone = [r["iteration"] for r in self.rows if not rf.iteration_path(self.path, r["iteration"]).exists()]
+        if gone:
+            raise RunRemoved(f"{len(gone)} iteration files of {self.path} were removed while this process "
+                             f"was writing it ({rf.iteration_name(gone[0])}.h5 first); the run is incomplete")
 
     def _flush_unsynced(self):
         for p in self._unsynced:
@@ -346,16 +387,43 @@ class RunWriter:
 
 
 def _remove_run(path: Path):
+    """Remove the run ``path`` (index and folder), holding its lock meanwhile: a run whose
+    writer is alive is refused (:class:`IlcrunError`, naming the writer's process id)."""
     import shutil
 
     d = iteration_dir(path)
     try:
+        fh = open(rf.lock_path(path), "r")
+    except FileNotFoundError:
+        fh = None                       # no lock file: no writer ever held this folder
+    except OSError as exc:
+        if d.is_dir():
+            raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+        fh = None                       # no folder (or not a folder): nothing to lock
+    try:
+        if fh is not None:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise IlcrunError(f"{path} is being written by {_writer_name(path)}: "
+                                  f"--force overwrites only a run whose writer has stopped") from None
         if path.exists():
             path.unlink()
-        if d.exists():
+        if d.is_dir():
             shutil.rmtree(d)
+        elif d.exists():
+            d.unlink()
     except OSError as exc:
         raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+    finally:
+        if fh is not None:
+            fh.close()
+
+
+def _writer_name(path) -> str:
+    """'process 1234' from the run's lock file, or 'another process' when it names none."""
+    pid = rf.lock_pid(path)
+    return f"process {pid}" if pid is not None else "another process"
 
 
 def _never_started(d: Path) -> bool:

@@ -1,5 +1,6 @@
-"""The run writer against a full disk at each of its write points (on a small tmpfs mounted
-by the test)."""
+"""The run writer against the two ways a run's files can go: another process forcing its way
+in (``--force`` on a live run, or the folder removed under the writer), and a full disk at
+each of the writer's write points (on a small tmpfs mounted by the test)."""
 
 from __future__ import annotations
 
@@ -9,16 +10,18 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
+import time
 
 import h5py
 import numpy as np
 import pytest
 
 from ilcrun import load_config, open_run, run_experiment
-from ilcrun.errors import EXIT_ENVIRONMENT, EnvironmentProblem
+from ilcrun.errors import EXIT_BAD_INPUT, EXIT_ENVIRONMENT, EnvironmentProblem
 from ilcrun.runfile import iteration_dir, iteration_path, lock_path
 from ilcrun.runner import Iteration
-from ilcrun.store import DiskFull
+from ilcrun.store import DiskFull, RunRemoved
 
 from conftest import CONFIGS, ROOT
 
@@ -76,6 +79,100 @@ def _at_iteration(k, action):
         if isinstance(ev, Iteration) and ev.i == k:
             action()
     return sub
+
+
+# -- --force and a live writer --------------------------------------------------------------------------
+
+def test_force_refuses_a_live_run_10_of_10(tmp_path, reference, cli):
+    """The writer is held open (mid-run, after iteration k) while ``--force`` tries to overwrite
+    the run: each time it is refused with exit 2 naming the writer's process, and the live run
+    then completes, equal to an uninterrupted one."""
+    for j in range(10):
+        out = tmp_path / f"live{j}.h5"
+        held, release = threading.Event(), threading.Event()
+
+        def hold():
+            held.set()
+            release.wait(30)
+
+        result = {}
+        t = threading.Thread(target=lambda: result.update(
+            r=run_experiment(_cfg(), out, subscribers=[_at_iteration(j % N, hold)])))
+        t.start()
+        try:
+            assert held.wait(30)
+            code, _, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=2", "-q", "--force")
+        finally:
+            release.set()
+            t.join(30)
+        assert code == EXIT_BAD_INPUT, err
+        assert len(err.strip().splitlines()) == 1 and f"process {os.getpid()}" in err, err
+        assert result["r"].status == open_run(reference).status
+        assert_same_run(out, reference)
+
+
+def test_force_race_between_two_processes(tmp_path):
+    """The race as a user makes it: a run going on, the same command again with ``--force``."""
+    out = tmp_path / "f.h5"
+    args = [sys.executable, "-m", "ilcrun", "experiment", str(CONFIG), "--out", str(out), "-q",
+            "--set", "iterations=100000", "--set", "watchdog.rise_over_best=null"]
+    first = subprocess.Popen(args, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=_env(), cwd=ROOT)
+    try:
+        t0 = time.monotonic()
+        while not iteration_path(out, 2).exists():
+            assert first.poll() is None and time.monotonic() - t0 < 60
+            time.sleep(0.01)
+        second = subprocess.run(args + ["--force"], capture_output=True, text=True, env=_env(), cwd=ROOT,
+                                timeout=60)
+        assert first.poll() is None                  # still running
+    finally:
+        first.send_signal(2)                         # Ctrl-C: the run ends 'aborted' after its iteration
+        out1, err1 = first.communicate(timeout=60)
+    assert second.returncode == EXIT_BAD_INPUT, second.stderr
+    assert second.stderr.strip() == (f"ilcrun: error: {out} is being written by process {first.pid}: "
+                                     f"--force overwrites only a run whose writer has stopped")
+    assert first.returncode == 1 and "aborted" in out1, err1
+    run = open_run(out)
+    files = sorted(n for n in os.listdir(iteration_dir(out)) if n.endswith(".h5"))
+    assert run.status == "aborted" and len(run.iterations) == len(files) >= 3
+    assert run.damaged() == []                       # every iteration file there and whole
+
+
+def test_force_overwrites_a_stopped_run(tmp_path, cli):
+    out = tmp_path / "old.h5"
+    assert cli("experiment", CONFIG, "--out", out, "--set", "iterations=3", "-q")[0] == 0
+    code, _, err = cli("experiment", CONFIG, "--out", out, "--set", "iterations=1", "-q", "--force")
+    assert code == 0, err
+    assert len(open_run(out).iterations) == 2
+
+
+@pytest.mark.parametrize("how", ["folder", "replaced", "files"])
+def test_a_writer_whose_run_is_removed_says_so(tmp_path, how):
+    """The run's folder removed, replaced by another run's, or its iteration files deleted under
+    a live writer: the writer stops with exit 3 and one line (no 'completed'), and never writes
+    into the run that replaced its own."""
+    out = tmp_path / "gone.h5"
+
+    def remove():
+        if how == "files":
+            for i in range(3):
+                os.remove(iteration_path(out, i))
+            return
+        os.remove(out)
+        shutil.rmtree(iteration_dir(out))
+        if how == "replaced":
+            iteration_dir(out).mkdir()
+            lock_path(out).write_text("1\n")
+            out.write_bytes(b"another run")
+
+    with pytest.raises(RunRemoved) as exc:
+        run_experiment(_cfg(), out, subscribers=[_at_iteration(3, remove)])
+    assert exc.value.exit_code == EXIT_ENVIRONMENT and "\n" not in str(exc.value)
+    assert ("3 iteration files" if how == "files" else "removed or replaced") in str(exc.value)
+    if how == "replaced":
+        assert out.read_bytes() == b"another run" and sorted(os.listdir(iteration_dir(out))) == ["lock"]
+    if how == "folder":
+        assert not out.exists() and not iteration_dir(out).exists()
 
 
 # -- a full disk -----------------------------------------------------------------------------------------
@@ -250,4 +347,4 @@ def test_disk_full_is_exit_3_whatever_write_meets_it(cli, monkeypatch, tmp_path)
 
 
 def test_disk_full_class_is_an_environment_problem():
-    assert issubclass(DiskFull, EnvironmentProblem)
+    assert issubclass(DiskFull, EnvironmentProblem) and issubclass(RunRemoved, EnvironmentProblem)
