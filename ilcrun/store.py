@@ -66,15 +66,17 @@ def _utc_now() -> str:
 
 
 def _fsync_path(d: Path):
-    """fsync a file or a folder by name (errors ignored: it is a best effort)."""
+    """fsync a file or a folder by name: a best effort, but for a full disk or quota, which
+    raises :class:`DiskFull` (the data written before may then never reach the disk)."""
     try:
         fd = os.open(d, os.O_RDONLY)
     except OSError:
         return
     try:
         os.fsync(fd)
-    except OSError:
-        pass
+    except OSError as exc:
+        if _disk_full(exc):
+            raise _write_error(exc, str(d), "flush") from None
     finally:
         os.close(fd)
 

@@ -329,6 +329,30 @@ def test_a_full_disk_or_quota_in_the_write_itself(tmp_path, reference, monkeypat
     assert_same_run(out, reference)
 
 
+def test_a_full_disk_met_by_the_flush_at_the_end(tmp_path, reference, monkeypatch):
+    """Sync mode "end" flushes the run's files before the final index: a full disk reported
+    there (ENOSPC from fsync) stops the run with exit 3 before the index says it ended."""
+    import stat
+
+    from ilcrun import resume_experiment
+
+    real = os.fsync
+
+    def fsync(fd):
+        if stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    out = tmp_path / "end.h5"
+    msg = _stopped_by_full_disk(lambda: run_experiment(_cfg(), out, sync="end"))
+    monkeypatch.undo()
+    assert f"cannot flush {iteration_path(out, 0)}" in msg and f"{N + 1} complete iterations" in msg, msg
+    assert open_run(out).status == "interrupted"
+    resume_experiment(out)
+    assert_same_run(out, reference)
+
+
 def test_disk_full_is_exit_3_whatever_write_meets_it(cli, monkeypatch, tmp_path):
     """A full disk met outside the run writer (here: the summary printed to a full disk) is
     still one line and exit 3."""
