@@ -83,10 +83,12 @@ def _at_iteration(k, action):
 
 # -- --force and a live writer --------------------------------------------------------------------------
 
-def test_force_refuses_a_live_run_10_of_10(tmp_path, reference, cli):
-    """The writer is held open (mid-run, after iteration k) while ``--force`` tries to overwrite
-    the run: each time it is refused with exit 2 naming the writer's process, and the live run
-    then completes, equal to an uninterrupted one."""
+def test_force_refuses_a_live_run_10_of_10(tmp_path, cli):
+    """The writer is held open (after iteration k, from the first to the last, twice over)
+    while ``--force`` tries to overwrite the run: each time it is refused with exit 2 naming
+    the writer's process, and the live run then completes, equal to an uninterrupted one."""
+    n = 4
+    reference = run_experiment(_cfg(n), tmp_path / "ref.h5").path
     for j in range(10):
         out = tmp_path / f"live{j}.h5"
         held, release = threading.Event(), threading.Event()
@@ -97,7 +99,7 @@ def test_force_refuses_a_live_run_10_of_10(tmp_path, reference, cli):
 
         result = {}
         t = threading.Thread(target=lambda: result.update(
-            r=run_experiment(_cfg(), out, subscribers=[_at_iteration(j % N, hold)])))
+            r=run_experiment(_cfg(n), out, subscribers=[_at_iteration(j % (n + 1), hold)])))
         t.start()
         try:
             assert held.wait(30)
