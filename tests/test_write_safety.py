@@ -355,6 +355,16 @@ def test_a_full_disk_met_by_the_flush_at_the_end(tmp_path, reference, monkeypatc
     assert_same_run(out, reference)
 
 
+def test_sweep_summary_on_a_full_disk_leaves_no_temporary_file(disk):
+    """The sweep's summary files are written whole or not at all, and say "disk full"."""
+    from ilcrun.sweep.execute import _atomic_text
+
+    Filler(disk).fill(leave=PAGE)
+    with pytest.raises(EnvironmentProblem, match="^disk full: cannot write .*summary.csv"):
+        _atomic_text(disk / "summary.csv", "x" * (4 * PAGE))
+    assert os.listdir(disk) == ["filler"]
+
+
 def test_disk_full_is_exit_3_whatever_write_meets_it(cli, monkeypatch, tmp_path):
     """A full disk met outside the run writer (here: the summary printed to a full disk) is
     still one line and exit 3."""

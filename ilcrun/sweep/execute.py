@@ -8,6 +8,7 @@ summary (``summary.csv``, ``summary.json``) only by the process that calls
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -179,7 +180,12 @@ def _atomic_text(path: Path, text: str, durable: bool = True):
                 os.fsync(fh.fileno())
         os.replace(tmp, path)
     except OSError as exc:
-        raise EnvironmentProblem(f"cannot write {path}: {exc.strerror or exc}") from None
+        try:
+            tmp.unlink(missing_ok=True)         # no partial file left behind
+        except OSError:
+            pass
+        full = "disk full: " if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+        raise EnvironmentProblem(f"{full}cannot write {path}: {exc.strerror or exc}") from None
 
 
 def _num(v, nd=6):
