@@ -26,6 +26,13 @@ Crash safety (a run killed at any moment stays readable):
 * while a run is written its folder holds a ``lock`` file flock-ed by the writer; a reader
   that finds status ``running`` and no live lock reports the run as ``interrupted``. The
   index is never opened for writing in place, so readers can open it at any time.
+* each file is built in memory and written with plain ``os.write``: a full disk or quota
+  (ENOSPC, EDQUOT) at any write - lock file, first index, iteration file, index rewrite -
+  raises :class:`DiskFull` (exit 3), removes the temporary file and leaves every committed
+  file as it was, so ``--resume`` continues once there is space;
+* ``--force`` removes an existing run only while holding its lock, so a live run is refused;
+  a writer checks before each write that the lock file is still its own, so a writer whose
+  run was removed (or replaced) stops with :class:`RunRemoved` instead of writing on.
 
 Plain h5py reads a run naturally: ``h5py.File("NAME.h5")["iterations/00007/e"][:]``, and an
 iteration file on its own: ``h5py.File("NAME.h5.d/00007.h5")["e"][:]``.
@@ -59,21 +66,28 @@ def _utc_now() -> str:
 
 
 def _fsync_path(d: Path):
-    """fsync a file or a folder by name (errors ignored: it is a best effort)."""
+    """fsync a file or a folder by name: a best effort, but for a full disk or quota, which
+    raises :class:`DiskFull` (the data written before may then never reach the disk)."""
     try:
         fd = os.open(d, os.O_RDONLY)
     except OSError:
         return
     try:
         os.fsync(fd)
-    except OSError:
-        pass
+    except OSError as exc:
+        if _disk_full(exc):
+            raise _write_error(exc, str(d), "flush") from None
     finally:
         os.close(fd)
 
 
 def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """Write an HDF5 file through ``fill(h5file)`` under a temporary name, then rename it into place.
+
+    The file is built in memory (h5py's ``core`` driver without a backing store) and its
+    image (``FileID.get_file_image``) written out with plain ``os.write``: HDF5 itself never
+    writes to the disk, so a full disk fails in that write, not inside an HDF5 file the
+    library would go on flushing (and could crash on). Any failure removes the temporary file.
 
     With ``sync`` the file's data is flushed to disk before the rename, so whichever version
     the name points to after a power loss is complete. ``sync_dir`` also flushes the folder,
@@ -83,13 +97,21 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
     """
     import h5py
 
+    with h5py.File(final, "w", driver="core", backing_store=False, track_order=True) as f:
+        fill(f)
+        f.flush()                       # the image is taken from what is flushed
+        image = f.id.get_file_image()
     tmp = rf.temp_path(final)
     try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            fill(f)
-        if sync:
-            with open(tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            view = memoryview(image)
+            while view:
+                view = view[os.write(fd, view):]
+            if sync:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, final)
         if sync and sync_dir:
             _fsync_path(final.parent)
@@ -100,18 +122,28 @@ def _atomic_h5(final: Path, fill, *, sync_dir: bool = True, sync: bool = True):
             pass
         if not isinstance(exc, OSError):
             raise
-        if _disk_full(exc):
-            raise DiskFull(f"disk full while writing {final}") from None
-        raise EnvironmentProblem(f"cannot write {final}: {exc.strerror or exc}") from None
+        raise _write_error(exc, str(final)) from None
 
 
 def _disk_full(exc: OSError) -> bool:
-    # h5py reports a failed write of the HDF5 library as OSError without errno
-    return exc.errno in (errno.ENOSPC, errno.EDQUOT) or "no space left" in str(exc).lower()
+    return exc.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+def _write_error(exc: OSError, target: str, verb: str = "write") -> EnvironmentProblem:
+    """The one-line error for ``exc`` met when trying to ``verb`` ``target``: :class:`DiskFull`
+    when the disk or the quota is full (ENOSPC, EDQUOT), else :class:`EnvironmentProblem`."""
+    why = exc.strerror or str(exc)
+    if _disk_full(exc):
+        return DiskFull(f"disk full: cannot {verb} {target} ({why})")
+    return EnvironmentProblem(f"cannot {verb} {target}: {why}")
 
 
 class DiskFull(EnvironmentProblem):
     """The disk (or quota) filled up while a run was written."""
+
+
+class RunRemoved(EnvironmentProblem):
+    """Files of a run were removed (or the run replaced) while its writer was writing it."""
 
 
 def _format_attrs(f):
@@ -141,6 +173,7 @@ class RunWriter:
         self.rig_text = rig_text
         self.rows: list[dict] = list(resume_rows or [])
         self._lock_fh = None
+        self._lock_id = None                  # (st_dev, st_ino) of the lock file this writer holds
         self.index_interval_s = INDEX_INTERVAL_S
         #: when committed files are flushed to disk: "iteration", "end" or "none" (see SYNC_MODES)
         self.sync = "iteration"
@@ -172,12 +205,16 @@ class RunWriter:
             parent.mkdir(parents=True, exist_ok=True)
             d.mkdir()
         except OSError as exc:
-            raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
+            raise _write_error(exc, f"the run at {path}", "create") from None
         if not os.access(parent, os.W_OK):
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
         w.sync = sync
-        w._lock()
+        try:
+            w._lock()
+        except EnvironmentProblem:      # the folder made above holds nothing yet: no run was created
+            _remove_run(path)
+            raise
         try:
             w.write_index("running")
         except BaseException:
@@ -198,20 +235,46 @@ class RunWriter:
         return w
 
     def _lock(self):
+        """Take the run's lock (held until :meth:`close`) and write this process's id into it."""
+        lock = rf.lock_path(self.path)
         try:
-            self._lock_fh = open(rf.lock_path(self.path), "a+")
+            fh = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT, 0o666), "r+")   # not O_APPEND: see below
         except OSError as exc:
-            raise EnvironmentProblem(f"cannot write the lock file of {self.path}: {exc.strerror or exc}") from None
+            raise _write_error(exc, f"the lock file of {self.path}") from None
         try:
-            fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            self._lock_fh.close()
-            self._lock_fh = None
-            raise IlcrunError(f"{self.path} is being written by another process") from None
-        self._lock_fh.seek(0)
-        self._lock_fh.truncate()
-        self._lock_fh.write(f"{os.getpid()}\n")
-        self._lock_fh.flush()
+            fh.close()
+            raise IlcrunError(f"{self.path} is being written by {_writer_name(self.path)}") from None
+        try:
+            # the id over the old one, then cut: the file keeps its block (no space needed on resume)
+            fh.seek(0)
+            fh.write(f"{os.getpid()}\n")
+            fh.truncate()
+            fh.flush()
+        except OSError as exc:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            try:
+                fh.close()
+            except OSError:
+                pass
+            raise _write_error(exc, f"the lock file of {self.path}") from None
+        self._lock_fh = fh
+        st = os.fstat(fh.fileno())
+        self._lock_id = (st.st_dev, st.st_ino)
+
+    def _check_own(self):
+        """Raise :class:`RunRemoved` unless the run's lock file is still the one this writer holds:
+        a writer whose run was removed (or replaced by another) stops instead of writing on."""
+        lock = rf.lock_path(self.path)
+        try:
+            st = os.stat(lock)
+            ours = (st.st_dev, st.st_ino) == self._lock_id
+        except OSError:
+            ours = False
+        if not ours:
+            raise RunRemoved(f"{self.path} was removed or replaced while this process was writing it "
+                             f"(its lock file {lock} is gone or another's); the run is incomplete")
 
     def close(self):
         if self._lock_fh is not None:
@@ -248,7 +311,7 @@ class RunWriter:
                     g.create_dataset(k, data=np.asarray(v))
 
         final = rf.iteration_path(self.path, i)
-        _atomic_h5(final, fill, sync=self.sync == "iteration")
+        self._write(final, fill, sync=self.sync == "iteration")
         if self.sync == "end":
             self._unsynced.append(final)
         if self.rows and self.rows[-1]["iteration"] >= i:      # a resumed run writes over later rows
@@ -294,11 +357,29 @@ class RunWriter:
         # the previous iteration's index - still consistent, and the newer iteration file is
         # on disk for resume. The first index and the final one are flushed with the folder.
         final = status != "running" or ended
+        if final:
+            self._check_files()
         if final and self._unsynced:
             self._flush_unsynced()      # every iteration file on disk before the index says the run ended
-        _atomic_h5(self.path, fill, sync_dir=not interim,
-                   sync=self.sync == "iteration" or (final and self.sync == "end"))
+        self._write(self.path, fill, sync_dir=not interim,
+                    sync=self.sync == "iteration" or (final and self.sync == "end"))
         self._index_written = time.monotonic()
+
+    def _write(self, final: Path, fill, **kw):
+        """:func:`_atomic_h5` into this writer's own run only (see :meth:`_check_own`)."""
+        self._check_own()
+        try:
+            _atomic_h5(final, fill, **kw)
+        except EnvironmentProblem:
+            self._check_own()           # a write that failed because the run was removed says so
+            raise
+
+    def _check_files(self):
+        """Raise :class:`RunRemoved` when iteration files this writer committed are gone."""
+        gone = [r["iteration"] for r in self.rows if not rf.iteration_path(self.path, r["iteration"]).exists()]
+        if gone:
+            raise RunRemoved(f"{len(gone)} iteration files of {self.path} were removed while this process "
+                             f"was writing it ({rf.iteration_name(gone[0])}.h5 first); the run is incomplete")
 
     def _flush_unsynced(self):
         for p in self._unsynced:
@@ -308,16 +389,43 @@ class RunWriter:
 
 
 def _remove_run(path: Path):
+    """Remove the run ``path`` (index and folder), holding its lock meanwhile: a run whose
+    writer is alive is refused (:class:`IlcrunError`, naming the writer's process id)."""
     import shutil
 
     d = iteration_dir(path)
     try:
+        fh = open(rf.lock_path(path), "r")
+    except FileNotFoundError:
+        fh = None                       # no lock file: no writer ever held this folder
+    except OSError as exc:
+        if d.is_dir():
+            raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+        fh = None                       # no folder (or not a folder): nothing to lock
+    try:
+        if fh is not None:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise IlcrunError(f"{path} is being written by {_writer_name(path)}: "
+                                  f"--force overwrites only a run whose writer has stopped") from None
         if path.exists():
             path.unlink()
-        if d.exists():
+        if d.is_dir():
             shutil.rmtree(d)
+        elif d.exists():
+            d.unlink()
     except OSError as exc:
         raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+    finally:
+        if fh is not None:
+            fh.close()
+
+
+def _writer_name(path) -> str:
+    """'process 1234' from the run's lock file, or 'another process' when it names none."""
+    pid = rf.lock_pid(path)
+    return f"process {pid}" if pid is not None else "another process"
 
 
 def _never_started(d: Path) -> bool:
