@@ -10,10 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
+from ilcrun.config.yamlsrc import load_stored
 from ilcrun.drivers.profile import load_profile, profile_from_text
-from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
+from ilcrun.errors import ConfigError, EnvironmentProblem, IlcrunError, RunFileError
 from ilcrun.runfile import FORMAT_ATTRS
 from ilcrun.runner import (Iteration, RunResult, Stopped, config_text, prepare, run_loop, run_meta,
                            show_progress)
@@ -128,9 +127,9 @@ def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()
     if run.status not in ("interrupted", "aborted", "failed"):
         raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
     try:
-        raw = yaml.safe_load(run.config_text)
-    except yaml.YAMLError:
-        raise RunFileError(f"{path}: the config stored in the run cannot be parsed") from None
+        raw = load_stored(run.config_text, f"{path}:config")
+    except ConfigError as exc:
+        raise RunFileError(f"{path}: the config stored in the run cannot be parsed ({exc})") from None
     cfg = resolve(raw, {}, f"{path}:config", rig_text=run.rig_text)
     profile = profile_from_text(run.rig_text, f"{path}:rig")
     prep = prepare(cfg, profile)

@@ -145,15 +145,15 @@ class Run:
 
     @cached_property
     def config(self) -> dict:
-        import yaml
+        from ilcrun.config.yamlsrc import load_stored
 
-        return yaml.safe_load(self.config_text) or {}
+        return load_stored(self.config_text, f"{self.path}:config") or {}
 
     @cached_property
     def rig(self) -> dict:
-        import yaml
+        from ilcrun.config.yamlsrc import load_text
 
-        return yaml.safe_load(self.rig_text) or {}
+        return load_text(self.rig_text, f"{self.path}:rig") or {}
 
     @property
     def name(self) -> str:

@@ -144,19 +144,14 @@ def model_from_profile(profile: dict) -> PlantModel:
 
 def load_model(path) -> PlantModel:
     """Read and check a model YAML file (format in the module docstring)."""
-    import yaml
+    from ilcrun.config.yamlsrc import load_text, read_text
 
     p = Path(path)
     where = str(p)
     if not p.is_file():
         raise ConfigError("model file not found", where=where)
     try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        if mark is not None:
-            where = f"{p}:{mark.line + 1}"
-        raise ConfigError(f"not valid YAML ({getattr(exc, 'problem', None) or exc})", where=where) from None
+        raw = load_text(read_text(p), where)
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read model file: {exc}", where=where) from None
     b, a = _tf_from_mapping(raw, where)

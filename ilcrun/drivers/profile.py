@@ -10,7 +10,7 @@ import copy
 from pathlib import Path
 
 from ilcrun.config.schema import Context, Field, Section, Tagged
-from ilcrun.config.yamlsrc import parse_yaml, read_yaml
+from ilcrun.config.yamlsrc import parse_yaml, read_text, read_yaml
 from ilcrun.errors import ConfigError
 
 _CONVERTER = lambda doc: Section({  # noqa: E731
@@ -199,7 +199,7 @@ def load_profile(name_or_path: str, *, where: str | None = None, key: str | None
         if not exists:
             raise ConfigError(f"{pre}rig profile not found: {str(path)!r}", where=where)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_text(path)
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{pre}cannot read the rig profile {str(path)!r}: {exc}", where=where) from None
     key = (str(path), text)

@@ -98,13 +98,12 @@ def _utc(s):
 
 def row_from_run(path, cfg: dict | None = None) -> dict:
     """The summary row of a run file: status, final RMS / MAX, iterations to converge."""
-    import yaml
-
+    from ilcrun.config.yamlsrc import load_stored
     from ilcrun.reader import open_run
 
     run = open_run(path)
     s = run.summary
-    cfg = cfg or yaml.safe_load(run.config_text)
+    cfg = cfg or load_stored(run.config_text, f"{path}:config")
     row = _row(run.status, run.attrs.get("stop_reason", ""), s, run.attrs, cfg)
     t0, t1 = _utc(run.attrs.get("started_utc")), _utc(run.attrs.get("ended_utc"))
     if t0 and t1:
@@ -269,11 +268,12 @@ class _StopRequests:
 
 
 def _driver_of(point) -> str:
-    import yaml
+    from ilcrun.config.yamlsrc import load_text
+    from ilcrun.errors import ConfigError
 
     try:
-        return str((yaml.safe_load(point.rig_text) or {}).get("driver", "sim"))
-    except yaml.YAMLError:
+        return str((load_text(point.rig_text, "<rig>") or {}).get("driver", "sim"))
+    except ConfigError:
         return "sim"
 
 
