@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ilcrun.config.names import Name, default_name
 from ilcrun.config.schema import Context, Field, ListOf, Section, Tagged
 from ilcrun.config.yamlsrc import parse_yaml, read_yaml
 from ilcrun.errors import ConfigError
@@ -48,7 +49,7 @@ def experiment_schema() -> Section:
                             nullable=True),
     }, doc="a change of the reference from a given iteration on (Feng 2017 Fig. 11)")
     return Section({
-        "name": Field("str", None, "experiment name (default: the config file name)", nullable=True),
+        "name": Name(default=None, doc="experiment name (default: the config file name)", nullable=True),
         "description": Field("str", "", "free text"),
         "seed": Field("int", 0, "seed of every random stream (noise of iteration i from (seed, i))", min=0),
         "rig": Field("str", doc="rig profile: a built-in name (see 'ilcrun drivers') or a path to a YAML profile"),
@@ -129,7 +130,7 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
     # where every key came from, for errors found later (building the law: see config_location)
     cfg["_lines"], cfg["_source"] = lines, source
     if cfg["name"] is None:
-        cfg["name"] = Path(source).stem if source and not source.startswith("<") else "experiment"
+        cfg["name"] = default_name(Path(source).stem, ctx) if source and not source.startswith("<") else "experiment"
     # What the iterations track: a position trajectory or a drive-frequency schedule.
     if (cfg["trajectory"] is None) == (cfg["drive"] is None):
         raise ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "

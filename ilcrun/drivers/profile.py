@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+from ilcrun.config.names import Name
 from ilcrun.config.schema import Context, Field, Section, Tagged
 from ilcrun.config.yamlsrc import parse_yaml, read_text, read_yaml
 from ilcrun.errors import ConfigError
@@ -36,7 +37,7 @@ HYSTERESIS_SCHEMA = Tagged("kind", {
 }, default={"kind": "none"})
 
 RIG_SCHEMA = Section({
-    "name": Field("str", doc="profile name"),
+    "name": Name(doc="profile name"),
     "description": Field("str", "", "what real setup this models, with its source"),
     "driver": Field("str", "sim", "driver that runs this profile (entry point in group ilcrun.drivers)"),
     "fs_hz": Field("float", doc="sample clock in Hz", min=0, exclusive_min=True),

@@ -28,6 +28,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ilcrun.config.names import Name, default_name
 from ilcrun.config.schema import REQUIRED, Context, Field, ListOf, Section, Tagged, _show
 from ilcrun.config.yamlsrc import read_yaml
 from ilcrun.errors import ConfigError
@@ -108,7 +109,7 @@ class MapOf:
 
 
 SWEEP_SCHEMA = Section({
-    "name": Field("str", None, "sweep name (default: the spec file name)", nullable=True),
+    "name": Name(default=None, doc="sweep name (default: the spec file name)", nullable=True),
     "description": Field("str", "", "free text"),
     "base": Field("any", doc="the base experiment: a config file (relative to the spec), a ready experiment's "
                              "name, or an inline config mapping"),
@@ -288,7 +289,7 @@ def load_sweep(path) -> Sweep:
     checks = [parse_check(text, ctx.where(("check", i)), f"check[{i}]") for i, text in enumerate(spec["check"])]
     if spec["executor"] == "dask" and not spec["dask_address"]:
         raise ctx.error(("dask_address",), "executor: dask needs dask_address (e.g. tcp://host:8786)")
-    return Sweep(name=spec["name"] or Path(source).stem, description=spec["description"], source=source,
+    return Sweep(name=spec["name"] or default_name(Path(source).stem, ctx), description=spec["description"], source=source,
                  base_raw=braw, base_lines=blines, base_source=bsource, fixed=fixed, axes=axes, checks=checks,
                  executor=spec["executor"], jobs=spec["jobs"], dask_address=spec["dask_address"],
                  parallel_hardware=spec["parallel_hardware"], lines=cfg_lines, spec=spec)
