@@ -7,6 +7,8 @@ rather than after a hang, a MemoryError or a RecursionError traceback."""
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ilcrun.config.yamlsrc import MAX_ALIAS_VALUES, MAX_CHARS, MAX_DEPTH, load_stored, load_text, parse_yaml
 from ilcrun.errors import ConfigError
@@ -162,3 +164,17 @@ def test_stored_texts_read_back_as_dumped():
 
     cfg = {"description": "1e5", "gain": 1e-5, "half_width": 4}
     assert load_stored(yaml.safe_dump(cfg), "r.h5:config") == cfg
+
+
+_TOKENS = ["[", "]", "{", "}", ", ", "- ", "? ", ": ", "\n", "  ", "&a ", "&b ", "*a", "*b", "x", "k1", "k2",
+           "1", "-5", "1e308", "2024-13-45", "1" * 5000, "!!int ", "!!float ", "!!bool ", "!!timestamp ",
+           "!!binary ", "!!set ", "!!python/object/apply:os.system ", '""', "'", '"', "#", "|\n", ">\n",
+           "<<: ", "---\n", "...\n", "%YAML 1.1\n", "\t", "~"]
+
+
+@given(st.lists(st.sampled_from(_TOKENS), max_size=60).map("".join))
+def test_any_yaml_text_reads_or_is_a_one_line_config_error(text):
+    try:
+        parse_yaml(text, "f.yaml")
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("f.yaml")

@@ -148,10 +148,14 @@ def _to_python(node, source: str, path: tuple, lines: dict, constructor):
 def _scalar(node, source: str, constructor):
     try:
         return constructor.construct_object(node, deep=True)
-    except (ValueError, OverflowError) as exc:
+    except (ValueError, ArithmeticError, LookupError, AttributeError, TypeError) as exc:
         # a scalar its tag cannot hold: an integer of more digits than Python converts
-        # (sys.get_int_max_str_digits), a timestamp such as 2024-13-45
-        raise ConfigError(f"cannot read the value {_short(node.value)}: {exc}".splitlines()[0],
+        # (sys.get_int_max_str_digits), a timestamp such as 2024-13-45, an explicit tag on
+        # text it does not fit (!!int "", !!bool maybe, !!timestamp 2020): the safe
+        # constructor's own exceptions, each about this one value
+        tag = node.tag.replace("tag:yaml.org,2002:", "!!")
+        why = f" ({exc})" if isinstance(exc, (ValueError, ArithmeticError)) else ""
+        raise ConfigError(f"cannot read the value {_short(node.value)} as {tag}{why}".splitlines()[0],
                           where=_where(source, node)) from None
 
 
