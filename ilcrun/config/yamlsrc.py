@@ -27,9 +27,10 @@ import yaml
 
 from ilcrun.errors import ConfigError
 
-#: characters of YAML text read at most (256 Ki, 40 times the largest shipped rig profile). The
-#: pure-Python parser reads 0.05-0.3 MB/s, so the largest text accepted takes seconds, not minutes.
-MAX_CHARS = 256 * 1024
+#: characters of YAML text read at most (64 Ki, ten times the largest shipped rig profile). The
+#: pure-Python parser reads 0.1-0.3 MB/s (ten times less on a loaded machine), so the largest
+#: text accepted takes under a second, and seconds at worst.
+MAX_CHARS = 64 * 1024
 #: levels of mappings and lists inside each other, with aliases expanded (the top-level mapping
 #: is level 1; the values in the innermost level add none)
 MAX_DEPTH = 64
