@@ -122,3 +122,21 @@ def test_any_accepted_name_is_one_visible_file_name_inside_its_folder(name):
     assert p.parent == Path("runs") and p.name == f"{name}.h5"
     assert os.path.normpath(p) == str(p) and not p.name.startswith(".")
     assert not any(unicodedata.category(c) == "Cc" for c in name)
+
+
+@given(st.text(max_size=40))
+def test_a_drawn_name_is_accepted_exactly_when_it_is_a_name(name):
+    import yaml
+
+    from ilcrun.config import resolve
+    from ilcrun.errors import ConfigError
+
+    raw = yaml.safe_load((CONFIGS / "lee2008-scilc-bsn.yaml").read_text())
+    raw["name"] = name
+    try:
+        cfg = resolve(raw, {("name",): "c.yaml:3"}, "c.yaml")
+    except ConfigError as exc:
+        assert name_problem(name) is not None
+        assert str(exc).startswith("c.yaml:3: name: ") and "\n" not in str(exc)
+    else:
+        assert name_problem(name) is None and cfg["name"] == name
