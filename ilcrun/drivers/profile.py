@@ -9,8 +9,9 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
+from ilcrun.config.names import Name
 from ilcrun.config.schema import Context, Field, Section, Tagged
-from ilcrun.config.yamlsrc import parse_yaml, read_yaml
+from ilcrun.config.yamlsrc import parse_yaml, read_text, read_yaml
 from ilcrun.errors import ConfigError
 
 _CONVERTER = lambda doc: Section({  # noqa: E731
@@ -36,7 +37,7 @@ HYSTERESIS_SCHEMA = Tagged("kind", {
 }, default={"kind": "none"})
 
 RIG_SCHEMA = Section({
-    "name": Field("str", doc="profile name"),
+    "name": Name(doc="profile name"),
     "description": Field("str", "", "what real setup this models, with its source"),
     "driver": Field("str", "sim", "driver that runs this profile (entry point in group ilcrun.drivers)"),
     "fs_hz": Field("float", doc="sample clock in Hz", min=0, exclusive_min=True),
@@ -199,7 +200,7 @@ def load_profile(name_or_path: str, *, where: str | None = None, key: str | None
         if not exists:
             raise ConfigError(f"{pre}rig profile not found: {str(path)!r}", where=where)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_text(path)
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{pre}cannot read the rig profile {str(path)!r}: {exc}", where=where) from None
     key = (str(path), text)
