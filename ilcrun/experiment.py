@@ -8,9 +8,8 @@ file and subscribes its writer (:class:`RecordRun`) to the loop's events,
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
-
-import yaml
 
 from ilcrun.drivers.profile import load_profile, profile_from_text
 from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
@@ -127,15 +126,11 @@ def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()
     run = open_run(path)
     if run.status not in ("interrupted", "aborted", "failed"):
         raise IlcrunError(f"{path} has status '{run.status}'; only interrupted, aborted or failed runs resume")
-    try:
-        raw = yaml.safe_load(run.config_text)
-    except yaml.YAMLError:
-        raise RunFileError(f"{path}: the config stored in the run cannot be parsed") from None
-    cfg = resolve(raw, {}, f"{path}:config", rig_text=run.rig_text)
+    cfg = resolve(copy.deepcopy(run.config), {}, f"{path}:config", rig_text=run.rig_text)
     profile = profile_from_text(run.rig_text, f"{path}:rig")
     prep = prepare(cfg, profile)
     # the iteration files committed so far (the index may lag them by one), within what open_run lists
-    done = complete_iterations(path)[:len(run.iterations)]
+    done = complete_iterations(path, run.run_id)[:len(run.iterations)]
     rows = [run.metrics(i) for i in done]
     state, outcome = None, ("running", "")
     if done:

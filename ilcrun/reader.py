@@ -3,19 +3,25 @@
 Works on finished runs and on runs still being written (it sees the iterations
 completed so far). Corrupt, truncated or foreign files and other format versions
 raise :class:`ilcrun.errors.RunFileError` (exit code 2 on the CLI).
+
+Every reader of a run (``analyze``, ``inspect``, ``--resume``, sweeps, the design commands)
+goes through :func:`open_run`, which refuses a damaged run before anything reads it: an
+index that is not a run file of this version, a config or rig text that is not plain YAML
+(a tag such as ``!!python/object/apply`` is refused, never constructed), a missing iteration
+folder (or a file in its place). An iteration file is checked when it is read: the format, its
+iteration number and the run it belongs to (``run_id``).
 """
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
 from ilcrun import runfile as rf
-from ilcrun.errors import RunFileError
+from ilcrun.errors import IlcrunError, RunFileError
 from ilcrun.runfile import iteration_dir, iteration_path, writer_alive
 
 # -- opening files and reading values ------------------------------------------------------------
@@ -46,6 +52,32 @@ def open_read(path):
     return h5py.File(path, "r", locking=True)
 
 
+def run_yaml(text: str, what: str, path) -> dict:
+    """A YAML text stored in the run ``path`` (its ``config`` or ``rig``), as a mapping.
+
+    The one place where run files' YAML texts are parsed. Only plain YAML is read (no tag
+    constructs an object); text that does not parse, or is not a mapping, raises
+    :class:`RunFileError` naming the run and the problem in one line.
+    """
+    import yaml
+
+    try:
+        value = yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        at = f" (line {mark.line + 1})" if mark else ""
+        problem = (exc.problem or exc.context or "malformed YAML").strip()
+        raise RunFileError(f"{path}: the {what} stored in the run is not plain YAML{at}: {problem}") from None
+    except (yaml.YAMLError, RecursionError, MemoryError) as exc:
+        raise RunFileError(f"{path}: the {what} stored in the run is not plain YAML: "
+                           f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    except IlcrunError as exc:          # a limit of the YAML reader
+        raise RunFileError(f"{path}: the {what} stored in the run cannot be read: {exc.message}") from None
+    if not isinstance(value, dict):
+        raise RunFileError(f"{path}: the {what} stored in the run is not a mapping")
+    return value
+
+
 def py_value(v):
     """An attribute's value as Python: text as ``str``, numpy scalars as ``int``/``float``."""
     if isinstance(v, bytes):
@@ -65,9 +97,12 @@ def read_state(group) -> dict:
     return {k: (group[k][()] if group[k].shape == () else group[k][:]) for k in group}
 
 
-def complete_iterations(path) -> list[int]:
+def complete_iterations(path, run_id: str | None = None) -> list[int]:
     """Indices 0..k of the contiguous, readable iteration files of the run ``path``, found from
-    the files alone (the index of a live or killed run may lag them): what ``--resume`` continues."""
+    the files alone (the index of a live or killed run may lag them): what ``--resume`` continues.
+
+    A file that does not open ends the list (resume writes that iteration again); one that
+    opens but is not iteration i of this run (``run_id``, when given) is damage: RunFileError."""
     out = []
     i = 0
     while True:
@@ -76,9 +111,14 @@ def complete_iterations(path) -> list[int]:
             break
         try:
             with open_read(p) as f:
-                if "e" not in f or rf.STATE not in f:
-                    break
+                attrs = read_attrs(f)
+                whole = "e" in f and rf.STATE in f
         except OSError:
+            break
+        why = _identity_problem(attrs, i, run_id)
+        if why:
+            raise RunFileError(f"iteration {i} of {path} cannot be read: {p.name}: {why}")
+        if not whole:
             break
         out.append(i)
         i += 1
@@ -125,35 +165,50 @@ class _Iterations:
 
 
 class Run:
-    """A run file opened for reading. Use :func:`open_run`."""
+    """A run file opened for reading: what its index said when :func:`open_run` read it."""
 
-    def __init__(self, path: Path, attrs: dict, config_text: str, rig_text: str, summary: dict):
+    def __init__(self, path: Path, attrs: dict, config_text: str, rig_text: str, summary: dict, *,
+                 live: bool = False, config: dict | None = None, rig: dict | None = None):
         self.path = path
         self.attrs = attrs
         self.config_text = config_text
         self.rig_text = rig_text
         self.summary = summary
         self.iterations = _Iterations(self)
+        #: the run's writer held its lock while the index was read (see :func:`open_run`)
+        self.live = live
+        self._config = config
+        self._rig = rig
+
+    @property
+    def run_id(self) -> str | None:
+        """The run's id (every iteration file carries it); None for runs recorded without one."""
+        v = self.attrs.get(rf.RUN_ID_ATTR)
+        return None if v is None else str(v)
 
     @property
     def status(self) -> str:
-        """completed, converged, diverged, aborted, failed, running, or interrupted (writer gone)."""
+        """completed, converged, diverged, aborted, failed, running, or interrupted (writer gone),
+        as of :func:`open_run`: a run that ends after it was opened still shows ``running``
+        (open it again to see the end), never ``interrupted``."""
         s = self.attrs.get("status", "unknown")
-        if s == "running" and not writer_alive(self.path):
+        if s == "running" and not self.live:
             return "interrupted"
         return s
 
-    @cached_property
+    @property
     def config(self) -> dict:
-        import yaml
+        """The resolved config the run was recorded with."""
+        if self._config is None:
+            self._config = run_yaml(self.config_text, "config", self.path)
+        return self._config
 
-        return yaml.safe_load(self.config_text) or {}
-
-    @cached_property
+    @property
     def rig(self) -> dict:
-        import yaml
-
-        return yaml.safe_load(self.rig_text) or {}
+        """The rig profile the run was recorded with."""
+        if self._rig is None:
+            self._rig = run_yaml(self.rig_text, "rig profile", self.path)
+        return self._rig
 
     @property
     def name(self) -> str:
@@ -174,16 +229,14 @@ class Run:
         try:
             with open_read(p) as f:
                 attrs = read_attrs(f)
-                why = rf.format_problem(attrs)
-                if why is None and attrs.get(rf.ITERATION_ATTR) != i:
-                    why = f"it holds iteration {attrs.get(rf.ITERATION_ATTR)!r}"
+                why = _identity_problem(attrs, i, self.run_id)
                 out = None if why else read(f)
         except Exception as exc:  # truncated or damaged: h5py raises OSError, KeyError, ValueError, ...
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {msg}") from None
         if why:
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {why}")
-        metrics = {k: v for k, v in attrs.items() if k not in rf.FORMAT_ATTRS}
+        metrics = {k: v for k, v in attrs.items() if k not in rf.FORMAT_ATTRS and k != rf.RUN_ID_ATTR}
         return metrics, out
 
     def _read_iteration(self, i: int) -> Iteration:
@@ -229,6 +282,18 @@ class Run:
 
     def __repr__(self):
         return f"<Run {self.path} status={self.status} iterations={len(self.iterations)}>"
+
+
+def _identity_problem(attrs: dict, i: int, run_id: str | None) -> str | None:
+    """Why a file with these attributes is not iteration ``i`` of the run ``run_id`` (None if it is)."""
+    why = rf.format_problem(attrs)
+    if why is None and rf.ITERATION_ATTR not in attrs:
+        why = "it is not an iteration file"
+    elif why is None and attrs[rf.ITERATION_ATTR] != i:
+        why = f"it holds iteration {attrs[rf.ITERATION_ATTR]!r}"
+    if why is None and run_id is not None and attrs.get(rf.RUN_ID_ATTR) != run_id:
+        why = "it belongs to another run (its run_id differs from the index's)"
+    return why
 
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -281,14 +346,31 @@ def open_run(path) -> Run:
     Returns a :class:`Run` with ``.status``, ``.config`` (the resolved config),
     ``.rig``, ``.attrs``, ``.summary`` (arrays over iterations) and
     ``.iterations[i]`` (an :class:`Iteration` with its arrays and metrics).
+
+    Whether the run is live is decided from its lock, in an order that leaves no window
+    (the writer's rules are in :mod:`ilcrun.runfile`): the lock is tested before the index
+    is read and, if the index says ``running`` and the lock was free, once more after it.
+    A run whose folder exists with its lock held but whose first index is not written yet
+    is "being started"; one whose lock is free, "stopped before it started".
     """
 
     path = Path(path)
+    alive = writer_alive(path)
     if not path.exists():
-        if iteration_dir(path).is_dir() and not any(iteration_dir(path).glob("[0-9]*.h5")):
-            raise RunFileError(f"no run file at {path}: the run was stopped before it started "
-                               f"(run the experiment again)")
-        raise RunFileError(f"no run file at {path}")
+        # Each test after the one it relies on: a folder seen before its lock was found free was
+        # left by a writer that is gone (a folder appears locked); an index missing after the lock
+        # was found free was never written (the writer writes it before it lets go).
+        d = iteration_dir(path)
+        folder = d.is_dir()
+        alive = writer_alive(path)
+        if not path.exists():
+            if alive:
+                raise RunFileError(f"no run file at {path} yet: the run is being started by a live process "
+                                   f"(open it again in a moment)")
+            if folder and not any(d.glob("[0-9]*.h5")):
+                raise RunFileError(f"no run file at {path}: the run was stopped before it started "
+                                   f"(run the experiment again)")
+            raise RunFileError(f"no run file at {path}")
     if path.is_dir():
         raise RunFileError(f"{path} is a folder, not a run file")
     try:
@@ -310,22 +392,40 @@ def open_run(path) -> Run:
     lengths = {v.shape for v in summary.values()}
     if len(lengths) != 1 or len(next(iter(lengths))) != 1:
         raise RunFileError(f"{path} is not a readable run file (summary arrays disagree in length)")
+    d = iteration_dir(path)
+    if not d.is_dir():
+        raise RunFileError(f"{path} is damaged: its iteration folder {d.name} "
+                           + ("is a file, not a folder" if d.exists() else "is missing"))
+    config = run_yaml(config_text, "config", path)
+    rig = run_yaml(rig_text, "rig profile", path)
     if attrs.get("status") == "running":
-        summary = _add_unlisted_iterations(path, summary)
-    return Run(path, attrs, config_text, rig_text, summary)
+        # free before the read and after it: the writer is gone (it writes its last index before
+        # it lets go); held at either moment: the index was a live run's
+        alive = alive or writer_alive(path)
+        run_id = attrs.get(rf.RUN_ID_ATTR)
+        summary = _add_unlisted_iterations(path, summary, None if run_id is None else str(run_id))
+    return Run(path, attrs, config_text, rig_text, summary, live=alive, config=config, rig=rig)
 
 
-def _add_unlisted_iterations(path: Path, summary: dict) -> dict:
-    """A live or killed run's index may lag its folder: add the committed iteration files beyond it."""
+def _add_unlisted_iterations(path: Path, summary: dict, run_id: str | None) -> dict:
+    """A live or killed run's index may lag its folder: add the committed iteration files beyond it.
+
+    An unreadable file ends the list (a copy cut short; resume writes that iteration again);
+    a readable file that is not the next iteration of this run is damage: RunFileError."""
 
     n = len(summary["iteration"])
     rows = []
     while iteration_path(path, n + len(rows)).exists():
+        p = iteration_path(path, n + len(rows))
         try:
-            with open_read(iteration_path(path, n + len(rows))) as f:
-                rows.append(read_attrs(f))
+            with open_read(p) as f:
+                attrs = read_attrs(f)
         except Exception:      # damaged: reading that iteration will say so; stop here
             break
+        why = _identity_problem(attrs, n + len(rows), run_id)
+        if why:
+            raise RunFileError(f"iteration {n + len(rows)} of {path} cannot be read: {p.name}: {why}")
+        rows.append(attrs)
     if not rows:
         return summary
     out = {}

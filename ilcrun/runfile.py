@@ -6,7 +6,7 @@ Layout (``format = "ilcrun-run"``, ``format_version = 2``) - a run ``NAME.h5`` i
 index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.d/``::
 
     NAME.h5                     the index
-      attrs: format, format_version, name, status, started_utc, updated_utc, ended_utc,
+      attrs: format, format_version, run_id, name, status, started_utc, updated_utc, ended_utc,
              stop_reason, seed, iterations_planned, iterations_completed, fs_hz, stroke_um,
              sensor_gain_v_per_um, sensor_units, law, rig_name, noise_floor_v,
              noise_floor_um, noise_floor_pct, versions.* (ilcrun, numpy, scipy, h5py, python)
@@ -19,7 +19,7 @@ index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.
     NAME.h5.d/00007.h5          iteration 7, everything in the file itself
       t (s), r, r_um (um), u (V), u_ff (V), y, e      1-D float64, each with a "units" attribute
                                 (r, y, e in the rig's sensor units: V unless it says otherwise)
-      attrs: format, format_version, iteration, the metrics (SUMMARY_KEYS but "iteration",
+      attrs: format, format_version, run_id, iteration, the metrics (SUMMARY_KEYS but "iteration",
              then the extra ones), outcome, outcome_reason
       state/                    the learning law's state for the next iteration
       channels/                 extra per-channel records of multi-channel drivers
@@ -27,9 +27,19 @@ index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.
     NAME.h5.d/.00007.h5.tmp     a file being written (renamed into place when complete)
 
 ``outcome`` / ``outcome_reason`` of an iteration file are the run's status after it
-(``running`` while the run goes on). A run is live while its lock is held
-(:func:`writer_alive`); an index that says ``running`` with no live writer belongs to an
-interrupted run.
+(``running`` while the run goes on). ``run_id`` (random, set when the run is created, kept
+by resume) ties every iteration file to its index: a file of another run in the folder is
+damage, not an iteration of this run.
+
+A run is live while its lock is held (:func:`writer_alive`). The writer keeps two rules that
+let a reader decide from the lock alone, with no window in between:
+
+* the folder ``NAME.h5.d`` appears with its lock already held: the writer makes it under a
+  temporary name (``.NAME.h5.d.PID-XXXX.tmp`` beside it), takes the lock inside and renames
+  the folder into place. A visible folder whose lock is free was left by a writer that is gone;
+* the writer writes its final index before it lets go of the lock. An index that says
+  ``running`` read while the lock was free before *and* after the read belongs to an
+  interrupted run; one read while the lock was held is a live run's.
 """
 
 from __future__ import annotations
@@ -45,6 +55,8 @@ FORMAT = "ilcrun-run"
 FORMAT_VERSION = 2
 #: the attributes that say what a file is (the index and every iteration file have them)
 FORMAT_ATTRS = ("format", "format_version")
+#: which run a file belongs to (the index and every iteration file of one run hold the same value)
+RUN_ID_ATTR = "run_id"
 STATUSES = ("running", "completed", "converged", "diverged", "aborted", "failed", "interrupted")
 
 # -- files and folders ------------------------------------------------------------------------------
@@ -101,6 +113,13 @@ def lock_path(path) -> Path:
     return iteration_dir(path) / LOCK_NAME
 
 
+def new_run_id() -> str:
+    """A fresh :data:`RUN_ID_ATTR` value (random, 32 hex digits)."""
+    import uuid
+
+    return uuid.uuid4().hex
+
+
 # -- checking --------------------------------------------------------------------------------------------
 def format_problem(attrs: dict) -> str | None:
     """Why a file with these attributes is not a run file this ilcrun reads (None if it is)."""
@@ -122,8 +141,15 @@ def check_format(attrs: dict, path) -> None:
 
 
 def writer_alive(path) -> bool:
-    """True when a process holds the run's lock (the run is being written now)."""
-    lock = lock_path(path)
+    """True when a process holds the run's lock (the run is being written now).
+
+    The answer holds for the moment of the call; see the module's docstring for the order in
+    which a reader combines it with what it reads."""
+    return lock_held(lock_path(path))
+
+
+def lock_held(lock: Path) -> bool:
+    """True when a process holds the lock file ``lock`` (flock, tested without waiting)."""
     if not lock.exists():
         return False
     try:

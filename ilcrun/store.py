@@ -25,7 +25,10 @@ Crash safety (a run killed at any moment stays readable):
   config) leaves the flushing to the OS;
 * while a run is written its folder holds a ``lock`` file flock-ed by the writer; a reader
   that finds status ``running`` and no live lock reports the run as ``interrupted``. The
-  index is never opened for writing in place, so readers can open it at any time.
+  folder is made under a temporary name, locked, then renamed into place, and the final
+  index is written before the lock is let go, so readers decide from the lock with no
+  window (:mod:`ilcrun.runfile`). The index is never opened for writing in place, so
+  readers can open it at any time.
 
 Plain h5py reads a run naturally: ``h5py.File("NAME.h5")["iterations/00007/e"][:]``, and an
 iteration file on its own: ``h5py.File("NAME.h5.d/00007.h5")["e"][:]``.
@@ -35,8 +38,10 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import glob
 import os
 import platform
+import secrets
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -168,16 +173,34 @@ class RunWriter:
                 raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)")
             _remove_run(path)
         parent = path.parent if str(path.parent) else Path(".")
+        # The folder appears with its lock held (made under a temporary name, locked, renamed
+        # into place), so a reader never sees a run folder whose writer is alive but unlocked.
+        tmp = parent / f".{d.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            d.mkdir()
+            for old in parent.glob(f".{glob.escape(d.name)}.*.tmp"):     # left by a start killed here
+                if old.is_dir() and not rf.lock_held(old / rf.LOCK_NAME):
+                    _remove_folder(old)
+            tmp.mkdir()
         except OSError as exc:
             raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
         if not os.access(parent, os.W_OK):
+            _remove_folder(tmp)
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
-        w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
+        w = cls(path, {**meta, rf.RUN_ID_ATTR: rf.new_run_id(), "started_utc": _utc_now(), "versions": _versions()},
+                config_text, rig_text)
         w.sync = sync
-        w._lock()
+        try:
+            w._lock(tmp / rf.LOCK_NAME)
+            os.rename(tmp, d)
+        except BaseException as exc:
+            w.close()
+            _remove_folder(tmp)
+            if isinstance(exc, OSError) and (path.exists() or d.exists()):
+                raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)") from None
+            if isinstance(exc, OSError):
+                raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
+            raise
         try:
             w.write_index("running")
         except BaseException:
@@ -197,9 +220,10 @@ class RunWriter:
                 pass
         return w
 
-    def _lock(self):
+    def _lock(self, where: Path | None = None):
+        """Take the run's lock (the file ``where``, by default the run's ``lock``)."""
         try:
-            self._lock_fh = open(rf.lock_path(self.path), "a+")
+            self._lock_fh = open(where or rf.lock_path(self.path), "a+")
         except OSError as exc:
             raise EnvironmentProblem(f"cannot write the lock file of {self.path}: {exc.strerror or exc}") from None
         try:
@@ -229,8 +253,12 @@ class RunWriter:
         if self.meta.get("sensor_units"):
             units.update(dict.fromkeys(rf.SENSOR_SIGNALS, self.meta["sensor_units"]))
 
+        run_id = self.meta.get(rf.RUN_ID_ATTR)
+
         def fill(f):
             _format_attrs(f)
+            if run_id is not None:          # runs recorded before run_id existed resume without one
+                f.attrs[rf.RUN_ID_ATTR] = run_id
             f.attrs[rf.ITERATION_ATTR] = i
             for k, v in metrics.items():
                 f.attrs[k] = v
@@ -318,6 +346,13 @@ def _remove_run(path: Path):
             shutil.rmtree(d)
     except OSError as exc:
         raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+
+
+def _remove_folder(d: Path):
+    """Remove a folder this process made (best effort: it holds nothing of value)."""
+    import shutil
+
+    shutil.rmtree(d, ignore_errors=True)
 
 
 def _never_started(d: Path) -> bool:

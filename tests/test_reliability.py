@@ -68,13 +68,13 @@ def _iteration_bytes(path, i):
     with h5py.File(iteration_dir(path) / f"{i:05d}.h5", "r") as f:
         out = {k: f[k][:].tobytes() for k in ARRAYS}
         out.update({f"state/{k}": f["state"][k][()].tobytes() for k in f["state"]})
-        out.update({f"attr/{k}": np.asarray(v).tobytes() for k, v in f.attrs.items()})
+        out.update({f"attr/{k}": np.asarray(v).tobytes() for k, v in f.attrs.items() if k != "run_id"})
     return out
 
 
 def _index(path):
     with h5py.File(path, "r") as f:
-        attrs = {k: np.asarray(v).tobytes() for k, v in f.attrs.items() if not k.endswith("_utc")}
+        attrs = {k: np.asarray(v).tobytes() for k, v in f.attrs.items() if not k.endswith("_utc") and k != "run_id"}
         data = {k: f[k][()] for k in ("config", "rig")}
         summary = {k: f["summary"][k][:].tobytes() for k in f["summary"]}
         links = list(f["iterations"])

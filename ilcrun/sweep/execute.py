@@ -98,13 +98,11 @@ def _utc(s):
 
 def row_from_run(path, cfg: dict | None = None) -> dict:
     """The summary row of a run file: status, final RMS / MAX, iterations to converge."""
-    import yaml
-
     from ilcrun.reader import open_run
 
     run = open_run(path)
     s = run.summary
-    cfg = cfg or yaml.safe_load(run.config_text)
+    cfg = cfg or run.config
     row = _row(run.status, run.attrs.get("stop_reason", ""), s, run.attrs, cfg)
     t0, t1 = _utc(run.attrs.get("started_utc")), _utc(run.attrs.get("ended_utc"))
     if t0 and t1:

@@ -1,0 +1,149 @@
+"""Every reader of a run refuses a damaged run the same way: one line, exit 2, the run unchanged.
+
+The readers: ``analyze`` (and its subcommands), ``inspect``, ``experiment --resume`` and
+:func:`ilcrun.open_run` (which sweeps and the design commands use). The damage: an index whose
+config or rig text is not plain YAML (a Python tag is refused, never constructed), an
+iteration file of another run in the folder, a missing iteration folder or a file in its place.
+"""
+
+import shutil
+
+import h5py
+import pytest
+
+from ilcrun import load_config, open_run, run_experiment
+from ilcrun.errors import RunFileError
+from ilcrun.runfile import iteration_dir, iteration_path
+
+from conftest import CONFIGS
+
+CONFIG = CONFIGS / "lee2008-scilc-bsn.yaml"
+
+READERS = (("analyze", "{p}", "--no-figure"), ("analyze", "{p}", "wvd", "-i", "1", "--no-figure"),
+           ("inspect", "{p}"), ("inspect", "{p}", "--config"), ("experiment", "--resume", "{p}"))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("damaged")
+    a = run_experiment(load_config(CONFIG, ["iterations=4"]), d / "a.h5").path
+    b = run_experiment(load_config(CONFIG, ["iterations=4", "seed=7"]), d / "b.h5").path
+    return a, b
+
+
+def _copy(src, dst, status=None):
+    shutil.copy(src, dst)
+    shutil.copytree(iteration_dir(src), iteration_dir(dst))
+    if status:
+        with h5py.File(dst, "a") as f:
+            f.attrs["status"] = status
+    return dst
+
+
+def _snapshot(p):
+    d = iteration_dir(p)
+    files = sorted(d.iterdir()) if d.is_dir() else []
+    return p.read_bytes(), [(f.name, f.read_bytes()) for f in files if f.name != "lock"]
+
+
+def _refused(cli, p, needle, readers=READERS, api=True):
+    before = _snapshot(p)
+    for args in readers:
+        code, out, err = cli(*(a.format(p=p) for a in args))
+        assert code == 2, (args, code, out, err)
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, (args, err)
+        assert needle in err, (args, err)
+    assert _snapshot(p) == before, "a reader changed the damaged run"
+    if not api:
+        return
+    with pytest.raises(RunFileError, match=needle):
+        run = open_run(p)
+        run.iterations[len(run.iterations) - 1]
+
+
+@pytest.mark.parametrize("key", ["config", "rig"])
+@pytest.mark.parametrize("text", [
+    '!!python/object/apply:os.system ["touch {marker}"]',
+    'x: !!python/object/apply:os.system ["touch {marker}"]',
+    "x: !!python/name:os.system\n",
+    'x: !!python/object/new:subprocess.Popen [["touch", "{marker}"]]',
+    "[1, 2, 3]",
+    "just text",
+    "a: [1, 2\n",
+    "{a: 1",
+])
+def test_a_stored_text_that_is_not_plain_yaml_is_refused_never_run(tmp_path, runs, cli, key, text):
+    marker = tmp_path / "EXECUTED"
+    p = _copy(runs[0], tmp_path / "t.h5", status="interrupted")
+    with h5py.File(p, "a") as f:
+        del f[key]
+        f[key] = text.replace("{marker}", str(marker))
+    what = "config" if key == "config" else "rig profile"
+    _refused(cli, p, f"the {what} stored in the run")
+    assert not marker.exists()
+
+
+def test_an_iteration_file_of_another_run_is_refused(tmp_path, runs, cli):
+    a, b = runs
+    p = _copy(a, tmp_path / "listed.h5", status="interrupted")           # a listed iteration swapped
+    shutil.copy(iteration_path(b, 1), iteration_path(p, 1))
+    _refused(cli, p, "belongs to another run",
+             [("analyze", "{p}", "wvd", "-i", "1", "--no-figure"), ("experiment", "--resume", "{p}")], api=False)
+    with pytest.raises(RunFileError, match="00001.h5: it belongs to another run"):
+        open_run(p).iterations[1]
+    assert open_run(p).iterations[2].e.size == 500                      # the others still read
+
+    p = _copy(a, tmp_path / "unlisted.h5")                               # beyond the index of a killed run
+    with h5py.File(p, "a") as f:
+        f.attrs["status"] = "running"
+        n = len(f["summary/iteration"])
+        for k in list(f["summary"]):
+            data = f["summary"][k][: n - 2]
+            del f["summary"][k]
+            f["summary"][k] = data
+    shutil.copy(iteration_path(b, 3), iteration_path(p, 3))
+    _refused(cli, p, "belongs to another run", READERS)
+
+    for i, src in ((2, iteration_path(a, 1)), (2, b)):                  # another iteration, another kind of file
+        p = _copy(a, tmp_path / f"other{i}{src.name}", status="interrupted")
+        shutil.copy(src, iteration_path(p, i))
+        code, out, err = cli("experiment", "--resume", p)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "00002.h5" in err, err
+
+
+def test_a_missing_iteration_folder_or_a_file_in_its_place_is_refused(tmp_path, runs, cli):
+    for status in ("interrupted", None):
+        p = _copy(runs[0], tmp_path / f"gone{status}.h5", status=status)
+        shutil.rmtree(iteration_dir(p))
+        _refused(cli, p, f"its iteration folder {iteration_dir(p).name} is missing")
+        iteration_dir(p).write_text("not a folder")
+        _refused(cli, p, "is a file, not a folder")
+        assert iteration_dir(p).read_text() == "not a folder"
+
+
+def test_resume_keeps_the_run_id_and_checks_it(tmp_path, runs):
+    from ilcrun import resume_experiment
+
+    p = _copy(runs[0], tmp_path / "r.h5", status="running")
+    for i in (3, 4):
+        iteration_path(p, i).unlink()
+    with h5py.File(p) as f:
+        run_id = f.attrs["run_id"]
+    assert len(run_id) == 32 and run_id != h5py.File(runs[1]).attrs["run_id"]
+    res = resume_experiment(p)
+    assert res.iterations == 5
+    for i in range(5):
+        with h5py.File(iteration_path(p, i)) as f:
+            assert f.attrs["run_id"] == run_id
+    with h5py.File(p) as f:
+        assert f.attrs["run_id"] == run_id
+
+
+def test_a_run_recorded_without_run_id_still_reads(tmp_path, runs):
+    p = _copy(runs[0], tmp_path / "old.h5")
+    for q in [p] + [iteration_path(p, i) for i in range(5)]:
+        with h5py.File(q, "a") as f:
+            del f.attrs["run_id"]
+    run = open_run(p)
+    assert run.run_id is None and run.iterations[4].e.size == 500
+    assert "run_id" not in run.iterations[4].metrics
