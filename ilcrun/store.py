@@ -57,6 +57,8 @@ from ilcrun.runfile import extra_metric_keys, iteration_dir, writer_alive
 SYNC_MODES = ("iteration", "end", "none")
 #: While a run goes on, its index is rewritten at most this often (seconds).
 INDEX_INTERVAL_S = 1.0
+#: Attempts, 1 ms apart, to take a run's lock that a reader may be testing at that instant.
+LOCK_TRIES = 20
 
 
 def _utc_now() -> str:
@@ -179,7 +181,7 @@ class RunWriter:
         try:
             parent.mkdir(parents=True, exist_ok=True)
             for old in parent.glob(f".{glob.escape(d.name)}.*.tmp"):     # left by a start killed here
-                if old.is_dir() and not rf.lock_held(old / rf.LOCK_NAME):
+                if old.is_dir() and not _process_alive(old.name) and not rf.lock_held(old / rf.LOCK_NAME):
                     _remove_folder(old)
             tmp.mkdir()
         except OSError as exc:
@@ -226,9 +228,18 @@ class RunWriter:
             self._lock_fh = open(where or rf.lock_path(self.path), "a+")
         except OSError as exc:
             raise EnvironmentProblem(f"cannot write the lock file of {self.path}: {exc.strerror or exc}") from None
-        try:
-            fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        for attempt in range(LOCK_TRIES):
+            try:
+                fcntl.flock(self._lock_fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                # a reader holds the lock shared for the instant it tests it (runfile.lock_held);
+                # a writer holds it for its whole run, so it still holds it after these tries
+                if attempt + 1 < LOCK_TRIES:
+                    time.sleep(0.001)
+                    continue
+            except OSError:
+                pass
             self._lock_fh.close()
             self._lock_fh = None
             raise IlcrunError(f"{self.path} is being written by another process") from None
@@ -346,6 +357,21 @@ def _remove_run(path: Path):
             shutil.rmtree(d)
     except OSError as exc:
         raise EnvironmentProblem(f"cannot remove the existing run {path}: {exc.strerror or exc}") from None
+
+
+def _process_alive(temp_name: str) -> bool:
+    """Whether the process that made the temporary run folder ``.NAME.h5.d.PID-XXXX.tmp`` still runs
+    (it may be about to lock it); a name without a PID: no."""
+    pid = temp_name[:-len(".tmp")].rpartition(".")[2].partition("-")[0]
+    if not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:                 # exists, owned by someone else
+        return True
+    return True
 
 
 def _remove_folder(d: Path):

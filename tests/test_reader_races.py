@@ -7,6 +7,8 @@ and while a resume takes the lock. flock locks belong to open files, so a writer
 reader in one process see each other as two processes do.
 """
 
+import os
+
 import h5py
 import numpy as np
 import pytest
@@ -140,8 +142,6 @@ def test_a_killed_run_is_interrupted_and_a_resume_that_starts_while_it_is_read_i
 
 def test_the_lock_file_is_in_the_folder_from_its_first_moment(tmp_path, monkeypatch):
     """When the folder gets its final name, its lock is already held (the folder is renamed into place)."""
-    import os
-
     out = tmp_path / "lock.h5"
     real = os.rename
     checked = []
@@ -161,18 +161,57 @@ def test_the_lock_file_is_in_the_folder_from_its_first_moment(tmp_path, monkeypa
 
 
 def test_a_folder_left_by_a_start_killed_before_its_rename_is_removed_by_the_next_start(tmp_path):
-    """A temporary run folder whose lock is free is removed; one whose writer is alive is left."""
+    """A temporary run folder is removed when the process that made it is gone and its lock is
+    free; one whose maker still runs (about to lock it) or whose lock is held is left."""
     import fcntl
+    import subprocess
+    import sys
 
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True).stdout.strip()
     out = tmp_path / "left.h5"
-    dead = tmp_path / ".left.h5.d.99999-dead.tmp"
-    live = tmp_path / ".left.h5.d.99998-live.tmp"
-    for d in (dead, live):
+    dead = tmp_path / f".left.h5.d.{gone}-dead.tmp"
+    maker_alive = tmp_path / f".left.h5.d.{os.getpid()}-mine.tmp"
+    locked = tmp_path / f".left.h5.d.{gone}-held.tmp"
+    other = tmp_path / f".other.h5.d.{gone}-dead.tmp"
+    for d in (dead, maker_alive, locked, other):
         d.mkdir()
-        (d / "lock").write_text("99999\n")
-    with open(live / "lock") as fh:
+        (d / "lock").write_text("1\n")
+    with open(locked / "lock") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         w = RunWriter.create(out, META, CONFIG, RIG)
         w.close()
-        assert not dead.exists() and live.is_dir()
+    assert not dead.exists() and maker_alive.is_dir() and locked.is_dir() and other.is_dir()
     assert open_run(out).status == "interrupted"
+
+
+def test_a_reader_testing_the_lock_does_not_make_a_resume_fail(tmp_path, monkeypatch):
+    """The reader's shared lock is held for an instant; the resume's exclusive lock waits it out."""
+    import fcntl
+
+    out = tmp_path / "probe.h5"
+    w = RunWriter.create(out, META, CONFIG, RIG)
+    _iteration(w, 0)
+    w.write_index("running", ended=False)
+    w.close()                                               # killed
+    real = fcntl.flock
+    probes = []
+
+    def flock(fh, op):
+        if op & fcntl.LOCK_EX and not probes:               # a reader tests the lock at this moment
+            with open(lock_path(out)) as reader_fh:
+                real(reader_fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                probes.append(op)
+                try:
+                    return real(fh, op)
+                finally:
+                    real(reader_fh, fcntl.LOCK_UN)
+        return real(fh, op)
+
+    monkeypatch.setattr(fcntl, "flock", flock)
+    w2 = RunWriter.reopen(out, META, CONFIG, RIG, [])
+    monkeypatch.undo()
+    assert probes and writer_alive(out)
+    with pytest.raises(Exception, match="being written by another process"):
+        RunWriter.reopen(out, META, CONFIG, RIG, [])        # a live writer still refuses a second one
+    w2.close()
