@@ -97,6 +97,16 @@ def read_state(group) -> dict:
     return {k: (group[k][()] if group[k].shape == () else group[k][:]) for k in group}
 
 
+def _state(f) -> dict:
+    """The law state of the open iteration file ``f``; its feedforward ``u_ff``, when there, is a
+    1-D float record (that of the next iteration's task, whose length may differ from this one's)."""
+    state = read_state(f[rf.STATE]) if rf.STATE in f else {}
+    u_ff = state.get("u_ff")
+    if u_ff is not None and (np.ndim(u_ff) != 1 or np.asarray(u_ff).dtype.kind != "f"):
+        raise ValueError("its state/u_ff is not a 1-D float record")
+    return state
+
+
 def complete_iterations(path, run_id: str | None = None) -> list[int]:
     """Indices 0..k of the contiguous, readable iteration files of the run ``path``, found from
     the files alone (the index of a live or killed run may lag them): what ``--resume`` continues.
@@ -242,16 +252,18 @@ class Run:
     def _read_iteration(self, i: int) -> Iteration:
         def read(f):
             arr = {k: f[k][:] for k in rf.SIGNALS}
-            state = read_state(f[rf.STATE]) if rf.STATE in f else {}
+            for k, a in arr.items():
+                if a.ndim != 1 or a.dtype.kind != "f" or a.shape != arr["t"].shape:
+                    raise ValueError(f"its {k} is not a float record of the length of its t")
             channels = {k: f[rf.CHANNELS][k][:] for k in f[rf.CHANNELS]} if rf.CHANNELS in f else {}
-            return arr, state, channels
+            return arr, _state(f), channels
 
         metrics, (arr, state, channels) = self._read(i, read)
         return Iteration(i, *(arr[k] for k in rf.SIGNALS), metrics=metrics, state=state, channels=channels)
 
     def state(self, i: int) -> dict:
         """Iteration ``i``'s law state (``NAME.h5.d/NNNNN.h5:/state``) without reading its signals."""
-        return self._read(i, lambda f: read_state(f[rf.STATE]) if rf.STATE in f else {})[1]
+        return self._read(i, _state)[1]
 
     def metrics(self, i: int) -> dict:
         """Iteration ``i``'s attributes (its metrics, ``outcome`` and ``outcome_reason``) without
@@ -287,13 +299,14 @@ class Run:
 def _identity_problem(attrs: dict, i: int, run_id: str | None) -> str | None:
     """Why a file with these attributes is not iteration ``i`` of the run ``run_id`` (None if it is)."""
     why = rf.format_problem(attrs)
-    if why is None and rf.ITERATION_ATTR not in attrs:
+    it, rid = attrs.get(rf.ITERATION_ATTR), attrs.get(rf.RUN_ID_ATTR)
+    if why is None and it is None:
         why = "it is not an iteration file"
-    elif why is None and attrs[rf.ITERATION_ATTR] != i:
-        why = f"it holds iteration {attrs[rf.ITERATION_ATTR]!r}"
-    if why is None and run_id is not None and attrs.get(rf.RUN_ID_ATTR) != run_id:
+    elif why is None and not (isinstance(it, int) and it == i):
+        why = f"it holds iteration {rf.one_value(it)}"
+    if why is None and run_id is not None and not (isinstance(rid, str) and rid == run_id):
         why = "it belongs to another run (its run_id differs from the index's)"
-    return why
+    return why or rf.iteration_attrs_problem(attrs)
 
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -392,6 +405,13 @@ def open_run(path) -> Run:
     lengths = {v.shape for v in summary.values()}
     if len(lengths) != 1 or len(next(iter(lengths))) != 1:
         raise RunFileError(f"{path} is not a readable run file (summary arrays disagree in length)")
+    kinds = [k for k, v in summary.items() if v.dtype.kind not in ("iuf" if k not in rf.INT_SUMMARY_KEYS else "iu")]
+    if kinds:
+        raise RunFileError(f"{path} is damaged: its summary/{kinds[0]} is not "
+                           + ("integers" if kinds[0] in rf.INT_SUMMARY_KEYS else "numbers"))
+    why = rf.index_problem(attrs)
+    if why:
+        raise RunFileError(f"{path} is damaged: its {why}")
     d = iteration_dir(path)
     if not d.is_dir():
         raise RunFileError(f"{path} is damaged: its iteration folder {d.name} "

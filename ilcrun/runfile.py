@@ -74,6 +74,14 @@ SUMMARY_KEYS = ("iteration", "rms_v", "max_v", "rms_um", "max_um", "rms_pct", "m
                 "clipped", "saturated", "reference_id")
 INT_SUMMARY_KEYS = ("iteration", "clipped", "saturated", "reference_id")
 
+#: the index's attributes by kind (``versions.*`` are text too); an attribute of the wrong kind
+#: makes the index damaged (:func:`index_problem`). Those not listed are not checked.
+INDEX_TEXT_ATTRS = ("name", "status", "stop_reason", "started_utc", "updated_utc", "ended_utc",
+                    "sensor_units", "law", "rig_name", "run_id")
+INDEX_INT_ATTRS = ("seed", "iterations_planned", "iterations_completed")
+INDEX_REAL_ATTRS = ("fs_hz", "stroke_um", "sensor_gain_v_per_um", "noise_floor_v", "noise_floor_um",
+                    "noise_floor_pct")
+
 # -- an iteration file ----------------------------------------------------------------------------------
 #: the signals of an iteration and their units; r, y and e are in the rig's sensor units
 #: (the index's ``sensor_units`` where the rig names them)
@@ -123,13 +131,59 @@ def new_run_id() -> str:
 # -- checking --------------------------------------------------------------------------------------------
 def format_problem(attrs: dict) -> str | None:
     """Why a file with these attributes is not a run file this ilcrun reads (None if it is)."""
-    if attrs.get("format") != FORMAT:
+    fmt = attrs.get("format")
+    if not isinstance(fmt, str) or fmt != FORMAT:
         return f"not an ilcrun run (no format='{FORMAT}' attribute)"
     ver = attrs.get("format_version")
-    if ver != FORMAT_VERSION:
-        older = isinstance(ver, int) and ver < FORMAT_VERSION
+    if not _is_int(ver) or ver != FORMAT_VERSION:
+        older = _is_int(ver) and ver < FORMAT_VERSION
         return (f"run-file format_version {ver!r}; this ilcrun reads version {FORMAT_VERSION} only "
                 + ("(run the experiment again to record it in this version)" if older else "(upgrade ilcrun)"))
+    return None
+
+
+def one_value(v, width: int = 40) -> str:
+    """``repr(v)`` cut to ``width`` characters, for a message about a damaged value."""
+    text = repr(v)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def index_problem(attrs: dict) -> str | None:
+    """Why the index attributes ``attrs`` (as Python values) are damaged (None if they are not):
+    a status that is not one of STATUSES, an attribute of the wrong kind."""
+    status = attrs.get("status")
+    if not isinstance(status, str) or status not in STATUSES:
+        return f"status {one_value(status)} is not one of {', '.join(STATUSES)}"
+    for k, v in attrs.items():
+        if (k in INDEX_TEXT_ATTRS or k.startswith("versions.")) and not isinstance(v, str):
+            return f"attribute {k} is not text"
+        if k in INDEX_INT_ATTRS and not _is_int(v):
+            return f"attribute {k} is not an integer"
+        if k in INDEX_REAL_ATTRS and not _is_real(v):
+            return f"attribute {k} is not a number"
+    return None
+
+
+def iteration_attrs_problem(attrs: dict) -> str | None:
+    """Why an iteration file's attributes are damaged (None if they are not): ``outcome`` and
+    ``outcome_reason`` are text, the iteration and the metrics of SUMMARY_KEYS are numbers
+    (those of INT_SUMMARY_KEYS integers). The extra metrics of laws and drivers are not checked."""
+    for k in (RUN_ID_ATTR, OUTCOME_ATTR, OUTCOME_REASON_ATTR):
+        if k in attrs and not isinstance(attrs[k], str):
+            return f"attribute {k} is not text"
+    for k in SUMMARY_KEYS:
+        if k in attrs and not (_is_int(attrs[k]) if k in INT_SUMMARY_KEYS else _is_real(attrs[k])):
+            return f"attribute {k} is not " + ("an integer" if k in INT_SUMMARY_KEYS else "a number")
+    if attrs.get(OUTCOME_ATTR, "running") not in STATUSES:
+        return f"outcome {one_value(attrs.get(OUTCOME_ATTR))} is not one of {', '.join(STATUSES)}"
     return None
 
 

@@ -9,6 +9,7 @@ iteration file of another run in the folder, a missing iteration folder or a fil
 import shutil
 
 import h5py
+import numpy as np
 import pytest
 
 from ilcrun import load_config, open_run, run_experiment
@@ -147,3 +148,44 @@ def test_a_run_recorded_without_run_id_still_reads(tmp_path, runs):
     run = open_run(p)
     assert run.run_id is None and run.iterations[4].e.size == 500
     assert "run_id" not in run.iterations[4].metrics
+
+
+DAMAGED_VALUES = ("x", np.array([1, 2]), np.nan)
+
+
+@pytest.mark.parametrize("where,key", [
+    ("index", "status"), ("index", "format"), ("index", "seed"), ("index", "noise_floor_um"),
+    ("index", "stop_reason"), ("index", "run_id"), ("iteration", "iteration"), ("iteration", "run_id"),
+    ("iteration", "outcome"), ("iteration", "rms_pct"), ("iteration", "clipped"), ("iteration", "format_version"),
+])
+def test_an_attribute_of_the_wrong_kind_gives_one_line_never_a_traceback(tmp_path, runs, cli, where, key):
+    """Values of the wrong kind where the readers rely on a kind: exit 2 where it matters, at
+    most one line on stderr, never a traceback (the readers compare and format these values)."""
+    for j, value in enumerate(DAMAGED_VALUES):
+        p = _copy(runs[0], tmp_path / f"k{j}.h5", status="interrupted")
+        for q in ([p] if where == "index" else [iteration_path(p, 2), iteration_path(p, 4)]):
+            with h5py.File(q, "a") as f:
+                f.attrs[key] = value
+        for args in (("inspect", p, "--state"), ("analyze", p, "--no-figure"),
+                     ("analyze", p, "wvd", "-i", "2", "--no-figure"), ("experiment", "--resume", p)):
+            code, out, err = cli(*args)
+            assert code in (0, 1, 2) and "Traceback" not in err and len(err.strip().splitlines()) <= 1, \
+                (key, value, args, code, err)
+            if where == "index" and key in ("status", "format", "seed", "run_id") and not (key == "run_id" and j == 0):
+                assert code == 2, (key, value, args, out, err)
+
+
+def test_a_summary_or_signal_of_the_wrong_kind_gives_one_line(tmp_path, runs, cli):
+    for j, (name, value) in enumerate([("summary/rms_pct", np.array([b"x"] * 5)), ("summary/iteration", np.zeros(5)),
+                                        ("00004.h5:e", np.array([b"x"])), ("00004.h5:state/u_ff", np.zeros((2, 2)))]):
+        p = _copy(runs[0], tmp_path / f"d{j}.h5", status="interrupted")
+        target, _, key = name.rpartition(":")
+        with h5py.File(iteration_path(p, 4) if target else p, "a") as f:
+            key = key or name
+            del f[key]
+            f[key] = value
+        for args in (("inspect", p, "--state"), ("analyze", p, "wvd", "-i", "4", "--no-figure"),
+                     ("experiment", "--resume", p)):
+            code, out, err = cli(*args)
+            assert code in (0, 1, 2) and "Traceback" not in err and len(err.strip().splitlines()) <= 1, \
+                (name, args, code, err)
