@@ -451,6 +451,7 @@ def _add_unlisted_iterations(path: Path, summary: dict, run_id: str | None) -> d
     out = {}
     for k, v in summary.items():
         fill = 0 if v.dtype.kind in "iu" else np.nan
-        extra = np.array([r.get(k, fill) for r in rows], dtype=v.dtype)
+        # SUMMARY_KEYS were checked (_identity_problem); an extra metric of another kind is not known
+        extra = np.array([r[k] if isinstance(r.get(k), (int, float)) else fill for r in rows], dtype=v.dtype)
         out[k] = np.concatenate([v, extra])
     return out
