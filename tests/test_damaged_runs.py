@@ -189,3 +189,48 @@ def test_a_summary_or_signal_of_the_wrong_kind_gives_one_line(tmp_path, runs, cl
             code, out, err = cli(*args)
             assert code in (0, 1, 2) and "Traceback" not in err and len(err.strip().splitlines()) <= 1, \
                 (name, args, code, err)
+
+
+def test_any_value_in_any_attribute_opens_or_is_refused_as_damage(tmp_path_factory, runs):
+    """Drawn values of every kind in the attributes of the index and of an iteration file: the
+    run opens and reads (the reports of inspect and analyze too), or RunFileError - never another
+    exception."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from ilcrun.analysis.report import analyze
+    from ilcrun.analysis.summary import inspect_run
+
+    index_keys = sorted(h5py.File(runs[0]).attrs)
+    iteration_keys = sorted(h5py.File(iteration_path(runs[0], 2)).attrs)
+    values = st.one_of(st.text(max_size=8), st.integers(-2**63, 2**63 - 1), st.floats(), st.booleans(),
+                       st.binary(max_size=8).map(np.bytes_),
+                       st.lists(st.floats(allow_nan=False), min_size=0, max_size=3).map(np.array))
+    d = tmp_path_factory.mktemp("drawn")
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(where=st.sampled_from(["index", "iteration"]), key_i=st.integers(0, 10**6), value=values)
+    def check(where, key_i, value):
+        keys = index_keys if where == "index" else iteration_keys
+        key = keys[key_i % len(keys)]
+        p = d / "drawn.h5"
+        if p.exists():
+            p.unlink()
+            shutil.rmtree(iteration_dir(p))
+        _copy(runs[0], p, status="interrupted")
+        with h5py.File(p if where == "index" else iteration_path(p, 2), "a") as f:
+            try:
+                f.attrs[key] = value
+            except (TypeError, ValueError):     # h5py cannot store it: nothing to read
+                return
+        try:
+            run = open_run(p)
+            for i in range(len(run.iterations)):
+                run.iterations[i]
+            inspect_run(run, config=True, state=True)
+            inspect_run(run, as_json=True)
+            analyze(run, no_figure=True)
+        except RunFileError as exc:
+            assert "\n" not in str(exc)
+
+    check()
