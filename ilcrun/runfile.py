@@ -137,7 +137,7 @@ def format_problem(attrs: dict) -> str | None:
     ver = attrs.get("format_version")
     if not _is_int(ver) or ver != FORMAT_VERSION:
         older = _is_int(ver) and ver < FORMAT_VERSION
-        return (f"run-file format_version {ver!r}; this ilcrun reads version {FORMAT_VERSION} only "
+        return (f"run-file format_version {one_value(ver)}; this ilcrun reads version {FORMAT_VERSION} only "
                 + ("(run the experiment again to record it in this version)" if older else "(upgrade ilcrun)"))
     return None
 
