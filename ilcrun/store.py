@@ -25,7 +25,10 @@ Crash safety (a run killed at any moment stays readable):
   config) leaves the flushing to the OS;
 * while a run is written its folder holds a ``lock`` file flock-ed by the writer; a reader
   that finds status ``running`` and no live lock reports the run as ``interrupted``. The
-  index is never opened for writing in place, so readers can open it at any time.
+  folder is made under a temporary name, locked, then renamed into place, and the final
+  index is written before the lock is let go, so readers decide from the lock with no
+  window (:mod:`ilcrun.runfile`). The index is never opened for writing in place, so
+  readers can open it at any time.
 * each file is built in memory and written with plain ``os.write``: a full disk or quota
   (ENOSPC, EDQUOT) at any write - lock file, first index, iteration file, index rewrite -
   raises :class:`DiskFull` (exit 3), removes the temporary file and leaves every committed
@@ -42,8 +45,10 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import glob
 import os
 import platform
+import secrets
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -59,6 +64,8 @@ from ilcrun.runfile import extra_metric_keys, iteration_dir, writer_alive
 SYNC_MODES = ("iteration", "end", "none")
 #: While a run goes on, its index is rewritten at most this often (seconds).
 INDEX_INTERVAL_S = 1.0
+#: Attempts, 1 ms apart, to take a run's lock that a reader may be testing at that instant.
+LOCK_TRIES = 20
 
 
 def _utc_now() -> str:
@@ -201,19 +208,33 @@ class RunWriter:
                 raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)")
             _remove_run(path)
         parent = path.parent if str(path.parent) else Path(".")
+        # The folder appears with its lock held (made under a temporary name, locked, renamed
+        # into place), so a reader never sees a run folder whose writer is alive but unlocked.
+        tmp = parent / f".{d.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            d.mkdir()
+            for old in parent.glob(f".{glob.escape(d.name)}.*.tmp"):     # left by a start killed here
+                if old.is_dir() and not _process_alive(old.name) and not rf.lock_held(old / rf.LOCK_NAME):
+                    _remove_folder(old)
+            tmp.mkdir()
         except OSError as exc:
             raise _write_error(exc, f"the run at {path}", "create") from None
         if not os.access(parent, os.W_OK):
+            _remove_folder(tmp)
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
-        w = cls(path, {**meta, "started_utc": _utc_now(), "versions": _versions()}, config_text, rig_text)
+        w = cls(path, {**meta, rf.RUN_ID_ATTR: rf.new_run_id(), "started_utc": _utc_now(), "versions": _versions()},
+                config_text, rig_text)
         w.sync = sync
         try:
-            w._lock()
-        except EnvironmentProblem:      # the folder made above holds nothing yet: no run was created
-            _remove_run(path)
+            w._lock(tmp / rf.LOCK_NAME)
+            os.rename(tmp, d)
+        except BaseException as exc:
+            w.close()
+            _remove_folder(tmp)
+            if isinstance(exc, OSError) and (path.exists() or d.exists()):
+                raise IlcrunError(f"{path} already exists (use --force to overwrite it, or --resume to continue it)") from None
+            if isinstance(exc, OSError):
+                raise EnvironmentProblem(f"cannot create the run at {path}: {exc.strerror or exc}") from None
             raise
         try:
             w.write_index("running")
@@ -234,16 +255,26 @@ class RunWriter:
                 pass
         return w
 
-    def _lock(self):
-        """Take the run's lock (held until :meth:`close`) and write this process's id into it."""
-        lock = rf.lock_path(self.path)
+    def _lock(self, where: Path | None = None):
+        """Take the run's lock (the file ``where``, by default the run's ``lock``; held until
+        :meth:`close`) and write this process's id into it."""
+        lock = where or rf.lock_path(self.path)
         try:
             fh = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT, 0o666), "r+")   # not O_APPEND: see below
         except OSError as exc:
             raise _write_error(exc, f"the lock file of {self.path}") from None
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        for attempt in range(LOCK_TRIES):
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                # a reader holds the lock shared for the instant it tests it (runfile.lock_held);
+                # a writer holds it for its whole run, so it still holds it after these tries
+                if attempt + 1 < LOCK_TRIES:
+                    time.sleep(0.001)
+                    continue
+            except OSError:
+                pass
             fh.close()
             raise IlcrunError(f"{self.path} is being written by {_writer_name(self.path)}") from None
         try:
@@ -292,8 +323,12 @@ class RunWriter:
         if self.meta.get("sensor_units"):
             units.update(dict.fromkeys(rf.SENSOR_SIGNALS, self.meta["sensor_units"]))
 
+        run_id = self.meta.get(rf.RUN_ID_ATTR)
+
         def fill(f):
             _format_attrs(f)
+            if run_id is not None:          # runs recorded before run_id existed resume without one
+                f.attrs[rf.RUN_ID_ATTR] = run_id
             f.attrs[rf.ITERATION_ATTR] = i
             for k, v in metrics.items():
                 f.attrs[k] = v
@@ -426,6 +461,28 @@ def _writer_name(path) -> str:
     """'process 1234' from the run's lock file, or 'another process' when it names none."""
     pid = rf.lock_pid(path)
     return f"process {pid}" if pid is not None else "another process"
+
+
+def _process_alive(temp_name: str) -> bool:
+    """Whether the process that made the temporary run folder ``.NAME.h5.d.PID-XXXX.tmp`` still runs
+    (it may be about to lock it); a name without a PID: no."""
+    pid = temp_name[:-len(".tmp")].rpartition(".")[2].partition("-")[0]
+    if not pid.isdigit():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:                 # exists, owned by someone else
+        return True
+    return True
+
+
+def _remove_folder(d: Path):
+    """Remove a folder this process made (best effort: it holds nothing of value)."""
+    import shutil
+
+    shutil.rmtree(d, ignore_errors=True)
 
 
 def _never_started(d: Path) -> bool:

@@ -43,7 +43,7 @@ def _iteration(path, i):
     with h5py.File(iteration_path(path, i), "r") as f:
         out = {k: f[k][()].tobytes() for k in f if isinstance(f[k], h5py.Dataset)}
         out.update({f"state/{k}": f["state"][k][()].tobytes() for k in f.get("state", {})})
-        out.update({f"attr/{k}": np.asarray(v).tobytes() for k, v in f.attrs.items()})
+        out.update({f"attr/{k}": np.asarray(v).tobytes() for k, v in f.attrs.items() if k != "run_id"})
     return out
 
 
@@ -55,7 +55,7 @@ def assert_same_run(a, b):
         assert _iteration(a, i) == _iteration(b, i), f"iteration {i}"
     with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
         for k in set(fa.attrs) | set(fb.attrs):
-            if not k.endswith("_utc"):
+            if not k.endswith("_utc") and k != "run_id":     # the run's identity and times
                 assert np.asarray(fa.attrs[k]).tobytes() == np.asarray(fb.attrs[k]).tobytes(), k
         for k in fa["summary"]:
             assert fa["summary"][k][:].tobytes() == fb["summary"][k][:].tobytes(), k

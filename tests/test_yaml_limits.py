@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ilcrun.config.yamlsrc import MAX_ALIAS_VALUES, MAX_CHARS, MAX_DEPTH, load_stored, load_text, parse_yaml
-from ilcrun.errors import ConfigError
+from ilcrun.errors import ConfigError, RunFileError
 
 LAUGHS = 'a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n' + "".join(
     f"{b}: &{b} [{', '.join([f'*{a}'] * 9)}]\n" for a, b in zip("abcdefgh", "bcdefghi"))
@@ -149,9 +149,9 @@ def test_yaml_texts_stored_in_a_run_file_are_bounded(tmp_path, limit):
         with pytest.raises(ConfigError, match=needle):
             load(text, "r.h5:config")
     run = Run(tmp_path / "r.h5", {}, text, text, {})
-    with pytest.raises(ConfigError, match=needle):
+    with pytest.raises(RunFileError, match=needle):        # a run file holding such a text is damaged
         run.config
-    with pytest.raises(ConfigError, match=needle):
+    with pytest.raises(RunFileError, match=needle):
         run.rig
     with pytest.raises(ConfigError, match="size limit"):
         load_stored("x: 1\n" * MAX_CHARS, "r.h5:config")

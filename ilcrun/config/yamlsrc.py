@@ -127,8 +127,16 @@ def _where(source: str, node) -> str:
     return f"{source}:{node.start_mark.line + 1}"
 
 
+_PLAIN_TAGS = {yaml.MappingNode: "tag:yaml.org,2002:map", yaml.SequenceNode: "tag:yaml.org,2002:seq"}
+
+
 def _to_python(node, source: str, path: tuple, lines: dict, constructor):
     lines[path] = _where(source, node)
+    plain = _PLAIN_TAGS.get(type(node))
+    if plain is not None and node.tag != plain:
+        # a tag on a mapping or list would be ignored here: refused, like the safe loader refuses it on a value
+        raise ConfigError(f"unsupported YAML tag {node.tag.replace('tag:yaml.org,2002:', '!!')} "
+                          "(only plain mappings, lists and values are read)", where=_where(source, node))
     if isinstance(node, yaml.MappingNode):
         out = {}
         for knode, vnode in node.value:
