@@ -25,9 +25,9 @@ The discrete integral is the left Riemann sum ``alpha[n+1] = alpha[n] + 2 pi
 f(t_n) h``, exact for profiles that are constant between samples.
 
 :func:`step_windows` splits an angle record into whole steps (Algorithms 5.1/5.2),
-:func:`same_angle_groups` / :func:`same_angle_samples` find the steps sampled at the
-same angles (a constant drive frequency repeats them every few steps), so that what
-depends on the angle alone is computed once per group.
+:func:`same_angle_groups` finds the steps sampled at the same angles (a constant drive
+frequency repeats them every few steps), so that the fit of a basis-function law
+treats them as one.
 """
 
 from __future__ import annotations
@@ -245,34 +245,3 @@ def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
             by_size.setdefault(a.size, []).append(len(groups))
             groups.append([k])
     return groups
-
-
-def same_angle_samples(alpha, tol: float = SAME_ANGLE_RAD, windows=None, groups=None):
-    """The samples a ``2 pi``-periodic function of the angle needs, for a record whose steps repeat.
-
-    Returns ``(keep, take)``: ``g(alpha[keep])[take]`` equals ``g(alpha)`` for any function
-    ``g`` of period ``2 pi``, to the rounding of the angles (:data:`SAME_ANGLE_RAD`): the
-    samples of a step in a :func:`same_angle_groups` group take those of the group's first
-    step, every other sample stands for itself. None when no step repeats another.
-    ``windows``: the :func:`step_windows` of ``alpha`` when the caller has them (a task's
-    ``extras["windows"]``), and ``groups`` their :func:`same_angle_groups` at ``tol`` (its
-    ``extras["groups"]``); else they are found here.
-    """
-    a = np.asarray(alpha, dtype=float).reshape(-1)
-    wins = step_windows(a) if windows is None else windows
-    if groups is None:
-        groups = same_angle_groups([rel for _, rel, _ in wins], tol)
-    if len(groups) == len(wins):
-        return None
-    own = np.ones(a.size, dtype=bool)       # the samples that stand for themselves
-    for g in groups:
-        for k in g[1:]:
-            own[wins[k][0]] = False
-    keep = np.flatnonzero(own)
-    take = np.empty(a.size, dtype=np.intp)
-    take[keep] = np.arange(keep.size)       # a kept sample: its place in keep
-    for g in groups:                        # a repeating step: the places of its group's first step
-        first = wins[g[0]][0]
-        for k in g[1:]:
-            take[wins[k][0]] = take[first]
-    return keep, take

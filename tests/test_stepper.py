@@ -188,30 +188,17 @@ def test_compiled_trial_equals_its_python_definition_and_the_separate_pieces(mon
             assert np.array_equal(st._position(v, direction, gain, d), got)
 
 
-@pytest.mark.parametrize("profile", [7.0, -3.0, ((0.0, 2.0), (1.0, 3.0))])
-def test_angle_terms_of_steps_sampled_at_the_same_angles_are_shared(profile):
-    """Steps sampled at the same angles (a constant frequency repeats them) share the angle-only
-    terms; every sample keeps the rate factor of its own drive frequency (at a frequency change the
-    last sample of a step already has the next one's)."""
+@pytest.mark.parametrize("profile", [7.0, -3.0])
+def test_angle_terms_are_the_rate_and_slip_scaled_gain_and_the_tilt(profile):
+    """gain = G_sim k(f) (1 + m(alpha)) and d = d(alpha) (sections 4.3-4.5), for the direction of the drive."""
     st = PiezoStepper()
     _, a, f = alpha_trajectory(profile, st.params.fs_hz, 14)
-    from ilcrun.controllers.waveform_enhancement import same_angle_samples
-
-    keep, take = same_angle_samples(a)
-    assert keep.size < 0.75 * a.size
+    direction = 1 if profile > 0 else -1
     gain, d = st.angle_terms(a, f)
-    m, d_all = st._slip_and_tilt(a, np.where(f >= 0, 1, -1))
-    assert np.max(np.abs(d - d_all)) <= 1e-9 * np.max(np.abs(d_all))
-    ref = st.params.shear_gain_m_per_v * st.rate_factor(f) * (1.0 + m)
-    assert np.max(np.abs(gain - ref)) <= 1e-9 * np.max(np.abs(ref))
-    w, w_all = st.standard_waveforms(a), standard_waveforms(a, st.params)
-    for c in w_all:
-        assert np.max(np.abs(w[c] - w_all[c])) <= 1e-6     # volts, of +-150 V
-    # a changing frequency samples every step differently: nothing to share
-    _, a, f = alpha_trajectory(lambda t: 3.0 + t, st.params.fs_hz, 6)
-    assert same_angle_samples(a) is None
-    gain, d = PiezoStepper().angle_terms(a, f)
-    assert np.array_equal(d, st._slip_and_tilt(a, np.ones(a.size, int))[1])
+    ref = st.params.shear_gain_m_per_v * st.rate_factor(f) * (1.0 + st.slip_modulation(a, direction))
+    assert np.max(np.abs(gain - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert np.array_equal(d, st.tilt_disturbance(a, direction))
+    assert np.ptp(d) > 1e-7 and np.ptp(gain) > 0.1 * st.params.shear_gain_m_per_v
 
 
 def test_simulate_in_counts_is_the_position_rounded_to_the_encoder():
@@ -226,20 +213,10 @@ def test_simulate_in_counts_is_the_position_rounded_to_the_encoder():
         PiezoStepper(StepperParams(encoder_resolution_nm=0.0)).simulate(v, a, fr, np.random.default_rng(3), counts=True)
 
 
-@pytest.mark.parametrize("profile", [5.0, ((0.0, 0.3, 0.6), (2.0, 6.0, 3.0)), lambda t: 2.0 + np.sin(9 * t)])
-def test_rate_factor_by_runs_of_equal_frequencies_is_the_rate_factor(profile):
-    st = PiezoStepper()
-    _, _, fr = alpha_trajectory(profile, st.params.fs_hz, 6)
-    assert np.array_equal(st._rate_factor_runs(fr), st.rate_factor(fr))
-    assert np.array_equal(st._rate_factor_runs(fr[:1]), st.rate_factor(fr[:1]))
-
-
 @pytest.mark.parametrize("profile", [7.0, -3.0, ((0.0, 2.0), (1.0, 3.0))])
 def test_in_place_step_split_is_the_same_as_the_copying_one(profile):
-    """rezero_windows (in place) gives window_error's numbers; same_angle_samples with a task's
-    windows and groups gives what it finds on its own."""
-    from ilcrun.controllers.waveform_enhancement import (
-        rezero_windows, same_angle_groups, same_angle_samples, step_windows, window_error)
+    """rezero_windows (in place) gives window_error's numbers."""
+    from ilcrun.controllers.waveform_enhancement import rezero_windows, step_windows, window_error
 
     _, a, _ = alpha_trajectory(profile, 10_000.0, 9)
     e = np.random.default_rng(4).standard_normal(a.size) + 0.3 * a
@@ -254,8 +231,3 @@ def test_in_place_step_split_is_the_same_as_the_copying_one(profile):
     y = e.copy()
     rezero_windows(y, a)                                    # finding the windows itself
     assert np.array_equal(y, x)
-    groups = same_angle_groups([rel for _, rel, _ in wins])
-    own, given = same_angle_samples(a), same_angle_samples(a, windows=wins, groups=groups)
-    assert (own is None) == (given is None)
-    if own is not None:
-        assert np.array_equal(own[0], given[0]) and np.array_equal(own[1], given[1])

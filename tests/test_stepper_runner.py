@@ -246,30 +246,3 @@ def test_drive_schedule_splits_each_profile_into_steps_once():
             assert np.array_equal(a1, a2) and np.array_equal(v1, v2)
     bare = dataclasses.replace(t0, extras={k: v for k, v in t0.extras.items() if k != "windows"})
     assert np.array_equal(sched.error(t0, y), sched.error(bare, y))
-
-
-def test_trials_repeating_a_record_equal_a_fresh_rigs():
-    """The per-record values a rig keeps (standard waveforms, angle terms) change no number."""
-    from ilcrun.controllers.base import Task
-    from ilcrun.commutation import alpha_trajectory
-    from ilcrun.drivers.limits import limited
-
-    prof, _ = load_profile(ROOT / "drivers" / "piezo-stepper.yaml")
-    rig = make_driver(prof)
-    fs = rig.info.fs_hz
-    tasks = []
-    for k, f in enumerate((3.0, 7.0, 3.0, 2.0, 7.0)):
-        t, a, fr = alpha_trajectory(f, fs, 3)
-        tasks.append(Task(iteration=k, t_s=t, r=np.zeros_like(a), r_um=np.zeros_like(a), fs_hz=fs,
-                          extras={"alpha": a, "drive_hz": fr, "experiment": "walking"}))
-    for k, task in enumerate(tasks):
-        u = 5.0 * np.sin(task.extras["alpha"] + k)
-        ff = {"shear1": u, "shear2": -u}
-        got = limited(rig).trial(u, task, channels=ff)
-        ref = limited(make_driver(prof)).trial(u, task, channels=ff)
-        assert np.array_equal(got.y, ref.y) and got.clipped == ref.clipped
-        assert all(np.array_equal(got.channels[c], ref.channels[c]) for c in ref.channels)
-    w = rig.stepper.standard_waveforms(tasks[0].extras["alpha"])
-    assert not w["clamp1"].flags.writeable
-    w["clamp1"] = None      # a caller's dict, not the kept one
-    assert rig.stepper.standard_waveforms(tasks[0].extras["alpha"])["clamp1"] is not None

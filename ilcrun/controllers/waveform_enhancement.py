@@ -14,9 +14,8 @@
   Explicitly ``s_comp,i(a) = u(a) - (u(2 pi) - u(0)) lambda_i(a)`` with
   ``lambda_i`` a linear ramp from 0 to 1 over group ``i``'s reset interval.
 
-* :func:`same_angle_groups`, :func:`same_angle_samples` - the steps of a record that
-  are sampled at the same angles (a constant drive frequency repeats them every few
-  steps), so that what depends on the angle alone is computed once per group;
+* :func:`same_angle_groups` - the steps of a record that are sampled at the same
+  angles (a constant drive frequency repeats them every few steps);
 
 * :func:`step_windows`, :func:`window_error` (in place: :func:`rezero_windows`),
   :func:`trend_line_deviation` (and its RMS, :func:`trend_line_rms`) -
@@ -35,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun.commutation import SAME_ANGLE_RAD, same_angle_groups, same_angle_samples, step_windows  # noqa: F401
+from ilcrun.commutation import SAME_ANGLE_RAD, same_angle_groups, step_windows  # noqa: F401
 
 TWO_PI = 2.0 * np.pi
 #: Reset interval of each shear group: the other group alone holds the mover (eq. 1.4, 5.1).

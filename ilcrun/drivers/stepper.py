@@ -88,14 +88,11 @@ choice, not a thesis number. Negative walking: RMS(e) 2.0e-7, trend 7.4e-8
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from ilcrun._arrays import freeze, frozen, same_bits
-from ilcrun.commutation import same_angle_samples
 
 TWO_PI = 2.0 * np.pi
 #: Nominal shear gain of the thesis, G = 1 / 1.67e8 m/V (section 5.1).
@@ -234,14 +231,9 @@ def contact_events(params: StepperParams | None = None, direction: int = 1, n: i
     """Angles [rad, in [0, 2pi)] of sitoff and liftoff of both groups for one direction.
 
     Found on the standard clamp waveforms and the voltages of Table 4.1.
-    Returns ``{"sitoff1", "liftoff1", "sitoff2", "liftoff2"}``; the last few parameter
-    sets' answers are kept (every simulated rig of a sweep asks for the same ones).
+    Returns ``{"sitoff1", "liftoff1", "sitoff2", "liftoff2"}``.
     """
-    return dict(_contact_events(params or StepperParams(), int(np.sign(direction) or 1), int(n)))
-
-
-@functools.lru_cache(maxsize=8)
-def _contact_events(p: StepperParams, direction: int, n: int):
+    p = params or StepperParams()
     a = np.linspace(0.0, 2.0 * TWO_PI, n)
     if direction < 0:
         a = -a
@@ -261,18 +253,11 @@ def _contact_events(p: StepperParams, direction: int, n: int):
                              f"{p.sitoff_v[g - 1]:g} V and liftoff {p.liftoff_v[g - 1]:g} V every step")
         out[f"sitoff{g}"] = float(np.mod(a[on[0]], TWO_PI))
         out[f"liftoff{g}"] = float(np.mod(a[off[0]], TWO_PI))
-    return tuple(out.items())
+    return out
 
 
 def _wrap_pm_pi(x):
     return np.mod(x + np.pi, TWO_PI) - np.pi
-
-
-def angle_offsets(alpha, centres):
-    """``wrap(alpha - c_k)`` to ``[-pi, pi)`` for each angle ``c_k`` of ``centres``: shape ``(K, N)``."""
-    a = np.asarray(alpha, dtype=float).reshape(-1)
-    c = np.asarray(centres, dtype=float).reshape(-1, 1)
-    return _wrap_pm_pi(a[None, :] - c)
 
 
 @numba.njit(cache=True)
@@ -344,64 +329,16 @@ def shear_position_kernel(shear1, shear2, clamp1, clamp2, limits, relays, radii,
 
 
 
-def _broadcast(x, shape):
-    """``x`` as floats of ``shape``: the array itself when it has that shape (so caches find it again)."""
-    x = np.asarray(x, dtype=float)
-    return x if x.shape == shape else np.broadcast_to(x, shape)
-
-
-class RecordCache:
-    """Values computed from an angle record alone, kept for the last ``size`` records.
-
-    A trial that repeats a record sample for sample (the same drive profile, e.g. the
-    two iterations per frequency of Figs. 5.2-5.12) reuses them. :meth:`get` compares
-    the key arrays exactly, so a reused value is the one its computation would give.
-    """
-
-    def __init__(self, size: int = 2):
-        self.size = int(size)
-        self._items: list = []      # (key arrays, value), newest first
-
-    def get(self, keys, compute):
-        """The value kept for the arrays ``keys``, else ``compute()`` (then kept).
-
-        A read-only key (:func:`ilcrun._arrays.frozen`, as a task's angles are) is kept as it
-        is and found again by identity; others are kept as copies and compared bit for bit.
-        """
-        for kept, value in self._items:
-            if all(k is a or same_bits(k, a) for k, a in zip(kept, keys)):
-                return value
-        value = compute()
-        self._items = [(tuple(a if frozen(a) else np.array(a) for a in keys), value)] + self._items[:self.size - 1]
-        return value
-
-
 class PiezoStepper:
     """Simulated piezo-stepper; see the module docstring for the model and calibration."""
 
     def __init__(self, params: StepperParams | None = None):
         self.params = params or StepperParams()
         self._events = contact_events(self.params, +1)
-        self._angle_cache = RecordCache()       # angle_terms of the last two records
-        self._waveform_cache = RecordCache()    # standard waveforms of the last two records
-        self._shared_cache = RecordCache()      # same_angle_samples of the last two records
 
     # -- alpha-domain pieces ---------------------------------------------------
-    def event_offsets(self, alpha):
-        """``wrap(alpha - alpha_k)`` to ``[-pi, pi)`` for each contact event ``alpha_k`` (positive direction).
-
-        Shared by :meth:`tilt_disturbance` and :meth:`slip_modulation` (``offsets=``), which
-        otherwise each compute the ones they need.
-        """
-        names = list(self._events)
-        x = angle_offsets(alpha, [self._events[n] for n in names])
-        return dict(zip(names, x))
-
-    def tilt_disturbance(self, alpha, direction: int = 1, offsets=None):
-        """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``.
-
-        ``offsets``: :meth:`event_offsets` of ``alpha`` (used for ``direction > 0`` only).
-        """
+    def tilt_disturbance(self, alpha, direction: int = 1):
+        """Tilted-clamp displacement ``d(alpha)`` [m] for drive direction ``sign(f)``."""
         p = self.params
         a = np.asarray(alpha, dtype=float)
         if direction < 0:
@@ -411,16 +348,13 @@ class PiezoStepper:
                 "liftoff1": p.tilt_liftoff_m[0], "liftoff2": p.tilt_liftoff_m[1]}
         d = np.zeros_like(a)
         for name, amp in amps.items():
-            x = offsets[name] if offsets is not None else _wrap_pm_pi(a - ev[name])
+            x = _wrap_pm_pi(a - ev[name])
             # periodic smooth step: tanh step minus its wrapped ramp, continuous at x = +-pi
             d += amp * (0.5 * (1.0 + np.tanh((x - p.tilt_lag_rad) / p.tilt_width_rad)) - x / TWO_PI)
         return d
 
-    def slip_modulation(self, alpha, direction: int = 1, offsets=None):
-        """Relative change ``m(alpha)`` of the shear gain during take-over (walking).
-
-        ``offsets``: :meth:`event_offsets` of ``alpha`` (used for ``direction > 0`` only).
-        """
+    def slip_modulation(self, alpha, direction: int = 1):
+        """Relative change ``m(alpha)`` of the shear gain during take-over (walking)."""
         p = self.params
         a = np.asarray(alpha, dtype=float)
         if direction < 0:
@@ -428,12 +362,9 @@ class PiezoStepper:
             sgn = -1.0
         else:
             amps, ev, sgn = p.slip_pos, self._events, 1.0
-        if direction < 0:
-            offsets = None
         m = np.zeros_like(a)
         for g, amp in zip((1, 2), amps):
-            name = f"sitoff{g}"
-            x = (offsets[name] if offsets is not None else _wrap_pm_pi(a - ev[name])) - sgn * p.tilt_lag_rad
+            x = _wrap_pm_pi(a - ev[f"sitoff{g}"]) - sgn * p.tilt_lag_rad
             m += amp * np.exp(-0.5 * (x / p.slip_width_rad) ** 2)
         return m
 
@@ -441,16 +372,6 @@ class PiezoStepper:
         """Step-size factor ``k(f)`` of section 4.5 (1 at 0 Hz, falling with |f|)."""
         p = self.params
         return 1.0 - p.rate_kappa * (1.0 - np.exp(-np.abs(np.asarray(drive_hz, float)) / p.rate_fc_hz))
-
-    def _rate_factor_runs(self, f):
-        """:meth:`rate_factor` of a record of frequencies, evaluated once per run of equal ones
-        (a drive profile holds its frequency for many samples) and spread to the run."""
-        f = np.asarray(f, dtype=float)
-        flat = f.reshape(-1)
-        first = np.flatnonzero(np.concatenate(([True], flat[1:] != flat[:-1])))
-        if first.size > flat.size // 4:
-            return self.rate_factor(f)
-        return np.repeat(self.rate_factor(flat[first]), np.diff(np.append(first, flat.size))).reshape(f.shape)
 
     @staticmethod
     def _by_direction(fn, a, sign):
@@ -461,65 +382,19 @@ class PiezoStepper:
             return fn(a, -1)
         return np.where(sign > 0, fn(a, 1), fn(a, -1))
 
-    def angle_terms(self, alpha, drive_hz, split=None):
+    def angle_terms(self, alpha, drive_hz):
         """``(gain, d)``: the shear gain ``G_sim k(f) (1 + m(alpha))`` [m/V] and the tilt ``d(alpha)`` [m].
 
-        They depend on the angle record and the drive frequency only, not on the
-        voltages, so the last two records' terms are kept and reused when a trial
-        repeats a record sample for sample (the same drive profile). Within a record,
-        steps sampled at the same angles share them (:meth:`_periodic`; ``split``: as there).
+        The slip and the tilt depend on the angle and the direction (the sign of the drive
+        frequency), the rate factor on each sample's drive frequency.
         """
         a = np.asarray(alpha, dtype=float)
-        f = _broadcast(drive_hz, a.shape)
-        return self._angle_cache.get((a, f), lambda: self._angle_terms(a, f, split))
-
-    def _periodic(self, a, compute, split=None):
-        """``compute(index)``: values that depend on each sample's angle mod 2 pi alone, computed
-        once for the steps of ``a`` sampled at the same angles and spread to the others
-        (:func:`ilcrun.controllers.waveform_enhancement.same_angle_samples`). ``compute``
-        returns a tuple or dict of arrays. ``split``: ``(windows, groups)`` of ``a`` when the
-        caller has them (a task's ``extras["windows"]`` and ``["groups"]``), else None."""
-        windows, groups = split if split is not None else (None, None)
-        shared = self._shared_cache.get(
-            (a,), lambda: same_angle_samples(a, windows=windows, groups=groups) if a.ndim == 1 else None)
-        if shared is None:
-            return compute(slice(None))
-        keep, take = shared
-        out = compute(keep)
-        if isinstance(out, dict):
-            return {k: freeze(v[take]) for k, v in out.items()}
-        return tuple(freeze(v[take]) for v in out)
-
-    def _angle_terms(self, a, f, split=None):
-        # the slip and the tilt depend on the angle (and the direction, one per iteration): 1 + m
-        # and d are formed on the samples _periodic keeps; the rate factor on each sample's drive
-        # frequency, which also sets the next sample's angle
-        one_m, d = self._periodic(a, lambda k: self._gain_factor_and_tilt(a[k], f[k]), split)
-        gain = self._rate_factor_runs(f)
+        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
+        sign = np.where(f >= 0, 1, -1)
+        gain = self.rate_factor(f)
         gain *= self.params.shear_gain_m_per_v
-        gain *= one_m
-        return freeze(gain), freeze(d)
-
-    def _gain_factor_and_tilt(self, a, f):
-        """``(1 + m(alpha), d(alpha))`` at angles ``a`` driven at frequencies ``f`` (their signs
-        give the direction)."""
-        m, d = self._slip_and_tilt(a, np.where(f >= 0, 1, -1))
-        m += 1.0
-        return m, d
-
-    def _slip_and_tilt(self, a, sign):
-        if np.all(sign > 0):  # the usual case: tilt and slip share the wrapped event offsets
-            offsets = self.event_offsets(a)
-            return self.slip_modulation(a, 1, offsets), self.tilt_disturbance(a, 1, offsets)
-        return self._by_direction(self.slip_modulation, a, sign), self._by_direction(self.tilt_disturbance, a, sign)
-
-    def standard_waveforms(self, alpha, split=None):
-        """:func:`standard_waveforms` of ``alpha`` (read-only arrays), kept for the last two records.
-
-        ``split``: the steps of ``alpha`` and their same-angle groups, as for :meth:`_periodic`."""
-        a = np.asarray(alpha, dtype=float)
-        compute = lambda k: {c: freeze(w) for c, w in standard_waveforms(a[k], self.params).items()}  # noqa: E731
-        return dict(self._waveform_cache.get((a,), lambda: self._periodic(a, compute, split)))
+        gain *= self._by_direction(self.slip_modulation, a, sign) + 1.0
+        return gain, self._by_direction(self.tilt_disturbance, a, sign)
 
     # -- the experiment ---------------------------------------------------------
     def _position(self, v, direction: int, gain, d):
@@ -537,7 +412,7 @@ class PiezoStepper:
         return shear_position_kernel(f8(v["shear1"]), f8(v["shear2"]), f8(v["clamp1"]), f8(v["clamp2"]),
                                      limits, relays, r, w, w0, p0, f8(gain), f8(d), np.empty(gain.size))
 
-    def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator, counts: bool = False, split=None):
+    def simulate(self, voltages, alpha, drive_hz, rng: np.random.Generator, counts: bool = False):
         """Mover position [m] at the encoder samples of one experiment.
 
         ``voltages``: dict with ``clamp1, shear1, clamp2, shear2`` [V] per sample;
@@ -545,18 +420,17 @@ class PiezoStepper:
         :func:`ilcrun.commutation.alpha_trajectory`); ``rng`` draws the
         sensor noise. The position starts at 0 (Assumption 2.1). ``counts``: the position in
         encoder counts (``round(y / resolution)``, the encoder's own output) instead of metres.
-        ``split``: ``(windows, groups)`` of ``alpha`` when the caller has them (see :meth:`_periodic`).
         """
         a = np.asarray(alpha, dtype=float)
         if a.ndim != 1:
             raise ValueError(f"alpha must be one record (1-D), got shape {a.shape}")
-        f = _broadcast(drive_hz, a.shape)
+        f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
         missing = [c for c in CHANNELS if c not in voltages]
         if missing:
             raise ValueError(f"missing voltage channels {missing}")
         v = {c: np.broadcast_to(np.asarray(voltages[c], dtype=float), a.shape) for c in CHANNELS}
         direction = 1 if np.mean(f) >= 0 else -1
-        gain, d = self.angle_terms(a, f, split)
+        gain, d = self.angle_terms(a, f)
         y = self._position(v, direction, gain, d) if a.size else np.zeros(0)
         return self._encoder(y, rng, counts)
 

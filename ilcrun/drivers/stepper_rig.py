@@ -135,37 +135,27 @@ class StepperRig(Driver):
         self.params = params_from_profile(profile)
         self.stepper = PiezoStepper(self.params)
 
-    def voltages(self, u_ff, alpha, experiment: str, channels_ff: dict | None = None, split=None):
-        """Channel voltages before the limits: standard waveforms plus the compensation.
-
-        ``split``: the steps of ``alpha`` and their same-angle groups when the caller has them
-        (:meth:`ilcrun.drivers.stepper.PiezoStepper.standard_waveforms`)."""
+    def voltages(self, u_ff, alpha, experiment: str, channels_ff: dict | None = None):
+        """Channel voltages before the limits: standard waveforms plus the compensation."""
         u_ff = np.asarray(u_ff, dtype=float)
         if channels_ff:
             comp = (channels_ff["shear1"], channels_ff["shear2"])
         else:
             comp = (u_ff, u_ff)
-        return experiment_voltages(alpha, experiment, comp, self.params,
-                                   standard=self.stepper.standard_waveforms(alpha, split))
+        return experiment_voltages(alpha, experiment, comp, self.params)
 
     def trial(self, command, task: Task, *, feedback=None, channels=None) -> Trial:
         ex = task.extras
         if "alpha" not in ex:
             raise ValueError("the stepper driver needs a 'drive' section (commutation angle per sample)")
         alpha, drive_hz = ex["alpha"], ex["drive_hz"]
-        # the task's split into steps and their same-angle groups (ilcrun.tasks.DriveTasks), when it has both
-        split = (ex["windows"], ex["groups"]) if "windows" in ex and "groups" in ex else None
-        v = self.voltages(command, alpha, ex["experiment"], channels, split)
+        v = self.voltages(command, alpha, ex["experiment"], channels)
         limited = np.zeros(alpha.size, dtype=bool)
         for c in CHANNELS:
             lo, hi = self.profile["limits_v"]["clamp" if c.startswith("clamp") else "shear"]
-            # a channel within its limits (two reductions tell) is recorded as it is (a standard
-            # waveform: stored once)
-            if v[c].size and (v[c].min() < lo or v[c].max() > hi):
-                limited |= (v[c] < lo) | (v[c] > hi)
-                v[c] = np.clip(v[c], lo, hi)
-        y = self.stepper.simulate(v, alpha, drive_hz, iteration_rng(self.seed, task.iteration), counts=True,
-                                  split=split)
+            limited |= (v[c] < lo) | (v[c] > hi)
+            v[c] = np.clip(v[c], lo, hi)
+        y = self.stepper.simulate(v, alpha, drive_hz, iteration_rng(self.seed, task.iteration), counts=True)
         channels = {c: v[c] for c in CHANNELS}
         channels.update(alpha=np.asarray(alpha, float), drive_hz=np.asarray(drive_hz, float))
         return Trial(u=np.asarray(command, float).copy(), y=y, clipped=int(limited.sum()), saturated=0,
