@@ -270,8 +270,8 @@ def test_fit_from_1000_and_50_samples_agree_section_3_5_1():
     assert np.sqrt(np.mean(diff**2)) < 0.01 * np.sqrt(np.mean(e**2))
 
 
-def test_seminormal_fit_matches_the_svd_to_rounding_on_30_rbfs():
-    from ilcrun.controllers.alpha_basis import _cholesky_qr_fit, _seminormal_fit
+def test_corrected_semi_normal_fit_matches_the_svd_to_rounding_on_30_rbfs():
+    from ilcrun.controllers.alpha_basis import csne_fit, step_factors
 
     b = RBFBasis("inverse_quadratic", 30, 1.0)
     rng = np.random.default_rng(4)
@@ -281,32 +281,27 @@ def test_seminormal_fit_matches_the_svd_to_rounding_on_30_rbfs():
         P = b(a)
         u, s, vt = np.linalg.svd(P, full_matrices=False)
         ref = vt.T @ ((u.T @ e) / s)
-        scale = np.max(np.abs(ref))
-        floor = np.max(np.abs(_cholesky_qr_fit(P, e) - ref)) / scale
-        got = np.max(np.abs(_seminormal_fit(P, e) - ref)) / scale
-        assert got < max(10 * floor, 1e-9)
+        G_inv, R_inv = step_factors(P)
+        assert np.allclose(R_inv @ R_inv.T, G_inv, rtol=0, atol=0)
+        th, r = csne_fit(P, e, G_inv)
+        assert np.max(np.abs(th - ref)) <= 1e-9 * np.max(np.abs(ref))
+        assert np.array_equal(r, e - P @ th)
+        theta, rank, rr = fit_error(b, a, e)
+        assert rank == 30 and np.array_equal(theta, th) and rr == pytest.approx(np.sqrt(np.mean(r**2)), rel=1e-12)
 
 
-def test_step_factors_fit_equals_fit_error_to_rounding_and_is_reused():
-    from ilcrun.controllers.alpha_basis import StepFactors, csne_fit
+def test_step_factors_refuse_an_ill_conditioned_matrix():
+    from ilcrun.controllers.alpha_basis import step_factors
 
     b = RBFBasis("inverse_quadratic", 30, 1.0)
-    _, alpha, _ = alpha_trajectory(7.0, 10_000.0, 5)
-    rng = np.random.default_rng(2)
-    e = 1e-7 * np.sign(np.sin(alpha)) + rng.normal(0, 1e-9, alpha.size)
-    windows = window_error(e, alpha)
-    f = StepFactors(b, alpha, windows)
-    assert not f.factored.any() and f.matches(alpha) and not f.matches(alpha[:-1])
-    for k, (a, ew) in enumerate(windows):
-        ref, rank, rr = fit_error(b, a, ew)
-        P = f.matrix(k, a)
-        assert f.factored[k] and f.direct[k] and np.array_equal(P, b(a))
-        th, r = csne_fit(P, ew, f.G_inv[k])
-        assert rank == 30
-        assert np.max(np.abs(th - ref)) <= 1e-9 * np.max(np.abs(ref))
-        assert abs(np.sqrt(np.mean(r**2)) - rr) <= 1e-9 * rr
-    law = AlphaBasisILC(b)
-    assert law.step_factors(alpha, windows) is law.step_factors(alpha.copy(), windows)
+    _, alpha, _ = alpha_trajectory(9.0, 10_000.0, 2)
+    rel = step_windows(alpha)[0][1]
+    P = b(rel)
+    sv = np.linalg.svd(P, compute_uv=False)
+    cond = sv[0] / sv[-1]
+    assert step_factors(P, max_condition=2 * cond) is not None
+    assert step_factors(P, max_condition=0.5 * cond) is None
+    assert step_factors(np.zeros((100, 30))) is None        # Cholesky fails
 
 
 def test_same_angle_groups_collect_the_steps_sampled_at_the_same_angles():
@@ -359,34 +354,6 @@ def test_grouped_update_is_the_mean_of_the_step_fits():
         assert np.max(np.abs(state["u_ff"] - u)) <= 1e-8 * np.max(np.abs(u))
 
 
-def test_updates_on_a_repeated_record_reuse_its_basis_matrices(monkeypatch):
-    """The second update on the same record takes the matrices the first one sampled, and
-    gives what sampling them again gives, bit for bit; a record over the limit keeps none."""
-    from ilcrun.controllers import alpha_basis as AB
-
-    b = RBFBasis("inverse_quadratic", 30, 1.0)
-    rng = np.random.default_rng(9)
-    task = make_task(7.0, "walking", n_steps=14)
-    a = task.extras["alpha"]
-    ys = [C_R_M_PER_RAD * a - 2e-8 * np.sin(3 * relative_alpha(a)) + rng.normal(0, 1e-9, a.size) for _ in range(2)]
-
-    def two_updates(limit):
-        monkeypatch.setattr(AB, "KEPT_MATRIX_BYTES", limit)
-        law = AlphaBasisILC(b)
-        s = law.start(task)
-        for y in ys:
-            s = law.update(s, task, record(y), task)
-        return law, s
-
-    law, kept = two_updates(32 << 20)
-    factors = law.step_factors(a, None)
-    assert len(factors._matrices) == len(factors.groups) and not factors._matrices[0][1].flags.writeable
-    law2, fresh = two_updates(0)
-    assert law2.step_factors(a, None)._matrices == {}
-    for k in kept:
-        assert np.array_equal(np.asarray(kept[k]), np.asarray(fresh[k])), k
-
-
 def test_trend_line_deviation_is_the_least_squares_line_of_each_step():
     from ilcrun.controllers.waveform_enhancement import trend_line_deviation
 
@@ -420,37 +387,3 @@ def test_trend_line_rms_is_the_rms_of_the_deviation():
         assert trend_line_rms(y, a, wins) == pytest.approx(windows_rms(trend_line_deviation(y, a, wins)), rel=1e-12)
     with pytest.raises(ValueError, match="no complete step"):
         trend_line_rms(np.zeros(1), np.zeros(1))
-
-
-def test_surely_conditioned_never_contradicts_the_singular_value_test():
-    from scipy.linalg.lapack import dtrtri
-
-    from ilcrun.controllers.alpha_basis import StepFactors, surely_conditioned
-
-    rng = np.random.default_rng(7)
-    decided = 0
-    for n, eta in ((40, 1.0), (300, 1.0), (1428, 1.0), (3000, 2.0), (200, 0.3), (60, 5.0)):
-        b = RBFBasis("inverse_quadratic", 30, eta)
-        for _ in range(5):
-            P = b(np.sort(rng.uniform(0, TWO_PI, n)))
-            try:
-                R = np.linalg.cholesky(P.T @ P).T
-            except np.linalg.LinAlgError:
-                continue            # not factored at all (StepFactors leaves it to fit_error)
-            Ri, info = dtrtri(R, lower=0)
-            sv = np.linalg.svd(R, compute_uv=False)
-            for mc in (1e3, 1e5, 2e6, 1e8):
-                if info == 0 and surely_conditioned(R, Ri, mc):
-                    decided += 1
-                    assert sv[-1] > sv[0] / mc
-    assert decided > 0
-    # the steps' direct flags are those of the singular-value test
-    b = RBFBasis("inverse_quadratic", 30, 1.0)
-    _, alpha, _ = alpha_trajectory(9.0, 10_000.0, 6)
-    windows = window_error(np.zeros_like(alpha), alpha)
-    for mc in (5e5, 2e6):
-        f = StepFactors(b, alpha, windows, max_condition=mc)
-        for k, (a, _) in enumerate(windows):
-            f.matrix(k, a)
-            sv = np.linalg.svd(np.linalg.cholesky(b(a).T @ b(a)).T, compute_uv=False)
-            assert f.direct[k] == (sv[-1] > sv[0] / mc)

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcrun._arrays import frozen, same_bits
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task
@@ -80,12 +79,9 @@ def fit_error(basis, alpha, e, where: str | None = None):
             f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
             f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
             where=where)
-    fast = _seminormal_fit(P, e)
-    if fast is None:
-        fast = _cholesky_qr_fit(P, e)
-    if fast is not None:
-        theta = fast
-        resid = e - P @ theta
+    factors = step_factors(P)
+    if factors is not None:
+        theta, resid = csne_fit(P, e, factors[0])
         return theta, m, float(np.sqrt(np.mean(resid**2)))
     u_, s, vt = np.linalg.svd(P, full_matrices=False)
     tol = s[0] * max(n, m) * np.finfo(float).eps if s.size else 0.0
@@ -101,20 +97,15 @@ def fit_error(basis, alpha, e, where: str | None = None):
     return theta, rank, float(np.sqrt(np.mean(resid**2)))
 
 
-def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
-    """Least-squares fit through the corrected semi-normal equations, or None when ``P`` is too ill-conditioned.
+def step_factors(P, max_condition: float = 2e6):
+    """``(G_inv, R_inv)`` of a sampled basis matrix ``P`` for :func:`csne_fit`, or None when ``P`` is too ill-conditioned.
 
-    ``R = chol(P^T P)``, ``theta = R^-1 R^-T P^T e`` (through the explicit inverse of
-    the small triangular ``R``), then ``refinements`` steps of
-    iterative refinement on the residual (Bjorck's CSNE). Each step shrinks the error
-    of the plain normal equations by about ``eps cond(P)^2`` (< 1e-3 below
-    ``max_condition``), so two steps reach the rounding floor ``eps cond(P)`` of a
-    QR or SVD solution (the 30 inverse quadratic RBFs of a step have ``cond ~ 8e5``;
-    tests compare with the SVD). It needs one ``M x M`` product of the tall matrix
-    instead of the four of :func:`_cholesky_qr_fit`. The singular values of ``R``
-    decide like those of CholeskyQR2; above ``max_condition`` (where the squared
-    condition number makes them unreliable) the caller falls back to CholeskyQR2 and
-    then to the SVD.
+    ``R = chol(P^T P)``, ``R_inv = R^-1`` (LAPACK's triangular inverse) and ``G_inv = R^-1
+    R^-T = (P^T P)^-1``. The singular values of ``R`` (those of ``P``) decide: below
+    ``sigma_max / max_condition``, or a failed Cholesky, and the caller takes the SVD of ``P``
+    and its exact rank test instead (where the squared condition number of the normal
+    equations makes them unreliable; the 30 inverse quadratic RBFs of a step have ``cond ~
+    8e5``).
     """
     from scipy.linalg.lapack import dtrtri
 
@@ -125,52 +116,10 @@ def _seminormal_fit(P, e, max_condition: float = 2e6, refinements: int = 2):
     sv = np.linalg.svd(R, compute_uv=False)
     if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
         return None
-
-    Ri, info = dtrtri(R, lower=0)   # R^-1, so each solve is two products
+    Ri, info = dtrtri(R, lower=0)
     if info != 0:
         return None
-    G_inv = Ri @ Ri.T
-    theta = G_inv @ (P.T @ e)
-    for _ in range(int(refinements)):
-        theta = theta + G_inv @ (P.T @ (e - P @ theta))
-    return theta
-
-
-def _cholesky_qr_fit(P, e, max_condition: float = 1e7):
-    """Least-squares fit through CholeskyQR2 (``P = Q R``), or None when ``P`` is not clearly of full rank.
-
-    The singular values of ``P`` are those of the small ``R``; with ``cond(P) <=
-    max_condition`` two Cholesky-QR passes give an orthonormal ``Q`` to rounding
-    error, so the fit equals the SVD solution. It only needs matrix products on the
-    tall matrix, which stay fast where a LAPACK SVD of a tall matrix does not (some
-    threaded BLAS builds). Otherwise the caller falls back to the SVD and its exact
-    rank test.
-    """
-    try:
-        R1 = np.linalg.cholesky(P.T @ P).T
-        Q1 = P @ np.linalg.inv(R1)
-        R2 = np.linalg.cholesky(Q1.T @ Q1).T
-    except np.linalg.LinAlgError:
-        return None
-    R = R2 @ R1
-    sv = np.linalg.svd(R, compute_uv=False)
-    if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / max_condition:
-        return None
-    Q = Q1 @ np.linalg.inv(R2)
-    return np.linalg.solve(R, Q.T @ e)
-
-
-def surely_conditioned(R, Ri, max_condition: float, margin: float = 0.99) -> bool:
-    """Whether ``cond(R) < max_condition`` follows from the Frobenius norms of ``R`` and ``Ri = R^-1``.
-
-    ``sigma_max(X) <= ||X||_F``, so ``cond(R) = sigma_max(R) sigma_max(R^-1) <= ||R||_F
-    ||R^-1||_F``. The margin covers the rounding of the computed ``Ri`` and of the
-    singular values an SVD of ``R`` would give (both ``~ M eps cond``, below 1e-7 for
-    ``cond < 1e8``), so where this is True the singular-value test of
-    :func:`_seminormal_fit` passes as well. False means undecided (ask the SVD); the 30
-    inverse quadratic RBFs of a step (``cond ~ 8e5``) are decided here.
-    """
-    return bool(np.linalg.norm(R) * np.linalg.norm(Ri) < margin * max_condition)
+    return Ri @ Ri.T, Ri
 
 
 def group_fit(P, E, G_inv, R_inv, refinements: int = 2):
@@ -193,8 +142,10 @@ def csne_fit(P, e, G_inv, refinements: int = 2):
     """Corrected semi-normal equations of one step with a given ``G_inv = (P^T P)^-1`` (eq. 3.41).
 
     ``theta = G_inv P^T e``, then ``refinements`` steps ``theta += G_inv P^T (e - P
-    theta)``, the iterative refinement of :func:`_seminormal_fit` with the factors of
-    :class:`StepFactors`. Returns ``(theta, residual)``.
+    theta)`` (Bjorck's corrected semi-normal equations) with the factors of :func:`step_factors`.
+    Each step shrinks the error of the plain normal equations by about ``eps cond(P)^2`` (< 1e-3
+    below its ``max_condition``), so two steps reach the rounding floor ``eps cond(P)`` of a QR
+    or SVD solution (tests compare with the SVD). Returns ``(theta, residual)``.
     """
     theta = G_inv @ (P.T @ e)
     r = e - P @ theta
@@ -202,104 +153,6 @@ def csne_fit(P, e, G_inv, refinements: int = 2):
         theta = theta + G_inv @ (P.T @ r)
         r = e - P @ theta
     return theta, r
-
-
-#: Sampled basis matrices a :class:`StepFactors` keeps for the next update on its record
-#: (a 1e5-sample record of 30 functions needs at most 24 MB; longer ones keep the first steps).
-KEPT_MATRIX_BYTES = 32 << 20
-
-
-class StepFactors:
-    """The sampled basis matrices of every step of one angle record, checked and factored once.
-
-    For each step ``k`` with angles ``alpha_rel`` (section 5.1.2) the matrix ``P_k =
-    psi_bar_k^T`` is checked for full column rank and factored as in
-    :func:`_seminormal_fit`: ``R_k = chol(P_k^T P_k)``, singular values of ``R_k``
-    (those of ``P_k``) below ``sigma_max / max_condition`` or a failed Cholesky mark
-    the step for the general :func:`fit_error` (CholeskyQR2, then the SVD and its
-    exact rank test), and ``G_inv_k = R_k^-1 R_k^-T``; the singular values are only
-    computed where the norms of ``R_k`` and ``R_k^-1`` leave the test undecided
-    (:func:`surely_conditioned`). The rank check of Theorem 3.5
-    is a property of ``P_k`` alone, so a record whose angles are the same in every
-    sample (the same drive profile) has the same checks; :meth:`matches` says whether
-    a record is that one. Raises :class:`RankDeficientBasisError` for a step with fewer
-    samples than functions.
-
-    A step is factored the first time :meth:`matrix` samples its basis matrix for a
-    fit, so a new record samples each ``P_k`` once for both its factors and its fit;
-    ``factored[k]`` says which steps are, ``direct[k]`` which of them take
-    :func:`csne_fit` with ``G_inv[k]`` (``R_inv[k]``: the factor ``R_k^-1``). ``groups`` (:func:`same_angle_groups`): the steps
-    sampled at the same angles (given as ``groups`` when the caller has them for these
-    windows, a task's ``extras["groups"]``); the learning law factors and samples only the
-    first step of each.
-    """
-
-    def __init__(self, basis, alpha, windows, max_condition: float = 2e6, where: str | None = None, groups=None):
-        self.basis = basis
-        a = np.asarray(alpha, dtype=float)
-        self.alpha = a if frozen(a) else a.copy()     # a task's angles are read-only: kept as they are
-        self.max_condition = float(max_condition)
-        m = basis.n_basis
-        k_all = len(windows)
-        for a_rel, _ in windows:
-            if a_rel.size < m:
-                raise RankDeficientBasisError(
-                    f"{m} basis functions but only {a_rel.size} samples in a step: the fit of Theorem 3.5 is "
-                    f"not unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
-                    where=where)
-        self.factored = np.zeros(k_all, dtype=bool)
-        self.direct = np.zeros(k_all, dtype=bool)
-        self.G_inv = np.empty((k_all, m, m))
-        self.R_inv = np.empty((k_all, m, m))
-        self.groups = same_angle_groups([a_rel for a_rel, _ in windows]) if groups is None else groups
-        self._matrices: dict = {}       # step -> (alpha_rel, P_k) of matrix()
-        self._kept_bytes = 0
-
-    def matrix(self, k: int, alpha_rel):
-        """``P_k = psi_bar_k^T`` of step ``k`` at its angles ``alpha_rel``, factoring the step on first sight.
-
-        The matrices are kept, up to :data:`KEPT_MATRIX_BYTES` per record, for the next
-        update on the same record (the same drive profile), which asks for them again.
-        """
-        kept = self._matrices.get(k)
-        if kept is not None and (kept[0] is alpha_rel or same_bits(kept[0], alpha_rel)):
-            return kept[1]
-        P = self.basis(alpha_rel)
-        if not self.factored[k]:
-            self._factor(k, P)
-        if self._kept_bytes + P.nbytes <= KEPT_MATRIX_BYTES:
-            P.flags.writeable = False
-            self._matrices[k] = (alpha_rel, P)
-            self._kept_bytes += P.nbytes
-        return P
-
-    def _factor(self, k: int, P):
-        from scipy.linalg.lapack import dtrtri
-
-        self.factored[k] = True
-        try:
-            R = np.linalg.cholesky(P.T @ P).T
-        except np.linalg.LinAlgError:
-            return
-        Ri, info = dtrtri(R, lower=0)       # R^-1 (LAPACK's triangular inverse)
-        if info != 0 or not surely_conditioned(R, Ri, self.max_condition):
-            sv = np.linalg.svd(R, compute_uv=False)
-            if not np.all(np.isfinite(sv)) or sv[-1] <= sv[0] / self.max_condition or info != 0:
-                return
-        self.G_inv[k] = Ri @ Ri.T
-        self.R_inv[k] = Ri
-        self.direct[k] = True
-
-    def matches(self, alpha) -> bool:
-        """Whether ``alpha`` is, sample for sample, the record these factors belong to."""
-        a = np.asarray(alpha)
-        return a is self.alpha or same_bits(a, self.alpha)
-
-
-def _mean(x):
-    """``x.mean()`` of a float array as numpy forms it (its pairwise sum over the size), without
-    the call's overhead (a run takes the mean of every step of every iteration)."""
-    return np.add.reduce(x, axis=None) / x.size
 
 
 def _weight_value(w, a):
@@ -387,7 +240,6 @@ class AlphaBasisILC(LearningLaw):
         self.gamma = monotonic_convergence_factor(self.Q, self.L, self.h0)
         self.rho = convergence_spectral_radius(self.Q, self.L, self.h0)
         self.to_m = to_m or (lambda y: np.asarray(y, dtype=float))
-        self._factors: list = []    # StepFactors of the last two angle records fitted
 
     @classmethod
     def from_config(cls, cfg: dict, problem) -> "AlphaBasisILC":
@@ -425,16 +277,13 @@ class AlphaBasisILC(LearningLaw):
         wins = step_windows(alpha) if windows is None else windows
         if not wins:
             return u(rel)
-        try:    # the factors of this record, which its update uses next
-            factors = self.step_factors(alpha, [(a_rel, None) for _, a_rel, _ in wins],
-                                        groups=groups if windows is not None else None)
-        except RankDeficientBasisError:
-            return u(rel)               # a record no fit can use: its update says why
-        if len(factors.groups) == len(wins):
+        if groups is None or windows is None:
+            groups = same_angle_groups([a_rel for _, a_rel, _ in wins])
+        if len(groups) == len(wins):
             return u(rel)
         out = np.empty(rel.size)
         covered = np.zeros(rel.size, dtype=bool)
-        for group in factors.groups:
+        for group in groups:
             v = u(rel[wins[group[0]][0]])
             for k in group:
                 out[wins[k][0]] = v
@@ -464,17 +313,6 @@ class AlphaBasisILC(LearningLaw):
             n, rel, i, k = fewest
             fit_error(self.basis, rel, np.zeros_like(rel), where=f"iteration {i}, step {k}")
 
-    def step_factors(self, alpha, windows, where=None, groups=None) -> StepFactors:
-        """The :class:`StepFactors` of this angle record: the last ones when the angles are the same.
-
-        ``groups``: the :func:`same_angle_groups` of ``windows`` when the caller has them."""
-        for f in self._factors:
-            if f.matches(alpha):
-                return f
-        f = StepFactors(self.basis, alpha, windows, where=where, groups=groups)
-        self._factors = [f] + self._factors[:1]
-        return f
-
     def start(self, task: Task):
         theta = np.zeros(self.basis.n_basis)
         u_ff, s1, s2 = self._command(theta, task)
@@ -492,24 +330,25 @@ class AlphaBasisILC(LearningLaw):
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")
         it = int(task.iteration)
-        factors = self.step_factors(alpha, windows, where=f"iteration {it}",
-                                    groups=task.extras.get("groups") if split is not None else None)
+        groups = task.extras.get("groups") if split is not None else None
+        if groups is None:
+            groups = same_angle_groups([a_rel for a_rel, _ in windows])
         m = self.basis.n_basis
         n_steps = len(windows)
         theta_sum, ranks, resid = np.zeros(m), [m] * n_steps, np.empty(n_steps)
-        for group in factors.groups:
+        for group in groups:        # steps sampled at the same angles: one basis matrix
             k0 = group[0]
-            P = factors.matrix(k0, windows[k0][0])
-            if factors.direct[k0] and len(group) > 1:
-                th, resid[group] = group_fit(P, self._step_errors(windows, group), factors.G_inv[k0],
-                                             factors.R_inv[k0])
+            P = self.basis(windows[k0][0])
+            factors = step_factors(P)
+            if factors is not None and len(group) > 1:
+                th, resid[group] = group_fit(P, self._step_errors(windows, group), *factors)
                 theta_sum += th
                 continue
             errs = [windows[k][1] for k in group]
             if self.remove_step_offset:
-                errs = [e_win - _mean(e_win) for e_win in errs]
-            if factors.direct[k0]:
-                th, r = csne_fit(P, errs[0], factors.G_inv[k0])
+                errs = [e_win - e_win.mean() for e_win in errs]
+            if factors is not None:
+                th, r = csne_fit(P, errs[0], factors[0])
                 theta_sum += th
                 resid[k0] = np.sqrt(np.mean(r**2))
             else:
@@ -531,7 +370,7 @@ class AlphaBasisILC(LearningLaw):
         for j, k in enumerate(group):
             e_win = windows[k][1]
             if self.remove_step_offset:
-                np.subtract(e_win, _mean(e_win), out=E[:, j])
+                np.subtract(e_win, e_win.mean(), out=E[:, j])
             else:
                 E[:, j] = e_win
         return E
