@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 from ilcrun import trajectories
-from ilcrun._arrays import freeze, shared
 from ilcrun.config.drive import drive_profiles
 from ilcrun.config.schema import _path_str
 from ilcrun.commutation import same_angle_groups, step_windows
@@ -36,7 +35,6 @@ class ReferenceTasks:
         self.info = info
         self.fs = info.fs_hz
         self._cache: dict = {}
-        self._times: list = []
 
     def reference_id(self, i: int) -> int:
         rid = 0
@@ -85,11 +83,7 @@ class ReferenceTasks:
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
             r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
-            # read-only: every iteration of this reference shares them (a run stores them once),
-            # and references of one length share their sample times
-            r = self.info.um_to_sensor(r_um)
-            t = shared(np.array(t, dtype=float), self._times)
-            self._cache[rid] = (t,) + tuple(freeze(np.array(x, dtype=float)) for x in (r_um, r))
+            self._cache[rid] = tuple(np.asarray(x, dtype=float) for x in (t, r_um, self.info.um_to_sensor(r_um)))
         t, r_um, r = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
 
@@ -107,8 +101,8 @@ class DriveTasks:
     ``task.extras``: ``alpha`` [rad] and ``drive_hz`` [Hz] per sample, ``experiment``,
     ``c_r_m_per_rad`` (0 for clamping), ``steps``, ``windows``: the split of
     ``alpha`` into whole steps (:func:`~ilcrun.controllers.waveform_enhancement.step_windows`,
-    Assumption 2.2), made once per drive profile for the error, the metrics, the driver and the law
-    (its ``alpha_rel`` arrays are read-only, shared by the tasks of a profile), and ``groups``:
+    Assumption 2.2), made once per drive profile for the error, the metrics, the driver and the law,
+    and ``groups``:
     the steps sampled at the same angles
     (:func:`~ilcrun.controllers.waveform_enhancement.same_angle_groups`), for the driver and the law.
     """
@@ -120,7 +114,6 @@ class DriveTasks:
         self.fs = info.fs_hz
         self.per = self.d.get("iterations_per_frequency") or self.d.get("iterations_per_profile") or 1
         self._cache: dict = {}
-        self._times: list = []
 
     @property
     def walking(self) -> bool:
@@ -170,17 +163,11 @@ class DriveTasks:
                 raise ConfigError(f"drive: the {alpha.size} samples of iteration {i} do not split into whole steps "
                                   f"(Assumption 2.2): a step at {fastest_hz:g} Hz takes {self.fs / fastest_hz:.3g} "
                                   f"samples at fs = {self.fs:g} Hz", key=("drive",))
-            for _, rel, _ in windows:
-                freeze(rel)
             groups = same_angle_groups([rel for _, rel, _ in windows])
-            # read-only: every iteration of this profile shares them (a run stores them once); the
-            # arrays are this call's own (alpha_trajectory returns new ones), so they are not copied
-            t = shared(np.asarray(t, dtype=float), self._times)    # profiles of one length: one t
-            alpha, f, r_um, r = (freeze(np.asarray(x, dtype=float)) for x in
-                                 (alpha, f, r_um, self.info.um_to_sensor(r_um)))
+            r = self.info.um_to_sensor(r_um)
             extras = {"alpha": alpha, "drive_hz": f, "experiment": self.d["experiment"],
                       "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows, "groups": groups}
-            self._cache[rid] = (t, r_um, r, extras)
+            self._cache[rid] = (np.asarray(t, dtype=float), r_um, r, extras)
         t, r_um, r, extras = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid, extras=dict(extras))
 

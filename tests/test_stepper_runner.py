@@ -239,7 +239,7 @@ def test_drive_schedule_splits_each_profile_into_steps_once():
     got = t0.extras["windows"]
     assert len(got) == len(ref)
     for (sl, rel, s0), (sl_r, rel_r, s0_r) in zip(got, ref):
-        assert sl == sl_r and s0 == s0_r and np.array_equal(rel, rel_r) and not rel.flags.writeable
+        assert sl == sl_r and s0 == s0_r and np.array_equal(rel, rel_r)
     y = np.random.default_rng(1).normal(size=alpha.size).cumsum()
     for fn in (window_error, trend_line_deviation):
         for (a1, v1), (a2, v2) in zip(fn(y, alpha, got), fn(y, alpha)):
