@@ -230,14 +230,10 @@ class _Interrupts:
         return False
 
 
-#: libyaml's emitter where PyYAML has it: the same text as yaml.safe_dump (tested), five times faster
-_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-
-
 def config_text(cfg: dict) -> str:
     """The resolved config as stored in the run file (and hashed to name a sweep's point)."""
     public = {k: v for k, v in cfg.items() if not k.startswith("_")}
-    return yaml.dump(public, Dumper=_DUMPER, sort_keys=False)
+    return yaml.safe_dump(public, sort_keys=False)
 
 
 def check_experiment(cfg: dict) -> None:

@@ -1,9 +1,24 @@
+import os
+import signal
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
+
+
+class KillWhen:
+    """A sweep's ``point_hook`` for tests of crash handling: kill the process that runs a point
+    whose parameters include ``match`` (SIGKILL, no cleanup)."""
+
+    def __init__(self, **match):
+        self.match = match
+
+    def __call__(self, params: dict):
+        keyed = {k.replace(".", "__"): v for k, v in params.items()}
+        if all(keyed.get(k) == v for k, v in self.match.items()):
+            os.kill(os.getpid(), signal.SIGKILL)
 
 try:
     from hypothesis import settings

@@ -8,10 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from conftest import CONFIGS, ROOT
+from conftest import CONFIGS, ROOT, KillWhen
 from ilcrun.errors import ConfigError, IlcrunError
 from ilcrun.sweep import expand, load_sweep, run_sweep
-from ilcrun.sweep._testing import KillWhen
 
 SWEEPS = CONFIGS / "sweeps"
 
@@ -364,9 +363,9 @@ def test_analyze_refuses_what_a_sweep_folder_cannot_give(tmp_path, cli):
 
 # -- local worker processes ---------------------------------------------------------------------
 
-@pytest.mark.parametrize("method", ["forkserver", None])
+@pytest.mark.parametrize("method", ["fork", None])
 def test_parallel_sweep_runs_through_either_start_method(tmp_path, method):
-    """`python -m ilcrun sweep --jobs 2` runs every point, through a fork server or the default."""
+    """`python -m ilcrun sweep --jobs 2` runs every point, forked or through the default (a fork server)."""
     p = spec(tmp_path, SMALL)
     out = tmp_path / "o"
     env = dict(os.environ)
@@ -378,24 +377,3 @@ def test_parallel_sweep_runs_through_either_start_method(tmp_path, method):
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "summary.json").read_text())["rows"]
     assert len(rows) == 4 and all(r["status"] in ("converged", "completed") for r in rows)
-
-
-def test_start_method_forks_only_a_single_threaded_process(monkeypatch):
-    import threading
-
-    from ilcrun.sweep import _workers
-
-    monkeypatch.delenv("ILCRUN_SWEEP_START_METHOD", raising=False)
-    assert _workers.start_method("spawn") == "spawn"
-    release = threading.Event()
-    t = threading.Thread(target=release.wait)
-    t.start()
-    try:
-        assert _workers.thread_count() >= 2 and _workers.start_method() == "forkserver"
-    finally:
-        release.set()
-        t.join()
-    monkeypatch.setattr(_workers, "thread_count", lambda: 1)
-    assert _workers.start_method() == ("fork" if sys.platform.startswith("linux") else "forkserver")
-    monkeypatch.setenv("ILCRUN_SWEEP_START_METHOD", "spawn")
-    assert _workers.start_method() == "spawn"

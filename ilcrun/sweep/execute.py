@@ -335,9 +335,9 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         Called as ``hook(params)`` in the process that runs a point, before it runs (for tests
         of crash handling; it must be picklable).
     mp_context : str, optional
-        Start method of local worker processes: "fork", "forkserver" or "spawn". Default: fork
-        on Linux while the calling process runs a single thread, else forkserver
-        (:func:`ilcrun.sweep._workers.start_method`).
+        Start method of local worker processes: "fork", "forkserver" or "spawn". Default:
+        ``ILCRUN_SWEEP_START_METHOD``, else forkserver where the system has it (a process that
+        runs threads, as BLAS's, cannot safely fork itself), else spawn.
     """
     from ilcrun.sweep.spec import expand
 
@@ -442,12 +442,13 @@ def _run_inline(todo, out_dir, hook, finish, stop):
 
 
 def _pool(jobs, method):
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from ilcrun.sweep._workers import context
-
-    ctx, _ = context(method)
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
+    method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD") or (
+        "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context(method),
+                               initializer=_worker_init)
 
 
 def _kill_pool(pool):
