@@ -103,56 +103,23 @@ def alpha_trajectory(drive_hz_profile, fs_hz: float = 10_000.0, n_steps: int = 1
     target = TWO_PI * n_steps
     # Grow the horizon until the angle covers all steps (profiles may change in time). The
     # result is the same for any horizon that covers them (the cumulative sum of a prefix is
-    # the prefix of the cumulative sum), so each new try extrapolates the mean rate so far.
+    # the prefix of the cumulative sum).
     n = 1024
     while True:
-        t = np.arange(n, dtype=float)
-        t *= h
+        t = np.arange(n, dtype=float) * h
         fr = np.asarray(f(t), dtype=float)
         if np.any(fr == 0) or not (np.all(fr > 0) or np.all(fr < 0)):
             raise ValueError("drive frequency must be nonzero and keep one sign within an iteration")
-        # alpha[0] = 0, alpha[k] = sum_{i < k} 2 pi f_i h (the left Riemann sum), formed in place
-        alpha = np.empty(n)
-        alpha[0] = 0.0
-        np.multiply(TWO_PI, fr[:-1], out=alpha[1:])
-        alpha[1:] *= h
-        np.cumsum(alpha[1:], out=alpha[1:])
+        # alpha[0] = 0, alpha[k] = sum_{i < k} 2 pi f_i h (the left Riemann sum)
+        alpha = np.concatenate(([0.0], np.cumsum(TWO_PI * fr[:-1] * h)))
         if abs(alpha[-1]) >= target:
             break
         if n >= max_samples:
             raise ValueError(f"{n_steps} steps need more than {max_samples} samples")
-        n = min(max(4 * n, _extrapolated_horizon(alpha[-1], n, target)), max_samples)
-    # |alpha| never decreases (terms of one sign), so the samples before 2 pi n_steps are a prefix:
-    # views of the arrays made here (the frequencies copied unless they are the profile's own new array)
+        n = min(4 * n, max_samples)
+    # |alpha| never decreases (terms of one sign), so the samples before 2 pi n_steps are a prefix
     m = int(np.count_nonzero(np.abs(alpha) < target - 1e-12))
-    fr = fr[:m] if fr.flags.owndata and fr.flags.writeable else np.array(fr[:m], dtype=float)
-    return t[:m], alpha[:m], fr
-
-
-def _extrapolated_horizon(alpha_end: float, n: int, target: float) -> int:
-    """Samples in which the angle reaches ``target`` at the mean rate of its first ``n`` samples, plus 1 %.
-
-    Exactly enough (with the margin) for a constant drive frequency; a profile that
-    slows down later needs one more try.
-    """
-    rate = abs(float(alpha_end)) / (n - 1)
-    return int(1.01 * target / rate) + 2 if rate > 0 else 0
-
-
-def between_iterations(freqs_hz, n_iterations: int, iterations_per_frequency: int = 2):
-    """Per-iteration constant drive frequencies, changing between iterations.
-
-    Each entry of ``freqs_hz`` (e.g. :data:`FIG_5_10_HZ`) is held for
-    ``iterations_per_frequency`` consecutive iterations, cycling through the
-    sequence, as in Figs. 5.2, 5.9, 5.10 and 5.12.
-    """
-    freqs = list(freqs_hz)
-    return [float(freqs[(j // iterations_per_frequency) % len(freqs)]) for j in range(int(n_iterations))]
-
-
-def within_iteration(n_iterations: int = 10, table=TABLE_5_1):
-    """Table 5.1 profiles for iterations ``0 .. n_iterations-1`` (each row for two iterations)."""
-    return [table[min(j // 2, len(table) - 1)] for j in range(int(n_iterations))]
+    return t[:m].copy(), alpha[:m].copy(), fr[:m].copy()
 
 
 def negated(profile):

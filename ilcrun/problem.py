@@ -40,10 +40,6 @@ class FeedbackLaw:
         return cls((float(gain),), (1.0,))
 
     @property
-    def is_proportional(self) -> bool:
-        return len(self.b) == 1 and len(self.a) == 1
-
-    @property
     def is_zero(self) -> bool:
         """C(z) = 0: closing it changes nothing."""
         return not any(float(x) for x in self.b)

@@ -13,8 +13,7 @@ from ilcrun.controllers.alpha_grid import (EXACT, INTERP, ZOH, AlphaGridILC, app
                                            nominal_grid, sampling_situation)
 from ilcrun.controllers.waveform_enhancement import (relative_alpha, split_compensation, step_windows,
                                                      tracking_error, window_error)
-from ilcrun.commutation import (FIG_5_10_HZ, TABLE_5_1, alpha_trajectory, between_iterations,
-                                      negated, within_iteration)
+from ilcrun.commutation import TABLE_5_1, alpha_trajectory, negated
 from ilcrun.controllers.base import Record, Task
 from ilcrun.drivers.stepper import C_R_M_PER_RAD, PiezoStepper, experiment_voltages
 from ilcrun.errors import IlcrunError
@@ -55,15 +54,9 @@ def test_piecewise_profile_table_5_1_is_non_equidistant():
     assert f[np.searchsorted(t, 2.6)] == 3.0
     d = np.diff(a)
     assert d.max() / d.min() == pytest.approx(7.0)
-    assert within_iteration(10)[3] == TABLE_5_1[1] and len(within_iteration(10)) == 10
     assert negated(prof)[1] == (-1.0, -3.0, -7.0, -6.0)
     with pytest.raises(ValueError):
         alpha_trajectory(((0.0, 1.0), (2.0, -2.0)), 1000.0, 3)  # sign change: Assumption 2.3
-
-
-def test_between_iterations_holds_each_frequency():
-    seq = between_iterations(FIG_5_10_HZ, 8, 2)
-    assert seq == [1.0, 1.0, 3.0, 3.0, 7.0, 7.0, 5.0, 5.0]
 
 
 # --- nominal grid: the five sampling situations of section 2.2 ---------------------------------

@@ -188,15 +188,14 @@ def standard_waveforms(alpha, params: StepperParams | None = None, channels=CHAN
     return {c: np.interp(a, x, f) for c, x, f in zip(channels, xp, fp)}
 
 
-def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None, standard=None):
+def experiment_voltages(alpha, mode: str, s_comp=None, params: StepperParams | None = None):
     """Channel voltages for a walking (Definition 1.1) or clamping (Definition 1.2) run.
 
     ``s_comp = (s_comp1, s_comp2)`` (volts, per sample) are added to the shear
     channels (waveform enhancement, section 5.1.1); for clamping the standard
-    shear input is 0 V. ``standard``: :func:`standard_waveforms` of ``alpha`` and
-    ``params`` when the caller has them (not modified).
+    shear input is 0 V.
     """
-    v = dict(standard) if standard is not None else standard_waveforms(alpha, params)
+    v = standard_waveforms(alpha, params)
     if mode == "clamping":
         v["shear1"] = np.zeros_like(v["shear1"])
         v["shear2"] = np.zeros_like(v["shear2"])
