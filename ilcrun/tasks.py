@@ -17,7 +17,7 @@ from ilcrun import trajectories
 from ilcrun.config.drive import drive_profiles
 from ilcrun.config.schema import _path_str
 from ilcrun.commutation import same_angle_groups, step_windows
-from ilcrun.controllers.waveform_enhancement import rezero_windows, trend_line_rms
+from ilcrun.controllers.waveform_enhancement import tracking_error, trend_line_rms
 from ilcrun import commutation
 from ilcrun.problem import DriverInfo, Task
 from ilcrun.errors import ConfigError
@@ -191,11 +191,8 @@ class DriveTasks:
         if windows is None:
             windows = step_windows(alpha)
         c_r = 1e6 * task.extras["c_r_m_per_rad"] * self.info.sensor_gain_per_um
-        # tracking_error, re-zeroed in place (the windows of step_windows do not overlap)
-        e = float(c_r) * np.asarray(alpha, dtype=float)
-        e -= np.asarray(y, dtype=float)
-        rezero_windows(e, alpha, windows)
-        if sum(sl.stop - sl.start for sl, _, _ in windows) != alpha.size or np.isnan(e).any():
+        e = np.concatenate([np.zeros(0)] + [w for _, w in tracking_error(y, alpha, float(c_r), windows)])
+        if e.size != np.size(alpha) or np.isnan(e).any():
             raise ValueError("the iteration does not consist of whole steps (Assumption 2.2)")
         return e
 

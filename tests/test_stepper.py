@@ -211,23 +211,3 @@ def test_simulate_in_counts_is_the_position_rounded_to_the_encoder():
     assert np.array_equal(y_c, np.round(y_m / q)) and np.array_equal(y_c * q, y_m)
     with pytest.raises(ValueError, match="resolution"):
         PiezoStepper(StepperParams(encoder_resolution_nm=0.0)).simulate(v, a, fr, np.random.default_rng(3), counts=True)
-
-
-@pytest.mark.parametrize("profile", [7.0, -3.0, ((0.0, 2.0), (1.0, 3.0))])
-def test_in_place_step_split_is_the_same_as_the_copying_one(profile):
-    """rezero_windows (in place) gives window_error's numbers."""
-    from ilcrun.controllers.waveform_enhancement import rezero_windows, step_windows, window_error
-
-    _, a, _ = alpha_trajectory(profile, 10_000.0, 9)
-    e = np.random.default_rng(4).standard_normal(a.size) + 0.3 * a
-    wins = step_windows(a)
-    ref = window_error(e, a, wins)
-    x = e.copy()
-    got = rezero_windows(x, a, wins)
-    assert len(got) == len(ref)
-    for (rel_g, ew_g), (rel_r, ew_r) in zip(got, ref):
-        assert rel_g is rel_r and np.array_equal(ew_g, ew_r)
-        assert np.shares_memory(ew_g, x)
-    y = e.copy()
-    rezero_windows(y, a)                                    # finding the windows itself
-    assert np.array_equal(y, x)

@@ -11,9 +11,8 @@ Per iteration ``j``:
    matrix has full column rank (section 3.5.4 suggests checking it every fit);
    a rank-deficient matrix raises :class:`RankDeficientBasisError`;
 3. the step fits are averaged (Algorithm 5.2, remark in 5.1.2); steps sampled at
-   the same angles (to :data:`SAME_ANGLE_RAD`) share one basis matrix, so their fits
-   are one linear map of their errors and are computed together
-   (:func:`same_angle_groups`);
+   the same angles (to :data:`SAME_ANGLE_RAD`) share one sampled basis matrix and its
+   factors (:func:`same_angle_groups`);
 4. the parameters follow the norm-optimal update of Theorem 3.3 (eq. 3.11):
    ``theta_u <- Q_psi theta_u + L_psi theta_e`` with ``Q_psi, L_psi`` from the
    weights ``W_e, W_u, W_du`` (scalars or functions of alpha);
@@ -49,7 +48,7 @@ import numpy as np
 from ilcrun.bases import RBF_KINDS, RBFBasis, gram_matrix, make_basis
 from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task
-from ilcrun.controllers.waveform_enhancement import (SAME_ANGLE_RAD, relative_alpha, rezero_windows,  # noqa: F401
+from ilcrun.controllers.waveform_enhancement import (SAME_ANGLE_RAD, relative_alpha,  # noqa: F401
                                                      same_angle_groups, split_compensation, step_windows,
                                                      window_error)
 from ilcrun.errors import ConfigError, IlcrunError
@@ -79,9 +78,9 @@ def fit_error(basis, alpha, e, where: str | None = None):
             f"{m} basis functions but only {n} samples in a step: the fit of Theorem 3.5 is not "
             f"unique; lower the drive frequency (samples per step = fs / f) or use fewer functions",
             where=where)
-    factors = step_factors(P)
-    if factors is not None:
-        theta, resid = csne_fit(P, e, factors[0])
+    G_inv = step_factors(P)
+    if G_inv is not None:
+        theta, resid = csne_fit(P, e, G_inv)
         return theta, m, float(np.sqrt(np.mean(resid**2)))
     u_, s, vt = np.linalg.svd(P, full_matrices=False)
     tol = s[0] * max(n, m) * np.finfo(float).eps if s.size else 0.0
@@ -98,10 +97,9 @@ def fit_error(basis, alpha, e, where: str | None = None):
 
 
 def step_factors(P, max_condition: float = 2e6):
-    """``(G_inv, R_inv)`` of a sampled basis matrix ``P`` for :func:`csne_fit`, or None when ``P`` is too ill-conditioned.
+    """``G_inv = (P^T P)^-1`` of a sampled basis matrix ``P`` for :func:`csne_fit`, or None when ``P`` is too ill-conditioned.
 
-    ``R = chol(P^T P)``, ``R_inv = R^-1`` (LAPACK's triangular inverse) and ``G_inv = R^-1
-    R^-T = (P^T P)^-1``. The singular values of ``R`` (those of ``P``) decide: below
+    ``R = chol(P^T P)`` and ``G_inv = R^-1 R^-T`` (``R^-1`` by LAPACK's triangular inverse). The singular values of ``R`` (those of ``P``) decide: below
     ``sigma_max / max_condition``, or a failed Cholesky, and the caller takes the SVD of ``P``
     and its exact rank test instead (where the squared condition number of the normal
     equations makes them unreliable; the 30 inverse quadratic RBFs of a step have ``cond ~
@@ -119,23 +117,7 @@ def step_factors(P, max_condition: float = 2e6):
     Ri, info = dtrtri(R, lower=0)
     if info != 0:
         return None
-    return Ri @ Ri.T, Ri
-
-
-def group_fit(P, E, G_inv, R_inv, refinements: int = 2):
-    """The summed fit and each residual of steps sampled at the same angles (one ``P``), eq. 3.41.
-
-    ``E``: the steps' errors as the columns of an ``n x K`` matrix. The fit is linear in
-    the error, so ``sum_k theta_k = theta(sum_k e_k)``: one :func:`csne_fit` of the summed
-    error instead of ``K``. The residual of each step follows without its own fit:
-    ``||e_k - P theta_k||^2 = ||e_k||^2 - ||Q^T e_k||^2`` with ``Q^T e_k = R^-T P^T e_k``
-    (``R_inv = R^-1``), from one product ``P^T E``. Returns ``(sum of theta_k, residual
-    RMS of each step)``.
-    """
-    theta, _ = csne_fit(P, E.sum(axis=1), G_inv, refinements)
-    Z = R_inv.T @ (P.T @ E)
-    r2 = np.einsum("ij,ij->j", E, E) - np.einsum("ij,ij->j", Z, Z)
-    return theta, np.sqrt(np.maximum(r2, 0.0) / E.shape[0])
+    return Ri @ Ri.T
 
 
 def csne_fit(P, e, G_inv, refinements: int = 2):
@@ -325,7 +307,7 @@ class AlphaBasisILC(LearningLaw):
         e = task.extras.get("c_r_m_per_rad", 0.0) * alpha
         e -= self.to_m(record.y)
         split = task.extras.get("windows")
-        windows = rezero_windows(e, alpha, split)      # window_error, in this update's own e
+        windows = window_error(e, alpha, split)
         if not windows:
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")
@@ -336,44 +318,26 @@ class AlphaBasisILC(LearningLaw):
         m = self.basis.n_basis
         n_steps = len(windows)
         theta_sum, ranks, resid = np.zeros(m), [m] * n_steps, np.empty(n_steps)
-        for group in groups:        # steps sampled at the same angles: one basis matrix
-            k0 = group[0]
-            P = self.basis(windows[k0][0])
-            factors = step_factors(P)
-            if factors is not None and len(group) > 1:
-                th, resid[group] = group_fit(P, self._step_errors(windows, group), *factors)
-                theta_sum += th
-                continue
-            errs = [windows[k][1] for k in group]
-            if self.remove_step_offset:
-                errs = [e_win - e_win.mean() for e_win in errs]
-            if factors is not None:
-                th, r = csne_fit(P, errs[0], factors[0])
-                theta_sum += th
-                resid[k0] = np.sqrt(np.mean(r**2))
-            else:
-                for k, e_win in zip(group, errs):
+        for group in groups:        # steps sampled at the same angles: one basis matrix and its factors
+            P = self.basis(windows[group[0]][0])
+            G_inv = step_factors(P)
+            for k in group:
+                e_win = windows[k][1]
+                if self.remove_step_offset:
+                    e_win = e_win - e_win.mean()
+                if G_inv is not None:
+                    th, r = csne_fit(P, e_win, G_inv)
+                    resid[k] = np.sqrt(np.mean(r**2))
+                else:
                     th, ranks[k], resid[k] = fit_error(self.basis, windows[k][0], e_win,
                                                        where=f"iteration {it}, step {k}")
-                    theta_sum += th
+                theta_sum += th
         theta_e = theta_sum / n_steps       # the mean of the step fits (Algorithm 5.2)
         theta_u = self.Q @ state["theta_u"] + self.L @ theta_e          # eq. 3.11
         u_ff, s1, s2 = self._command(theta_u, next_task)
         return {"theta_u": theta_u, "theta_e": theta_e, "u_ff": u_ff, "s_comp1": s1, "s_comp2": s2,
                 "iteration": float(it + 1), "gamma": self.gamma, "rho": self.rho, "rank_min": float(min(ranks)),
                 "fit_residual_rms": float(np.sqrt(np.mean(np.square(resid)))), "n_windows": float(len(windows))}
-
-    def _step_errors(self, windows, group):
-        """The errors of the steps of ``group`` (one sample count) as the columns of an ``n x K``
-        matrix, each less its mean with ``remove_step_offset``."""
-        E = np.empty((windows[group[0]][1].size, len(group)))
-        for j, k in enumerate(group):
-            e_win = windows[k][1]
-            if self.remove_step_offset:
-                np.subtract(e_win, e_win.mean(), out=E[:, j])
-            else:
-                E[:, j] = e_win
-        return E
 
     def channel_feedforward(self, state):
         return {"shear1": state["s_comp1"], "shear2": state["s_comp2"]} if self.enhancement else {}

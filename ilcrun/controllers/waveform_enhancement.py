@@ -17,7 +17,7 @@
 * :func:`same_angle_groups` - the steps of a record that are sampled at the same
   angles (a constant drive frequency repeats them every few steps);
 
-* :func:`step_windows`, :func:`window_error` (in place: :func:`rezero_windows`),
+* :func:`step_windows`, :func:`window_error`,
   :func:`trend_line_deviation` (and its RMS, :func:`trend_line_rms`) -
   Algorithms 5.1/5.2 "separate data into windows of one step": the samples of
   each whole step ``k`` with the angle relative to the step, ``alpha_rel in
@@ -116,23 +116,6 @@ def window_error(e, alpha, windows=None):
     for sl, rel, start_rel in (step_windows(a) if windows is None else windows):
         k_alpha = a[sl][0] - rel[0] + start_rel
         out.append((rel, e[sl] - _value_at_start(e, a, sl, start_rel, k_alpha)))
-    return out
-
-
-def rezero_windows(e, alpha, windows=None):
-    """:func:`window_error` in place: each step's samples of ``e`` (a writable array the caller
-    owns) less the value at the step's start, taken from ``e`` before any of them changed.
-
-    Returns the list of :func:`window_error`, with views of ``e`` as ``e_win`` (the same numbers);
-    samples outside the whole steps are left as they were.
-    """
-    a = np.asarray(alpha, dtype=float)
-    wins = step_windows(a) if windows is None else windows
-    starts = [_value_at_start(e, a, sl, start_rel, a[sl][0] - rel[0] + start_rel) for sl, rel, start_rel in wins]
-    out = []
-    for (sl, rel, _), v0 in zip(wins, starts):
-        e[sl] -= v0
-        out.append((rel, e[sl]))
     return out
 
 
