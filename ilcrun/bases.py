@@ -27,7 +27,6 @@ the transpose ``psi_bar_j^T`` of eq. 3.42.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,13 +81,11 @@ class RBFBasis:
     def n_basis(self) -> int:
         return int(self.n)
 
-    @functools.cached_property
+    @property
     def centres(self):
-        """The equidistant centres ``c_k`` (section 3.5.3), computed once per basis (read-only)."""
+        """The equidistant centres ``c_k`` (section 3.5.3)."""
         lo, hi = self.domain
-        c = np.linspace(lo, hi, self.n_basis)
-        c.flags.writeable = False
-        return c
+        return np.linspace(lo, hi, self.n_basis)
 
     def __call__(self, alpha):
         a = np.asarray(alpha, dtype=float).reshape(-1)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ilcrun.filters import ltv_zero_phase_butter, ltv_zero_phase_butter_adjoint, zero_phase_butter
-from ilcrun.filters.ltv import default_window
+from ilcrun.filters.ltv import _fb, _prepare, _sos, default_window
 
 FS = 2500.0
 
@@ -14,6 +14,15 @@ FS = 2500.0
 def _profile(n):
     k = np.arange(n)
     return np.where((k % 250) < 20, 250.0, 100.0)  # eq. (20): W = 20, omega_h = 250, omega_l = 100
+
+
+def moving_window(x, prof, fs, window=None, order=4, resolution_hz=1.0):
+    """Feng's scheme literally: per sample, filtfilt of the zero-padded window around it, its centre."""
+    _, window, levels, inverse = _prepare(x.size, prof, fs, order, window, resolution_hz)
+    half = window // 2
+    sos = [_sos(c, fs, order) for c in levels]
+    xp = np.concatenate([np.zeros(half), x, np.zeros(half)])
+    return np.array([_fb(sos[inverse[k]], xp[k:k + window])[half] for k in range(x.size)])
 
 
 def test_constant_profile_equals_zero_phase_butter_inside():
@@ -31,7 +40,7 @@ def test_grouped_equals_moving_window():
     x = np.random.default_rng(1).standard_normal(n)
     prof = _profile(n)
     fast = ltv_zero_phase_butter(x, prof, FS)
-    slow = ltv_zero_phase_butter(x, prof, FS, method="window")
+    slow = moving_window(x, prof, FS)
     np.testing.assert_allclose(fast, slow, atol=1e-8)
     # and it is time-varying: differs from either LTI filter where the cutoff is high
     lo = ltv_zero_phase_butter(x, 100.0, FS)
@@ -44,7 +53,7 @@ def test_short_window_is_an_approximation():
     x = np.random.default_rng(2).standard_normal(n)
     prof = _profile(n)
     exact = ltv_zero_phase_butter(x, prof, FS)
-    short = ltv_zero_phase_butter(x, prof, FS, window=21, method="window")
+    short = moving_window(x, prof, FS, window=21)
     assert np.max(np.abs(short - exact)) > 1e-3
 
 

@@ -4,10 +4,9 @@ Feng's moving-window scheme: pad the record with zeros, and for every sample k t
 a window of ``window`` samples centred on k, forward-backward filter it
 (``filtfilt``) with a Butterworth of cutoff ``Omega(k)`` (the bandwidth profile of
 eq. 20), and keep the centre value. Done literally that costs one filtfilt of
-``window`` samples per point, O(N W); :func:`ltv_zero_phase_butter` with
-``method="window"`` does exactly that and serves as the reference.
+``window`` samples per point, O(N W) (the tests do that as the reference).
 
-The fast method (``method="grouped"``, default) quantises the profile to
+:func:`ltv_zero_phase_butter` quantises the profile to
 ``resolution_hz`` and, for each distinct cutoff c, runs one forward-backward pass
 over the span of samples that use c (plus ``window // 2`` samples either side),
 keeping the output at those samples. Cost O(sum over cutoffs of span length),
@@ -22,7 +21,7 @@ filtfilt at k uses the same sum restricted to samples ``m, j`` in
 ``l > W/2``. So the two outputs differ by at most
 ``max|x| * sum_{l > W/2} |h_c(l)| * sum_l |h_c(l)|``: zero to rounding once the window
 is longer than twice the decay of the slowest filter. The default window is chosen
-that way (impulse response below 1e-10 of its peak), so "grouped" is the windowed
+that way (impulse response below 1e-10 of its peak), so the grouped filter is the windowed
 filter up to ~1e-9 relative, not a different filter. Each per-cutoff operator
 ``T^T T`` is symmetric, which :func:`ltv_zero_phase_butter_adjoint` uses.
 
@@ -126,7 +125,7 @@ def _span_fb(sos, seg, half):
 
 
 def ltv_zero_phase_butter(x, cutoff_hz_profile, fs_hz: float, order: int = 4, window: int | None = None,
-                          resolution_hz: float | None = 1.0, method: str = "grouped"):
+                          resolution_hz: float | None = 1.0):
     """Zero-phase LTV Butterworth low-pass of Feng et al. 2017 section III.B (``Q_LTV``, eq. 21).
 
     ``y(k) = [filtfilt_{Omega(k)}(x restricted to a window around k)](k)``, zero padded.
@@ -145,11 +144,7 @@ def ltv_zero_phase_butter(x, cutoff_hz_profile, fs_hz: float, order: int = 4, wi
         slowest filter's impulse response has decayed to 1e-10 (:func:`default_window`).
     resolution_hz : float or None
         Quantisation of the profile before grouping (1 Hz default); None keeps it exact.
-    method : {"grouped", "window"}
-        "grouped": one pass per distinct cutoff (fast, see the module docstring);
-        "window": the literal per-point moving window, O(N * window), for reference.
-
-    Never forms an N x N matrix; memory O(N + window).
+    One pass per distinct cutoff (see the module docstring); never forms an N x N matrix; memory O(N + window).
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
@@ -159,13 +154,6 @@ def ltv_zero_phase_butter(x, cutoff_hz_profile, fs_hz: float, order: int = 4, wi
     half = window // 2
     sos_by_level = [_sos(c, fs_hz, order) for c in levels]
     y = np.empty(n)
-    if method == "window":
-        xp = np.concatenate([np.zeros(half), x, np.zeros(half)])
-        for k in range(n):
-            y[k] = _fb(sos_by_level[inverse[k]], xp[k:k + window])[half]
-        return y
-    if method != "grouped":
-        raise ValueError("method must be 'grouped' or 'window'")
     for g, (c, idx, lo, hi) in enumerate(_groups(n, levels, inverse, half)):
         seg_out = _span_fb(sos_by_level[g], x[lo:hi], half)
         y[idx] = seg_out[idx - lo]
@@ -174,7 +162,7 @@ def ltv_zero_phase_butter(x, cutoff_hz_profile, fs_hz: float, order: int = 4, wi
 
 def ltv_zero_phase_butter_adjoint(x, cutoff_hz_profile, fs_hz: float, order: int = 4, window: int | None = None,
                                   resolution_hz: float | None = 1.0):
-    """Transpose of the "grouped" :func:`ltv_zero_phase_butter` as a matrix, without forming it.
+    """Transpose of :func:`ltv_zero_phase_butter` as a matrix, without forming it.
 
     The grouped filter is ``Q = sum_c D_c F_c`` with ``D_c`` the 0/1 diagonal selecting the
     samples of cutoff c and ``F_c`` the symmetric forward-backward pass over their span, so

@@ -460,13 +460,6 @@ def _kill_pool(pool):
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _broke(fut) -> bool:
-    """Whether a finished future of the pool reports that a worker process died."""
-    from concurrent.futures.process import BrokenProcessPool
-
-    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
-
-
 def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
     """Up to ``jobs`` points at once in a process pool. When a worker process dies, the pool breaks:
     the points that were in flight are retried once each, alone in a fresh one-process pool,
@@ -492,6 +485,15 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
                 return False
         return True
 
+    def collect(p, fut, broken):
+        """Record a finished point's row; a point whose worker died goes to ``broken``."""
+        try:
+            finish(p, fut.result())
+        except BrokenProcessPool:
+            broken.append(p)
+        except Exception as exc:
+            finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+
     try:
         while queue or running:
             if not fill() and not running:
@@ -502,29 +504,13 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
             if not running:
                 break
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
-            finished = [(running.pop(fut), fut) for fut in done]
-            if not any(_broke(fut) for _, fut in finished):
-                # The workers that finished get their next point before this process writes
-                # the summary (two fsyncs per point on hardware): otherwise they would wait for it.
-                fill()
             broken = []
-            for p, fut in finished:
-                try:
-                    finish(p, fut.result())
-                except BrokenProcessPool:
-                    broken.append(p)
-                except Exception as exc:
-                    finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+            for fut in done:
+                collect(running.pop(fut), fut, broken)
             if broken:
                 # Every point still in flight shares the broken pool: collect them all.
                 for fut in list(running):
-                    p = running.pop(fut)
-                    try:
-                        finish(p, fut.result())
-                    except BrokenProcessPool:
-                        broken.append(p)
-                    except Exception as exc:
-                        finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+                    collect(running.pop(fut), fut, broken)
                 pool.shutdown(wait=True)
                 for p in sorted(broken, key=lambda q: q.index):
                     if stop.count:
