@@ -324,8 +324,7 @@ def test_same_angle_groups_collect_the_steps_sampled_at_the_same_angles():
 
 def test_grouped_update_is_the_mean_of_the_step_fits():
     """Algorithm 5.2 step by step (fit_error on every step, then the mean) against the law,
-    which fits steps sampled at the same angles together (and evaluates the command once
-    per group)."""
+    which fits steps sampled at the same angles on one basis matrix."""
     b = RBFBasis("inverse_quadratic", 30, 1.0)
     rng = np.random.default_rng(4)
     for profile, n_steps in ((7.0, 14), (1.0, 3), (-3.0, 6), (TABLE_5_1[1], 6)):

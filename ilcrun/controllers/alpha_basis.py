@@ -17,8 +17,7 @@ Per iteration ``j``:
    ``theta_u <- Q_psi theta_u + L_psi theta_e`` with ``Q_psi, L_psi`` from the
    weights ``W_e, W_u, W_du`` (scalars or functions of alpha);
 5. the next input ``u = psi^T theta_u`` (eq. 3.4) is sampled on the next task's
-   angles (once per group of steps sampled at the same angles) and split into the
-   two shear waveforms (eq. 5.1).
+   angles and split into the two shear waveforms (eq. 5.1).
 
 ``gamma = sigma_max(Q_psi - L_psi h0)`` (eq. 3.33) is reported in the state,
 with ``rho``, the spectral radius. Theorem 3.4 claims ``gamma < 1`` whenever
@@ -248,31 +247,9 @@ class AlphaBasisILC(LearningLaw):
         alpha = np.asarray(task.extras["alpha"], dtype=float)
         rel = relative_alpha(alpha)
         u = self.u_of_alpha(theta)
-        u_rel = self._input_at(u, alpha, rel, task.extras.get("windows"), task.extras.get("groups"))
+        u_rel = u(rel)
         s1, s2 = split_compensation(u, rel, u_at_alpha=u_rel)
         return u_rel, s1, s2
-
-    def _input_at(self, u, alpha, rel, windows=None, groups=None):
-        """``u(rel)`` for every sample (eq. 3.4); steps sampled at the same angles
-        (:func:`same_angle_groups`) take the values of the first step of their group.
-        ``windows``, ``groups``: the task's steps and their groups when it has them."""
-        wins = step_windows(alpha) if windows is None else windows
-        if not wins:
-            return u(rel)
-        if groups is None or windows is None:
-            groups = same_angle_groups([a_rel for _, a_rel, _ in wins])
-        if len(groups) == len(wins):
-            return u(rel)
-        out = np.empty(rel.size)
-        covered = np.zeros(rel.size, dtype=bool)
-        for group in groups:
-            v = u(rel[wins[group[0]][0]])
-            for k in group:
-                out[wins[k][0]] = v
-                covered[wins[k][0]] = True
-        if not covered.all():           # samples outside the whole steps
-            out[~covered] = u(rel[~covered])
-        return out
 
     def preflight(self, tasks):
         """Refuse tasks whose steps have fewer samples than basis functions, or a rank-deficient fit."""
