@@ -7,40 +7,18 @@
   :func:`analyze_wvd`, :func:`analyze_dwt`, ...): numbers, the printed table and the figure files.
 
 Plotting lives in :mod:`ilcrun.analysis.plots` and :mod:`ilcrun.analysis.run_plots` and is
-imported only when a figure is drawn, so importing this package does not import matplotlib;
-the names below are imported from their modules on first use.
+imported only when a figure is drawn, so importing this package does not import matplotlib.
 """
 
-import importlib
-
-# Names resolve on first use (PEP 562): a notebook that needs only the wavelet routines
-# does not import the time-frequency ones or the run reports.
-_WHERE = {
-    "compare_runs": "run", "dwt_locations": "run", "dwt_report": "run", "rms_convergence": "run",
-    "sweep_convergence": "run", "wvd_report": "run", "errors_at": "run",
-    "analyze": "report", "analyze_compare": "report", "analyze_dwt": "report", "analyze_errors_at": "report",
-    "analyze_sweep": "report", "analyze_wvd": "report", "AnalysisReport": "report", "convergence_csv": "report",
-    "convergence_table": "report", "detail_energies": "report", "jsonable": "report", "parse_iterations": "report",
-    "parse_zoom": "report", "write_figure_bundle": "report", "inspect_run": "summary", "InspectReport": "summary",
-    "analytic_signal": "tfr", "energy_bands": "tfr", "energy_density": "tfr", "instantaneous_frequency": "tfr",
-    "wigner_ville": "tfr",
-    **dict.fromkeys(["coefficient_to_sample", "dwt_details", "high_frequency_locations", "modulus_maxima",
-                     "modulus_maximum_curve", "subband_ranges"], "ilcrun.filters.wavelet"),
-}
-
-
-def __getattr__(name):
-    if name in _WHERE:
-        where = _WHERE[name]
-        value = getattr(importlib.import_module(where if "." in where else f"ilcrun.analysis.{where}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'ilcrun.analysis' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(list(globals()) + list(_WHERE))
-
+from ilcrun.analysis.report import (AnalysisReport, analyze, analyze_compare, analyze_dwt, analyze_errors_at,
+                                    analyze_sweep, analyze_wvd, convergence_csv, convergence_table, detail_energies,
+                                    jsonable, parse_iterations, parse_zoom, write_figure_bundle)
+from ilcrun.analysis.run import (compare_runs, dwt_locations, dwt_report, errors_at, rms_convergence,
+                                 sweep_convergence, wvd_report)
+from ilcrun.analysis.summary import InspectReport, inspect_run
+from ilcrun.analysis.tfr import analytic_signal, energy_bands, energy_density, instantaneous_frequency, wigner_ville
+from ilcrun.filters.wavelet import (coefficient_to_sample, dwt_details, high_frequency_locations, modulus_maxima,
+                                    modulus_maximum_curve, subband_ranges)
 
 __all__ = [
     "analytic_signal",
