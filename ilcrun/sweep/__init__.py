@@ -7,32 +7,11 @@
     result = run_sweep(sweep, "runs/sweeps/gains", jobs=2, check=True)
     result.rows, result.failures, result.exit_code
     print(sweep_report(result, sweep, points).text)   # what `ilcrun sweep` prints
-
-The names are imported on first use.
 """
 
-_LAZY = {
-    "load_sweep": "ilcrun.sweep.spec",
-    "expand": "ilcrun.sweep.spec",
-    "run_sweep": "ilcrun.sweep.execute",
-    "Sweep": "ilcrun.sweep.spec",
-    "Point": "ilcrun.sweep.spec",
-    "SweepResult": "ilcrun.sweep.execute",
-    "row_from_run": "ilcrun.sweep.execute",
-    "builtin_sweeps": "ilcrun.sweep.spec",
-    "find_sweep": "ilcrun.sweep.spec",
-    "json_schema": "ilcrun.sweep.spec",
-    "sweep_report": "ilcrun.sweep.report",
-    "SweepReport": "ilcrun.sweep.report",
-    "summary_table": "ilcrun.sweep.report",
-}
+from ilcrun.sweep.execute import SweepResult, row_from_run, run_sweep
+from ilcrun.sweep.report import SweepReport, summary_table, sweep_report
+from ilcrun.sweep.spec import Point, Sweep, builtin_sweeps, expand, find_sweep, json_schema, load_sweep
 
-__all__ = list(_LAZY)
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'ilcrun.sweep' has no attribute {name!r}")
+__all__ = ["load_sweep", "expand", "run_sweep", "Sweep", "Point", "SweepResult", "row_from_run", "builtin_sweeps",
+           "find_sweep", "json_schema", "sweep_report", "SweepReport", "summary_table"]
