@@ -16,7 +16,7 @@ import numpy as np
 from ilcrun import trajectories
 from ilcrun.config.drive import drive_profiles
 from ilcrun.config.schema import _path_str
-from ilcrun.commutation import same_angle_groups, step_windows
+from ilcrun.commutation import step_windows
 from ilcrun.controllers.waveform_enhancement import tracking_error, trend_line_rms
 from ilcrun import commutation
 from ilcrun.problem import DriverInfo, Task
@@ -101,10 +101,7 @@ class DriveTasks:
     ``task.extras``: ``alpha`` [rad] and ``drive_hz`` [Hz] per sample, ``experiment``,
     ``c_r_m_per_rad`` (0 for clamping), ``steps``, ``windows``: the split of
     ``alpha`` into whole steps (:func:`~ilcrun.controllers.waveform_enhancement.step_windows`,
-    Assumption 2.2), made once per drive profile for the error, the metrics, the driver and the law,
-    and ``groups``:
-    the steps sampled at the same angles
-    (:func:`~ilcrun.controllers.waveform_enhancement.same_angle_groups`), for the driver and the law.
+    Assumption 2.2), made once per drive profile for the error, the metrics and the law.
     """
 
     def __init__(self, cfg: dict, info: DriverInfo):
@@ -163,10 +160,9 @@ class DriveTasks:
                 raise ConfigError(f"drive: the {alpha.size} samples of iteration {i} do not split into whole steps "
                                   f"(Assumption 2.2): a step at {fastest_hz:g} Hz takes {self.fs / fastest_hz:.3g} "
                                   f"samples at fs = {self.fs:g} Hz", key=("drive",))
-            groups = same_angle_groups([rel for _, rel, _ in windows])
             r = self.info.um_to_sensor(r_um)
             extras = {"alpha": alpha, "drive_hz": f, "experiment": self.d["experiment"],
-                      "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows, "groups": groups}
+                      "c_r_m_per_rad": 1e-6 * c_r_um, "steps": n_steps, "windows": windows}
             self._cache[rid] = (np.asarray(t, dtype=float), r_um, r, extras)
         t, r_um, r, extras = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid, extras=dict(extras))

@@ -289,9 +289,7 @@ class AlphaBasisILC(LearningLaw):
             raise ValueError("the trial contains no complete step; iterations must span whole steps "
                              "(Assumption 2.2)")
         it = int(task.iteration)
-        groups = task.extras.get("groups") if split is not None else None
-        if groups is None:
-            groups = same_angle_groups([a_rel for a_rel, _ in windows])
+        groups = same_angle_groups([a_rel for a_rel, _ in windows])
         m = self.basis.n_basis
         n_steps = len(windows)
         theta_sum, ranks, resid = np.zeros(m), [m] * n_steps, np.empty(n_steps)
