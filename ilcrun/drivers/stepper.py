@@ -372,28 +372,19 @@ class PiezoStepper:
         p = self.params
         return 1.0 - p.rate_kappa * (1.0 - np.exp(-np.abs(np.asarray(drive_hz, float)) / p.rate_fc_hz))
 
-    @staticmethod
-    def _by_direction(fn, a, sign):
-        """``fn(a, +1)`` where ``sign > 0``, else ``fn(a, -1)``; each evaluated only if needed."""
-        if np.all(sign > 0):
-            return fn(a, 1)
-        if not np.any(sign > 0):
-            return fn(a, -1)
-        return np.where(sign > 0, fn(a, 1), fn(a, -1))
-
     def angle_terms(self, alpha, drive_hz):
         """``(gain, d)``: the shear gain ``G_sim k(f) (1 + m(alpha))`` [m/V] and the tilt ``d(alpha)`` [m].
 
         The slip and the tilt depend on the angle and the direction (the sign of the drive
-        frequency), the rate factor on each sample's drive frequency.
+        frequency, one per record: Assumption 2.3), the rate factor on each sample's drive frequency.
         """
         a = np.asarray(alpha, dtype=float)
         f = np.broadcast_to(np.asarray(drive_hz, dtype=float), a.shape)
-        sign = np.where(f >= 0, 1, -1)
+        direction = 1 if np.mean(f) >= 0 else -1
         gain = self.rate_factor(f)
         gain *= self.params.shear_gain_m_per_v
-        gain *= self._by_direction(self.slip_modulation, a, sign) + 1.0
-        return gain, self._by_direction(self.tilt_disturbance, a, sign)
+        gain *= self.slip_modulation(a, direction) + 1.0
+        return gain, self.tilt_disturbance(a, direction)
 
     # -- the experiment ---------------------------------------------------------
     def _position(self, v, direction: int, gain, d):
