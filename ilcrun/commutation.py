@@ -25,9 +25,9 @@ The discrete integral is the left Riemann sum ``alpha[n+1] = alpha[n] + 2 pi
 f(t_n) h``, exact for profiles that are constant between samples.
 
 :func:`step_windows` splits an angle record into whole steps (Algorithms 5.1/5.2),
-:func:`same_angle_groups` / :func:`same_angle_samples` find the steps sampled at the
-same angles (a constant drive frequency repeats them every few steps), so that what
-depends on the angle alone is computed once per group.
+:func:`same_angle_groups` finds the steps sampled at the same angles (a constant drive
+frequency repeats them every few steps), so that the fit of a basis-function law
+treats them as one.
 """
 
 from __future__ import annotations
@@ -103,56 +103,23 @@ def alpha_trajectory(drive_hz_profile, fs_hz: float = 10_000.0, n_steps: int = 1
     target = TWO_PI * n_steps
     # Grow the horizon until the angle covers all steps (profiles may change in time). The
     # result is the same for any horizon that covers them (the cumulative sum of a prefix is
-    # the prefix of the cumulative sum), so each new try extrapolates the mean rate so far.
+    # the prefix of the cumulative sum).
     n = 1024
     while True:
-        t = np.arange(n, dtype=float)
-        t *= h
+        t = np.arange(n, dtype=float) * h
         fr = np.asarray(f(t), dtype=float)
         if np.any(fr == 0) or not (np.all(fr > 0) or np.all(fr < 0)):
             raise ValueError("drive frequency must be nonzero and keep one sign within an iteration")
-        # alpha[0] = 0, alpha[k] = sum_{i < k} 2 pi f_i h (the left Riemann sum), formed in place
-        alpha = np.empty(n)
-        alpha[0] = 0.0
-        np.multiply(TWO_PI, fr[:-1], out=alpha[1:])
-        alpha[1:] *= h
-        np.cumsum(alpha[1:], out=alpha[1:])
+        # alpha[0] = 0, alpha[k] = sum_{i < k} 2 pi f_i h (the left Riemann sum)
+        alpha = np.concatenate(([0.0], np.cumsum(TWO_PI * fr[:-1] * h)))
         if abs(alpha[-1]) >= target:
             break
         if n >= max_samples:
             raise ValueError(f"{n_steps} steps need more than {max_samples} samples")
-        n = min(max(4 * n, _extrapolated_horizon(alpha[-1], n, target)), max_samples)
-    # |alpha| never decreases (terms of one sign), so the samples before 2 pi n_steps are a prefix:
-    # views of the arrays made here (the frequencies copied unless they are the profile's own new array)
+        n = min(4 * n, max_samples)
+    # |alpha| never decreases (terms of one sign), so the samples before 2 pi n_steps are a prefix
     m = int(np.count_nonzero(np.abs(alpha) < target - 1e-12))
-    fr = fr[:m] if fr.flags.owndata and fr.flags.writeable else np.array(fr[:m], dtype=float)
-    return t[:m], alpha[:m], fr
-
-
-def _extrapolated_horizon(alpha_end: float, n: int, target: float) -> int:
-    """Samples in which the angle reaches ``target`` at the mean rate of its first ``n`` samples, plus 1 %.
-
-    Exactly enough (with the margin) for a constant drive frequency; a profile that
-    slows down later needs one more try.
-    """
-    rate = abs(float(alpha_end)) / (n - 1)
-    return int(1.01 * target / rate) + 2 if rate > 0 else 0
-
-
-def between_iterations(freqs_hz, n_iterations: int, iterations_per_frequency: int = 2):
-    """Per-iteration constant drive frequencies, changing between iterations.
-
-    Each entry of ``freqs_hz`` (e.g. :data:`FIG_5_10_HZ`) is held for
-    ``iterations_per_frequency`` consecutive iterations, cycling through the
-    sequence, as in Figs. 5.2, 5.9, 5.10 and 5.12.
-    """
-    freqs = list(freqs_hz)
-    return [float(freqs[(j // iterations_per_frequency) % len(freqs)]) for j in range(int(n_iterations))]
-
-
-def within_iteration(n_iterations: int = 10, table=TABLE_5_1):
-    """Table 5.1 profiles for iterations ``0 .. n_iterations-1`` (each row for two iterations)."""
-    return [table[min(j // 2, len(table) - 1)] for j in range(int(n_iterations))]
+    return t[:m].copy(), alpha[:m].copy(), fr[:m].copy()
 
 
 def negated(profile):
@@ -245,34 +212,3 @@ def same_angle_groups(rels, tol: float = SAME_ANGLE_RAD) -> list[list[int]]:
             by_size.setdefault(a.size, []).append(len(groups))
             groups.append([k])
     return groups
-
-
-def same_angle_samples(alpha, tol: float = SAME_ANGLE_RAD, windows=None, groups=None):
-    """The samples a ``2 pi``-periodic function of the angle needs, for a record whose steps repeat.
-
-    Returns ``(keep, take)``: ``g(alpha[keep])[take]`` equals ``g(alpha)`` for any function
-    ``g`` of period ``2 pi``, to the rounding of the angles (:data:`SAME_ANGLE_RAD`): the
-    samples of a step in a :func:`same_angle_groups` group take those of the group's first
-    step, every other sample stands for itself. None when no step repeats another.
-    ``windows``: the :func:`step_windows` of ``alpha`` when the caller has them (a task's
-    ``extras["windows"]``), and ``groups`` their :func:`same_angle_groups` at ``tol`` (its
-    ``extras["groups"]``); else they are found here.
-    """
-    a = np.asarray(alpha, dtype=float).reshape(-1)
-    wins = step_windows(a) if windows is None else windows
-    if groups is None:
-        groups = same_angle_groups([rel for _, rel, _ in wins], tol)
-    if len(groups) == len(wins):
-        return None
-    own = np.ones(a.size, dtype=bool)       # the samples that stand for themselves
-    for g in groups:
-        for k in g[1:]:
-            own[wins[k][0]] = False
-    keep = np.flatnonzero(own)
-    take = np.empty(a.size, dtype=np.intp)
-    take[keep] = np.arange(keep.size)       # a kept sample: its place in keep
-    for g in groups:                        # a repeating step: the places of its group's first step
-        first = wins[g[0]][0]
-        for k in g[1:]:
-            take[wins[k][0]] = take[first]
-    return keep, take
