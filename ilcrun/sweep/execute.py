@@ -340,9 +340,9 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         Called as ``hook(params)`` in the process that runs a point, before it runs (for tests
         of crash handling; it must be picklable).
     mp_context : str, optional
-        Start method of local worker processes: "fork", "forkserver" or "spawn". Default: fork
-        on Linux while the calling process runs a single thread, else forkserver
-        (:func:`ilcrun.sweep._workers.start_method`).
+        Start method of local worker processes: "fork", "forkserver" or "spawn". Default:
+        ``ILCRUN_SWEEP_START_METHOD``, else forkserver where the system has it (a process that
+        runs threads, as BLAS's, cannot safely fork itself), else spawn.
     """
     from ilcrun.sweep.spec import expand
 
@@ -447,12 +447,13 @@ def _run_inline(todo, out_dir, hook, finish, stop):
 
 
 def _pool(jobs, method):
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from ilcrun.sweep._workers import context
-
-    ctx, _ = context(method)
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
+    method = method or os.environ.get("ILCRUN_SWEEP_START_METHOD") or (
+        "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context(method),
+                               initializer=_worker_init)
 
 
 def _kill_pool(pool):
@@ -462,13 +463,6 @@ def _kill_pool(pool):
         except Exception:
             pass
     pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _broke(fut) -> bool:
-    """Whether a finished future of the pool reports that a worker process died."""
-    from concurrent.futures.process import BrokenProcessPool
-
-    return not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
 
 
 def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
@@ -496,6 +490,15 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
                 return False
         return True
 
+    def collect(p, fut, broken):
+        """Record a finished point's row; a point whose worker died goes to ``broken``."""
+        try:
+            finish(p, fut.result())
+        except BrokenProcessPool:
+            broken.append(p)
+        except Exception as exc:
+            finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+
     try:
         while queue or running:
             if not fill() and not running:
@@ -506,29 +509,13 @@ def _run_pool(todo, out_dir, hook, finish, stop, jobs, method, summary):
             if not running:
                 break
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
-            finished = [(running.pop(fut), fut) for fut in done]
-            if not any(_broke(fut) for _, fut in finished):
-                # The workers that finished get their next point before this process writes
-                # the summary (two fsyncs per point on hardware): otherwise they would wait for it.
-                fill()
             broken = []
-            for p, fut in finished:
-                try:
-                    finish(p, fut.result())
-                except BrokenProcessPool:
-                    broken.append(p)
-                except Exception as exc:
-                    finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+            for fut in done:
+                collect(running.pop(fut), fut, broken)
             if broken:
                 # Every point still in flight shares the broken pool: collect them all.
                 for fut in list(running):
-                    p = running.pop(fut)
-                    try:
-                        finish(p, fut.result())
-                    except BrokenProcessPool:
-                        broken.append(p)
-                    except Exception as exc:
-                        finish(p, {"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+                    collect(running.pop(fut), fut, broken)
                 pool.shutdown(wait=True)
                 for p in sorted(broken, key=lambda q: q.index):
                     if stop.count:
