@@ -45,9 +45,33 @@ class IlcrunError(Exception):
     def __str__(self) -> str:
         return f"{self.where}: {self.message}" if self.where else self.message
 
+    def lines(self) -> list[str]:
+        """The error as the lines the CLI prints, one per mistake (here: one)."""
+        return [str(self)]
+
 
 class ConfigError(IlcrunError):
     """A config, sweep spec, rig profile or model file is wrong."""
+
+
+class ConfigErrors(ConfigError):
+    """Several mistakes found in one pass over a config (or a rig profile): all of them.
+
+    ``errors`` lists each as its own :class:`ConfigError` (nested lists are flattened);
+    :meth:`lines` gives one line per mistake, ``str()`` the first one and how many more.
+    """
+
+    def __init__(self, errors):
+        flat: list = []
+        for e in errors:
+            flat.extend(e.errors if isinstance(e, ConfigErrors) else [e])
+        self.errors = flat
+        first = flat[0]
+        more = f" (and {len(flat) - 1} more error{'s' if len(flat) > 2 else ''})" if len(flat) > 1 else ""
+        super().__init__(first.message + more, where=first.where, key=first.key)
+
+    def lines(self) -> list[str]:
+        return [str(e) for e in self.errors]
 
 
 class RunFileError(IlcrunError):

@@ -88,7 +88,8 @@ def main(argv=None):
     try:
         rv = cli.main(args=argv, prog_name="ilcrun", standalone_mode=False)
     except IlcrunError as exc:
-        click.echo(f"ilcrun: error: {exc}", err=True)
+        for line in exc.lines():          # one line per mistake (validation reports them all)
+            click.echo(f"ilcrun: error: {line}", err=True)
         sys.exit(exc.exit_code)
     except click.exceptions.Abort:
         click.echo("ilcrun: aborted", err=True)

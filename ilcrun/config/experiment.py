@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ilcrun.config.schema import Context, Field, ListOf, Section, Tagged
+from ilcrun.config.schema import Context, Field, ListOf, Optional, Section, Tagged
 from ilcrun.config.yamlsrc import parse_yaml, read_yaml
 from ilcrun.errors import ConfigError
 
@@ -22,18 +22,10 @@ def controller_schema() -> Tagged:
     return Tagged("law", laws, doc="the learning law and its parameters")
 
 
-class Optional:
-    """A section that may be left out (resolves to None)."""
-
-    def __init__(self, node):
-        self.node = node
-        self.default = None
-
-    def validate(self, v, path, ctx):
-        return None if v is None else self.node.validate(v, path, ctx)
-
-    def json_schema(self):
-        return {"anyOf": [self.node.json_schema(), {"type": "null"}], "default": None}
+#: The most learning iterations of one run.
+MAX_ITERATIONS = 100_000
+#: The largest seed: the run file stores it as a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
 
 
 def experiment_schema() -> Section:
@@ -41,39 +33,43 @@ def experiment_schema() -> Section:
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 
     schedule_item = Section({
-        "iteration": Field("int", doc="first iteration (0 = initial) from which this reference applies", min=0),
-        "delay_s": Field("float", 0.0, "delay of the reference in s (first value held)", min=0),
-        "scale": Field("float", 1.0, "scale of the reference about its offset"),
+        "iteration": Field("int", doc="first iteration (0 = initial) from which this reference applies", min=0,
+                           max=MAX_ITERATIONS),
+        "delay_s": Field("float", 0.0, "delay of the reference in s (first value held), shorter than its record",
+                         min=0, max=1e6),
+        "scale": Field("float", 1.0, "scale of the reference about its offset (the result must stay within the "
+                       "rig's stroke)", min=-1e3, max=1e3),
         "trajectory": Field("any", None, "a new trajectory (same keys as 'trajectory'); default: the base one",
                             nullable=True),
     }, doc="a change of the reference from a given iteration on (Feng 2017 Fig. 11)")
     return Section({
         "name": Field("str", None, "experiment name (default: the config file name)", nullable=True),
         "description": Field("str", "", "free text"),
-        "seed": Field("int", 0, "seed of every random stream (noise of iteration i from (seed, i))", min=0),
+        "seed": Field("int", 0, "seed of every random stream (noise of iteration i from (seed, i)); a 64-bit "
+                      "signed integer >= 0, as the run file stores it", min=0, max=MAX_SEED),
         "rig": Field("str", doc="rig profile: a built-in name (see 'ilcrun drivers') or a path to a YAML profile"),
         "trajectory": Optional(TRAJECTORY_SCHEMA),
         "drive": Optional(DRIVE_SCHEMA),
         "schedule": ListOf(schedule_item, doc="reference changes between iterations"),
-        "iterations": Field("int", 50, "learning iterations after the initial one", min=0, max=100000),
+        "iterations": Field("int", 50, "learning iterations after the initial one", min=0, max=MAX_ITERATIONS),
         "controller": controller_schema(),
         "convergence": Section({
             "noise_floor_factor": Field("float", 2.0, "converged when RMS <= this multiple of the rig's noise floor",
-                                        nullable=True, min=0, exclusive_min=True),
+                                        nullable=True, min=0, exclusive_min=True, max=1e6),
             "rms_pct_below": Field("float", None, "or when RMS <= this % of stroke", nullable=True,
-                                   min=0, exclusive_min=True),
-            "patience": Field("int", 3, "consecutive iterations the rule must hold", min=1),
+                                   min=0, exclusive_min=True, max=1e6),
+            "patience": Field("int", 3, "consecutive iterations the rule must hold", min=1, max=MAX_ITERATIONS + 1),
             "stop": Field("bool", False, "stop the run as soon as it has converged"),
         }, doc="convergence rule: status 'converged' when it holds at the end (or at an early stop)"),
         "watchdog": Section({
             "rise_over_best": Field("float", 3.0, "diverged when RMS > this multiple of the lowest RMS so far",
-                                    nullable=True, min=1, exclusive_min=True),
+                                    nullable=True, min=1, exclusive_min=True, max=1e12),
             "rise_over_initial": Field("float", 2.0, "diverged when RMS > this multiple of the initial RMS",
-                                       nullable=True, min=1, exclusive_min=True),
+                                       nullable=True, min=1, exclusive_min=True, max=1e12),
             "saturation_share": Field("float", 0.2, "diverged when more than this share of samples is clipped "
                                       "or saturated", nullable=True, min=0, max=1),
             "grace_iterations": Field("int", 2, "iterations after the initial one before the rise rules apply",
-                                      min=0),
+                                      min=0, max=MAX_ITERATIONS),
             "abort_on_clip": Field("bool", False, "diverged as soon as any command sample is clipped to the "
                                    "rig's limits (limits.command_v, limits.slew_v_per_s)"),
         }, doc="stops a diverging run with status 'diverged'; non-finite values always stop it"),
@@ -125,39 +121,61 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
         k, v = ov.split("=", 1)
         _set_path(raw, lines, k, v)
     ctx = Context(lines, source)
-    cfg = experiment_schema().validate(raw, (), ctx)
+    # Every mistake at once: the schema's, the rig profile's and the cross-key checks' (those run
+    # on a config whose keys all passed, as they read several of them).
+    with ctx.collecting():
+        cfg = None
+        with ctx.attempt():
+            cfg = experiment_schema().validate(raw, (), ctx)
+        rig_path = None
+        if isinstance(raw.get("rig"), str) or rig_text is not None:
+            with ctx.attempt():
+                rig_path = _check_rig(raw.get("rig"), ctx, source, rig_text)
+        if cfg is not None:
+            _cross_checks(cfg, ctx)
     # where every key came from, for errors found later (building the law: see config_location)
     cfg["_lines"], cfg["_source"] = lines, source
     if cfg["name"] is None:
         cfg["name"] = Path(source).stem if source and not source.startswith("<") else "experiment"
+    cfg["_rig_path"] = rig_path
+    return cfg
+
+
+def _cross_checks(cfg: dict, ctx: Context) -> None:
+    """The checks that read several keys of a config whose keys are each valid."""
     # What the iterations track: a position trajectory or a drive-frequency schedule.
     if (cfg["trajectory"] is None) == (cfg["drive"] is None):
-        raise ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "
-                        "(a drive-frequency schedule of a commutated actuator)")
+        ctx.report(ctx.error((), "give exactly one of 'trajectory' (a position reference) and 'drive' "
+                             "(a drive-frequency schedule of a commutated actuator)"))
     if cfg["drive"] is not None:
         from ilcrun.config.drive import drive_profiles
 
-        drive_profiles(cfg["drive"], ctx)
+        with ctx.attempt():
+            drive_profiles(cfg["drive"], ctx)
         if cfg["schedule"]:
-            raise ctx.error(("schedule",), "reference changes apply to a 'trajectory'; a 'drive' section "
-                            "schedules its own frequencies")
+            ctx.report(ctx.error(("schedule",), "reference changes apply to a 'trajectory'; a 'drive' section "
+                                 "schedules its own frequencies"))
     # Schedule entries: validate their trajectories, keep them ordered.
     from ilcrun.trajectories import TRAJECTORY_SCHEMA
 
     for i, item in enumerate(cfg["schedule"]):
         if item["trajectory"] is not None:
-            item["trajectory"] = TRAJECTORY_SCHEMA.validate(item["trajectory"], ("schedule", i, "trajectory"), ctx)
+            with ctx.attempt():
+                item["trajectory"] = TRAJECTORY_SCHEMA.validate(item["trajectory"], ("schedule", i, "trajectory"),
+                                                                ctx)
     its = [s["iteration"] for s in cfg["schedule"]]
     if its != sorted(its) or len(set(its)) != len(its):
-        raise ctx.error(("schedule",), "entries must have increasing, distinct 'iteration' values")
-    # The rig must exist and be valid; resolved profile kept beside the config.
+        ctx.report(ctx.error(("schedule",), "entries must have increasing, distinct 'iteration' values"))
+
+
+def _check_rig(rig_ref: str, ctx: Context, source: str, rig_text: str | None):
+    """Validate the rig profile a config names (or the run file's stored ``rig_text``); return its path
+    (None for a stored one)."""
     from ilcrun.drivers.profile import load_profile, profile_from_text
 
     if rig_text is not None:
         profile_from_text(rig_text, f"{source}:rig")
-        cfg["_rig_path"] = None
-        return cfg
-    rig_ref = cfg["rig"]
+        return None
     try:
         rp = Path(rig_ref)
         if rp.suffix and not rp.is_absolute() and source and not source.startswith("<"):
@@ -167,8 +185,7 @@ def resolve(raw, lines: dict | None = None, source: str = "<config>", overrides=
     except (OSError, ValueError):
         pass
     load_profile(rig_ref, where=ctx.where(("rig",)), key="rig")
-    cfg["_rig_path"] = rig_ref
-    return cfg
+    return rig_ref
 
 
 def config_location(cfg: dict, key: tuple) -> str | None:

@@ -7,16 +7,22 @@ Nodes:
   "did you mean" suggestion;
 * :class:`Tagged` - a mapping whose ``tag`` key (e.g. ``law``, ``kind``) selects
   one of several sections, so each variant accepts exactly its own keys.
+
+Validation reports every mistake at once: a node gathers the errors of its keys and
+items in its :class:`Context` and goes on with the next one; the outermost scope
+(:meth:`Context.collecting`) raises them together as one
+:class:`~ilcrun.errors.ConfigErrors` (one line each: key path, file:line).
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from ilcrun.errors import ConfigError
+from ilcrun.errors import ConfigError, ConfigErrors
 
 REQUIRED = object()
 
@@ -40,6 +46,47 @@ class Context:
     def __init__(self, lines: dict | None = None, source: str = "<config>"):
         self.lines = lines or {}
         self.source = source
+        #: the errors gathered so far in the open scope (see :meth:`collecting`)
+        self.errors: list = []
+        self._scopes = 0
+
+    @contextmanager
+    def collecting(self):
+        """A scope that gathers errors: :meth:`attempt` and :meth:`report` inside it add to
+        :attr:`errors` and the code goes on; when the scope ends, the errors gathered in it are
+        raised together (one :class:`~ilcrun.errors.ConfigErrors`, or the one error). So a node
+        that validates in a scope returns a complete value or raises; an enclosing scope's
+        :meth:`attempt` gathers what it raises. An error raised outright ends the scope, after
+        those gathered before it."""
+        mark = len(self.errors)
+        self._scopes += 1
+        try:
+            yield self
+        except ConfigError as exc:
+            mine = self.errors[mark:] + [exc]
+            del self.errors[mark:]
+            raise _combined(mine) from None
+        finally:
+            self._scopes -= 1
+        if len(self.errors) > mark:
+            mine = self.errors[mark:]
+            del self.errors[mark:]
+            raise _combined(mine)
+
+    @contextmanager
+    def attempt(self):
+        """Run one check; inside a :meth:`collecting` scope the ConfigError it raises is gathered
+        and the code after the ``with`` goes on (outside one it is raised)."""
+        try:
+            yield
+        except ConfigError as exc:
+            self.report(exc)
+
+    def report(self, exc: ConfigError) -> None:
+        """Gather ``exc`` (raise it when no scope is open)."""
+        if not self._scopes:
+            raise exc
+        self.errors.append(exc)
 
     def where(self, path: tuple) -> str:
         p = tuple(path)
@@ -49,6 +96,15 @@ class Context:
 
     def error(self, path: tuple, message: str) -> ConfigError:
         return ConfigError(f"{_path_str(path)}: {message}", where=self.where(path))
+
+
+def _combined(errors: list) -> ConfigError:
+    return errors[0] if len(errors) == 1 else ConfigErrors(errors)
+
+
+def _num(x) -> str:
+    """A bound or value in a message: integers exactly, floats in short form."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 def _show(v) -> str:
@@ -67,6 +123,9 @@ class Field:
     choices: tuple | None = None
     nullable: bool = False
     length: int | None = None  # for lists
+    exclusive_max: bool = False
+    max_length: int | None = None   # for lists: at most this many items
+    min_length: int | None = None   # for lists: at least this many items
 
     def _scalar(self, v, path, ctx, kind):
         if kind == "float":
@@ -87,11 +146,12 @@ class Field:
                 raise ctx.error(path, f"expected {_TYPE_NAMES['str']}, got {_show(v)}")
         if kind in ("float", "int"):
             lo_bad = self.min is not None and (v <= self.min if self.exclusive_min else v < self.min)
-            if lo_bad or (self.max is not None and v > self.max):
-                lo = "" if self.min is None else (f"> {self.min:g}" if self.exclusive_min else f">= {self.min:g}")
-                hi = "" if self.max is None else f"<= {self.max:g}"
+            hi_bad = self.max is not None and (v >= self.max if self.exclusive_max else v > self.max)
+            if lo_bad or hi_bad:
+                lo = "" if self.min is None else (f"> {_num(self.min)}" if self.exclusive_min else f">= {_num(self.min)}")
+                hi = "" if self.max is None else (f"< {_num(self.max)}" if self.exclusive_max else f"<= {_num(self.max)}")
                 rng = " and ".join(s for s in (lo, hi) if s)
-                raise ctx.error(path, f"{v:g} is out of range (must be {rng})")
+                raise ctx.error(path, f"{_num(v)} is out of range (must be {rng})")
         return v
 
     def validate(self, v, path, ctx):
@@ -110,8 +170,17 @@ class Field:
                 raise ctx.error(path, f"expected {_TYPE_NAMES[self.type]}, got {_show(v)}")
             if self.length is not None and len(v) != self.length:
                 raise ctx.error(path, f"expected a list of {self.length} values, got {len(v)}")
+            if self.max_length is not None and len(v) > self.max_length:
+                raise ctx.error(path, f"expected at most {self.max_length} values, got {len(v)}")
+            if self.min_length is not None and len(v) < self.min_length:
+                raise ctx.error(path, f"expected at least {self.min_length} value{'s' if self.min_length > 1 else ''}, "
+                                      f"got {len(v)}")
             kind = "float" if self.type == "floats" else "str"
-            out = [self._scalar(x, path + (i,), ctx, kind) for i, x in enumerate(v)]
+            out = []
+            with ctx.collecting():
+                for i, x in enumerate(v):
+                    with ctx.attempt():
+                        out.append(self._scalar(x, path + (i,), ctx, kind))
         else:
             out = self._scalar(v, path, ctx, self.type)
         if self.choices is not None and out not in self.choices:
@@ -126,14 +195,23 @@ class Field:
         s = dict(base)
         if self.doc:
             s["description"] = self.doc
+        bounds = {}
         if self.min is not None:
-            s["exclusiveMinimum" if self.exclusive_min else "minimum"] = self.min
+            bounds["exclusiveMinimum" if self.exclusive_min else "minimum"] = self.min
         if self.max is not None:
-            s["maximum"] = self.max
+            bounds["exclusiveMaximum" if self.exclusive_max else "maximum"] = self.max
+        if self.type in ("floats", "strs"):
+            s["items"] = {**s["items"], **bounds}     # a list's range holds for each item
+        else:
+            s.update(bounds)
         if self.choices is not None:
             s["enum"] = list(self.choices)
         if self.length is not None:
             s["minItems"] = s["maxItems"] = self.length
+        if self.max_length is not None:
+            s["maxItems"] = self.max_length
+        if self.min_length is not None:
+            s["minItems"] = self.min_length
         if self.default is not REQUIRED:
             s["default"] = self.default
         if self.nullable and "type" in s:
@@ -158,19 +236,21 @@ class Section:
             v = {}
         if not isinstance(v, dict):
             raise ctx.error(path, f"expected a mapping of keys, got {_show(v)}")
-        for k in v:
-            if k not in self.fields:
-                raise _unknown(ctx, path, k, self.fields)
         out = {}
-        for name, node in self.fields.items():
-            if name in v:
-                out[name] = node.validate(v[name], path + (name,), ctx)
-            elif getattr(node, "default", REQUIRED) is REQUIRED:
-                raise ctx.error(path + (name,), "required key is missing")
-            elif isinstance(node, (Section, Tagged)):
-                out[name] = node.validate(node.default, path + (name,), ctx)
-            else:
-                out[name] = node.default
+        with ctx.collecting():
+            for k in v:
+                if k not in self.fields:
+                    ctx.report(_unknown(ctx, path, k, self.fields))
+            for name, node in self.fields.items():
+                with ctx.attempt():
+                    if name in v:
+                        out[name] = node.validate(v[name], path + (name,), ctx)
+                    elif getattr(node, "default", REQUIRED) is REQUIRED:
+                        raise ctx.error(path + (name,), "required key is missing")
+                    elif isinstance(node, (Section, Tagged)):
+                        out[name] = node.validate(node.default, path + (name,), ctx)
+                    else:
+                        out[name] = node.default
         return out
 
     def json_schema(self):
@@ -226,7 +306,8 @@ class Tagged:
             hint = f" (did you mean '{guess[0]}'?)" if guess else ""
             raise ctx.error(path + (self.tag,), f"unknown {self.tag} {_show(t)}{hint}; known: {', '.join(self.variants)}")
         rest = {k: x for k, x in v.items() if k != self.tag}
-        out = self.variants[t].validate(rest, path, ctx)
+        with ctx.collecting():
+            out = self.variants[t].validate(rest, path, ctx)
         return {self.tag: t, **out}
 
     def json_schema(self):
@@ -247,6 +328,7 @@ class ListOf:
     item: Any
     doc: str = ""
     default: Any = field(default_factory=list)
+    max_length: int | None = None
 
     def validate(self, v, path, ctx):
         if v is None:
@@ -255,10 +337,37 @@ class ListOf:
             v = []
         if not isinstance(v, list):
             raise ctx.error(path, f"expected a list, got {_show(v)}")
-        return [self.item.validate(x, path + (i,), ctx) for i, x in enumerate(v)]
+        if self.max_length is not None and len(v) > self.max_length:
+            raise ctx.error(path, f"expected at most {self.max_length} entries, got {len(v)}")
+        out = []
+        with ctx.collecting():
+            for i, x in enumerate(v):
+                with ctx.attempt():
+                    out.append(self.item.validate(x, path + (i,), ctx))
+        return out
 
     def json_schema(self):
         s = {"type": "array", "items": self.item.json_schema(), "default": []}
+        if self.max_length is not None:
+            s["maxItems"] = self.max_length
+        if self.doc:
+            s["description"] = self.doc
+        return s
+
+
+class Optional:
+    """A section that may be left out (resolves to None)."""
+
+    def __init__(self, node, doc: str = ""):
+        self.node = node
+        self.doc = doc
+        self.default = None
+
+    def validate(self, v, path, ctx):
+        return None if v is None else self.node.validate(v, path, ctx)
+
+    def json_schema(self):
+        s = {"anyOf": [self.node.json_schema(), {"type": "null"}], "default": None}
         if self.doc:
             s["description"] = self.doc
         return s
