@@ -56,7 +56,7 @@ class DriverInfo:
     ``sensor_gain_per_um`` and ``sensor_offset`` convert positions to sensor units
     (``y = offset + gain x_um``); ``noise_floor`` is the RMS measurement noise in sensor
     units (None: unknown); ``command_quantum_v`` the resolution of the applied command (a
-    DAC's LSB), the tolerance of the limit check. ``simulated``: runs repeat exactly from
+    DAC's LSB), the tolerance of the limit check; ``position_range_um`` what a reference may span. ``simulated``: runs repeat exactly from
     the config (run files are then not flushed after every iteration, and the driver is
     given the run's seed).
     """
@@ -68,6 +68,9 @@ class DriverInfo:
     command_range_v: tuple = (-math.inf, math.inf)
     slew_v_per_s: float = math.inf
     command_quantum_v: float = 0.0
+    #: positions [low, high] in um the rig can reach and measure (its stroke, within what its
+    #: sensor reads); a reference beyond them is refused before a run
+    position_range_um: tuple = (-math.inf, math.inf)
     noise_floor: float | None = None
     can_feedback: bool = False
     simulated: bool = False

@@ -77,7 +77,7 @@ class ReferenceTasks:
                     else ("trajectory",)
                 raise ConfigError(f"{_path_str(key)}: {problem}", key=key)
             n = trajectories.n_samples(base, self.fs)
-            if int(round(delay_s * self.fs)) >= n:
+            if delay_s * self.fs >= n or int(round(delay_s * self.fs)) >= n:   # a float first: no int of inf
                 key = ("schedule", rid - 1, "delay_s")
                 raise ConfigError(f"{_path_str(key)}: {delay_s:g} s delays the reference past the end of its "
                                   f"{n}-sample record ({n / self.fs:g} s)", key=key)
@@ -85,6 +85,7 @@ class ReferenceTasks:
             r_um = trajectories.reference_um(base, t)
             r_um = base["offset_um"] + scale * (r_um - base["offset_um"])
             r_um = trajectories.delayed(r_um, int(round(delay_s * self.fs)))
+            self._check_range(r_um, rid)
             # read-only: every iteration of this reference shares them (a run stores them once),
             # and references of one length share their sample times
             r = self.info.um_to_sensor(r_um)
@@ -92,6 +93,19 @@ class ReferenceTasks:
             self._cache[rid] = (t,) + tuple(freeze(np.array(x, dtype=float)) for x in (r_um, r))
         t, r_um, r = self._cache[rid]
         return Task(iteration=i, t_s=t, r=r, r_um=r_um, fs_hz=self.fs, reference_id=rid)
+
+
+    def _check_range(self, r_um, rid: int) -> None:
+        """Refuse a reference the rig cannot follow and measure: beyond ``info.position_range_um``."""
+        lo, hi = self.info.position_range_um
+        r_lo, r_hi = float(np.min(r_um)), float(np.max(r_um))
+        tol = 1e-9 * max(1.0, hi - lo) if np.isfinite(hi - lo) else 0.0
+        if r_lo >= lo - tol and r_hi <= hi + tol:
+            return
+        key = ("schedule", rid - 1) if rid else ("trajectory",)
+        raise ConfigError(f"{_path_str(key)}: the reference spans {r_lo:g} to {r_hi:g} um, beyond what the rig "
+                          f"can reach and measure ({lo:g} to {hi:g} um: its stroke_um, within its sensor's "
+                          f"range)", key=key)
 
 
 def make_tasks(cfg: dict, info: DriverInfo):
@@ -155,6 +169,12 @@ class DriveTasks:
             # at least n_steps fs / max |f| samples: refused before they are computed
             fastest = None if callable(prof) else float(np.max(np.abs(np.atleast_1d(
                 prof if np.isscalar(prof) else prof[1]))))
+            if fastest and fastest > self.fs / 2:
+                fkey = ("drive", "frequency_hz" if self.d["mode"] == "constant" else
+                        "profiles" if self.d["mode"] == "within" else "frequencies_hz")
+                raise ConfigError(f"{'.'.join(fkey)}: a drive frequency of {fastest:g} Hz is above half the "
+                                  f"sample rate ({self.fs / 2:g} Hz): a step would span fewer than two samples",
+                                  key=fkey)
             try:
                 if fastest and n_steps * self.fs / fastest > MAX_SAMPLES:
                     raise ValueError(f"{n_steps} steps need more than {MAX_SAMPLES} samples")

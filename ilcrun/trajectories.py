@@ -18,12 +18,22 @@ from ilcrun.config.schema import Field, Section, Tagged
 
 
 
+#: The longest iteration ilcrun records, in samples (400 MB per array of float64).
+MAX_SAMPLES = 50_000_000
+#: Positions a config may name, in um (1 m); the rig's stroke bounds them further.
+MAX_UM = 1e6
+
+
 def _common(**extra):
     fields = {
-        "frequency_hz": Field("float", doc="fundamental frequency in Hz", min=0, exclusive_min=True),
-        "stroke_um": Field("float", doc="peak-to-peak stroke in um", min=0, exclusive_min=True),
-        "offset_um": Field("float", 0.0, "position at rest (start of every cycle) in um"),
-        "cycles": Field("int", 5, "periods per iteration", min=1),
+        "frequency_hz": Field("float", doc="fundamental frequency in Hz, at most half the rig's sample rate",
+                              min=0, exclusive_min=True, max=5e6),
+        "stroke_um": Field("float", doc="peak-to-peak stroke in um, within the rig's stroke", min=0,
+                           exclusive_min=True, max=2 * MAX_UM),
+        "offset_um": Field("float", 0.0, "position at rest (start of every cycle) in um, within the rig's stroke",
+                           min=-MAX_UM, max=MAX_UM),
+        "cycles": Field("int", 5, f"periods per iteration (the iteration takes at most {MAX_SAMPLES} samples)",
+                        min=1, max=MAX_SAMPLES // 2),
     }
     fields.update(extra)
     return Section(fields)
@@ -31,13 +41,11 @@ def _common(**extra):
 
 TRAJECTORY_SCHEMA = Tagged("kind", {
     "sine": _common(),
-    "multisine": _common(harmonics=Field("floats", [1.0, 0.5], "relative amplitude of harmonics 1, 2, ...")),
+    "multisine": _common(harmonics=Field("floats", [1.0, 0.5], "relative amplitude of harmonics 1, 2, ... "
+                                         "(at most 100, the highest below half the sample rate)",
+                                         min=-1e6, max=1e6, min_length=1, max_length=100)),
     "triangle": _common(),
 }, doc="reference trajectory")
-
-
-#: The longest iteration ilcrun records, in samples (400 MB per array of float64).
-MAX_SAMPLES = 50_000_000
 
 
 def n_samples(spec: dict, fs_hz: float) -> int:
@@ -47,11 +55,17 @@ def n_samples(spec: dict, fs_hz: float) -> int:
 
 def length_problem(spec: dict, fs_hz: float) -> str | None:
     """Why a trajectory cannot be an iteration at ``fs_hz`` (fewer than 2 samples, or more than
-    :data:`MAX_SAMPLES`), or None."""
-    n = n_samples(spec, fs_hz)
-    if 2 <= n <= MAX_SAMPLES:
+    :data:`MAX_SAMPLES`; a frequency, or a multisine's highest harmonic, above half the sample rate),
+    or None."""
+    top = spec["frequency_hz"] * (len(spec["harmonics"]) if spec["kind"] == "multisine" else 1)
+    if top > fs_hz / 2:
+        what = f"the highest harmonic ({len(spec['harmonics'])} x {spec['frequency_hz']:g} Hz)" \
+            if spec["kind"] == "multisine" and len(spec["harmonics"]) > 1 else f"{spec['frequency_hz']:g} Hz"
+        return f"{what} is above half the sample rate ({fs_hz / 2:g} Hz): the rig cannot represent it"
+    n = spec["cycles"] * fs_hz / spec["frequency_hz"]     # a float first: it may be too large for an int
+    if 2 <= round(n) <= MAX_SAMPLES:
         return None
-    return (f"{spec['cycles']} cycles of {spec['frequency_hz']:g} Hz are {n} samples at fs = {fs_hz:g} Hz; "
+    return (f"{spec['cycles']} cycles of {spec['frequency_hz']:g} Hz are {n:.6g} samples at fs = {fs_hz:g} Hz; "
             f"an iteration takes 2 to {MAX_SAMPLES} samples")
 
 

@@ -36,6 +36,16 @@ from ilcrun.config.schema import Field, ListOf, Section, Tagged
 from ilcrun import commutation as S
 
 
+#: The fastest drive frequency a config may name, in Hz (a step must span at least two samples of
+#: the rig's clock as well: at most half its sample rate).
+MAX_DRIVE_HZ = 5e6
+#: The most whole steps of one iteration (each takes at least two samples of an iteration's
+#: 50 million).
+MAX_STEPS = 25_000_000
+#: The most drive frequencies, or profile entries, a config may list.
+MAX_LIST = 10_000
+_HZ = dict(min=-MAX_DRIVE_HZ, max=MAX_DRIVE_HZ)
+
 BETWEEN_SEQUENCES = {"fig_5_2": S.FIG_5_2_HZ, "fig_5_9": S.FIG_5_9_HZ, "fig_5_10": S.FIG_5_10_HZ,
                      "fig_5_12": S.FIG_5_12_HZ, "fig_5_6": S.FIG_5_6_HZ}
 WITHIN_SEQUENCES = {"table_5_1": S.TABLE_5_1}
@@ -46,13 +56,14 @@ def _common(**extra):
         "experiment": Field("str", doc="walking (Definition 1.1, y_d = c_r alpha) or clamping "
                             "(Definition 1.2, y_d = 0)", choices=("walking", "clamping")),
         "steps": Field("int", None, "whole steps per iteration (default: those that fit in duration_s)",
-                       nullable=True, min=1),
+                       nullable=True, min=1, max=MAX_STEPS),
         "duration_s": Field("float", 1.0, "iteration length in s when 'steps' is not given (rounded down to "
-                            "whole steps)", min=0, exclusive_min=True),
-        "min_steps": Field("int", 2, "fewest steps per iteration when the length comes from duration_s", min=1),
+                            "whole steps)", min=0, exclusive_min=True, max=1e6),
+        "min_steps": Field("int", 2, "fewest steps per iteration when the length comes from duration_s", min=1,
+                           max=MAX_STEPS),
         "c_r_um_per_rad": Field("float", 0.3, "slope of the ideal walking progression y_d = c_r alpha in um/rad "
                                 "(section 5.1: 3e-7 m/rad); also sets the step 2 pi c_r that % refers to",
-                                min=0, exclusive_min=True),
+                                min=0, exclusive_min=True, max=1e6),
         "negate": Field("bool", False, "flip the sign of every drive frequency (walk backwards)"),
     }
     fields.update(extra)
@@ -60,23 +71,28 @@ def _common(**extra):
 
 
 _PROFILE = Section({
-    "t_change_s": Field("floats", doc="instants (s, first 0, increasing) from which each frequency applies"),
-    "frequencies_hz": Field("floats", doc="drive frequency in Hz from each instant on (nonzero, one sign)"),
+    "t_change_s": Field("floats", doc="instants (s, first 0, increasing) from which each frequency applies",
+                        min=0, max=1e6, min_length=1, max_length=MAX_LIST),
+    "frequencies_hz": Field("floats", doc="drive frequency in Hz from each instant on (nonzero, one sign; "
+                            "at most half the rig's sample rate)", min_length=1, max_length=MAX_LIST, **_HZ),
 }, doc="a piecewise-constant drive frequency within one iteration (Table 5.1)")
 
 DRIVE_SCHEMA = Tagged("mode", {
-    "constant": _common(frequency_hz=Field("float", doc="drive frequency in Hz (negative: backwards)")),
+    "constant": _common(frequency_hz=Field("float", doc="drive frequency in Hz (negative: backwards; at most half "
+                                           "the rig's sample rate)", **_HZ)),
     "between": _common(
-        frequencies_hz=Field("floats", None, "drive frequency per iteration in Hz, cycling", nullable=True),
+        frequencies_hz=Field("floats", None, "drive frequency per iteration in Hz, cycling (each at most half the "
+                             "rig's sample rate)", nullable=True, max_length=MAX_LIST, **_HZ),
         sequence=Field("str", None, "a named sequence instead: " + ", ".join(BETWEEN_SEQUENCES), nullable=True,
                        choices=tuple(BETWEEN_SEQUENCES)),
-        iterations_per_frequency=Field("int", 2, "consecutive iterations at each frequency", min=1)),
+        iterations_per_frequency=Field("int", 2, "consecutive iterations at each frequency", min=1, max=100_001)),
     "within": _common(
-        profiles=ListOf(_PROFILE, doc="drive-frequency profiles, one per group of iterations", default=None),
+        profiles=ListOf(_PROFILE, doc="drive-frequency profiles, one per group of iterations", default=None,
+                        max_length=MAX_LIST),
         sequence=Field("str", None, "a named set of profiles instead: " + ", ".join(WITHIN_SEQUENCES),
                        nullable=True, choices=tuple(WITHIN_SEQUENCES)),
         iterations_per_profile=Field("int", 2, "consecutive iterations with each profile (the last is kept)",
-                                     min=1)),
+                                     min=1, max=100_001)),
 }, doc="drive-frequency schedule of a commutated actuator (instead of 'trajectory')")
 
 

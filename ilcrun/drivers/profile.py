@@ -9,27 +9,54 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from ilcrun.config.schema import Context, Field, Section, Tagged
+from ilcrun.config.schema import Context, Field, ListOf, Optional, Section, Tagged
 from ilcrun.config.yamlsrc import parse_yaml, read_yaml
 from ilcrun.errors import ConfigError
 
+#: The fastest sample clock a profile may declare, in Hz (10 MHz: beyond any DAQ card of
+#: motion rigs; a trial's cost grows with it).
+MAX_FS_HZ = 1e7
+#: The most coefficients of a transfer function's numerator or denominator (order 63): each costs
+#: a multiply-add per sample of every trial.
+MAX_TF_COEFFICIENTS = 64
+#: Voltages a profile may name, in V (a piezo amplifier's output range is below 1 kV).
+MAX_VOLTS = 1e4
+#: Positions a profile may name, in um (1 m of travel).
+MAX_UM = 1e6
+#: Poles this far outside the unit circle count as on it (the printed digits of a published
+#: integrator, e.g. C_fb of Feng 2017 eq. 29, put its pole at |z| = 1 within rounding).
+POLE_TOLERANCE = 1e-9
+
+_V = dict(min=-MAX_VOLTS, max=MAX_VOLTS)
+_UM = dict(min=-MAX_UM, max=MAX_UM)
+
 _CONVERTER = lambda doc: Section({  # noqa: E731
     "bits": Field("int", doc=f"{doc} resolution in bits", min=4, max=32),
-    "range_v": Field("floats", doc=f"{doc} input/output range [low, high] in V", length=2),
+    "range_v": Field("floats", doc=f"{doc} input/output range [low, high] in V", length=2, **_V),
 }, doc=doc)
+
+#: A discrete transfer function in z^-1: finite coefficients, at most MAX_TF_COEFFICIENTS each.
+TF_SCHEMA = Section({
+    "b": Field("floats", doc="numerator coefficients in z^-1", min_length=1, max_length=MAX_TF_COEFFICIENTS),
+    "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0; no pole outside the unit circle)",
+               min_length=1, max_length=MAX_TF_COEFFICIENTS),
+}, doc="a discrete transfer function {b, a} in z^-1")
 
 HYSTERESIS_SCHEMA = Tagged("kind", {
     "none": Section({}),
     "bouc_wen": Section({
-        "alpha": Field("float", doc="Bouc-Wen alpha (hysteresis gain, dimensionless)"),
+        "alpha": Field("float", doc="Bouc-Wen alpha (hysteresis gain, dimensionless), |alpha| <= 10",
+                       min=-10, max=10),
         "beta": Field("float", doc="Bouc-Wen beta (1/V), |beta| <= 1000", min=-1000, max=1000),
         "gamma": Field("float", doc="Bouc-Wen gamma (1/V), |gamma| <= 1000", min=-1000, max=1000),
     }, doc="rate-independent Bouc-Wen hysteresis on the amplifier voltage: "
            "h(n) = h(n-1) + alpha dv - beta |dv| h(n-1) - gamma dv |h(n-1)|, plant input v - h "
            "(a sample with (beta + |gamma|) |dv| > 1 is split into sub-steps)"),
     "prandtl_ishlinskii": Section({
-        "radii_v": Field("floats", doc="play-operator radii r_i in V (amplifier voltage), each > 0"),
-        "weights": Field("floats", doc="play-operator weights w_i, each >= 0, one per radius, sum < 1"),
+        "radii_v": Field("floats", doc="play-operator radii r_i in V (amplifier voltage), each > 0",
+                         min=0, exclusive_min=True, max=MAX_VOLTS, min_length=1, max_length=100),
+        "weights": Field("floats", doc="play-operator weights w_i, each >= 0, one per radius, sum < 1",
+                         min=0, max=1, exclusive_max=True, min_length=1, max_length=100),
     }, doc="rate-independent Prandtl-Ishlinskii hysteresis on the amplifier voltage: plant input "
            "w0 v + sum_i w_i p_i(n), p_i(n) = min(max(p_i(n-1), v - r_i), v + r_i), p_i = 0 at the start, "
            "w0 = 1 - sum_i w_i; linear for reversals smaller than 2 min r_i"),
@@ -39,52 +66,63 @@ RIG_SCHEMA = Section({
     "name": Field("str", doc="profile name"),
     "description": Field("str", "", "what real setup this models, with its source"),
     "driver": Field("str", "sim", "driver that runs this profile (entry point in group ilcrun.drivers)"),
-    "fs_hz": Field("float", doc="sample clock in Hz", min=0, exclusive_min=True),
+    "fs_hz": Field("float", doc="sample clock in Hz", min=0, exclusive_min=True, max=MAX_FS_HZ),
     "dac": _CONVERTER("D/A converter"),
     "amplifier": Section({
-        "gain": Field("float", doc="voltage gain (amplifier V per DAC V)"),
-        "limits_v": Field("floats", doc="output voltage limits [low, high] in V", length=2),
+        "gain": Field("float", doc="voltage gain (amplifier V per DAC V), nonzero", min=-1e4, max=1e4),
+        "limits_v": Field("floats", doc="output voltage limits [low, high] in V", length=2, **_V),
     }),
     "plant": Section({
-        "b": Field("floats", doc="numerator coefficients in z^-1 (b[0] must be 0: strictly proper)"),
-        "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0)"),
-        "gain": Field("float", 1.0, "scale applied to b (um per amplifier V overall)"),
+        "b": Field("floats", doc="numerator coefficients in z^-1 (b[0] must be 0: strictly proper)",
+                   min_length=2, max_length=MAX_TF_COEFFICIENTS),
+        "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0; no pole outside the unit circle)",
+                   min_length=1, max_length=MAX_TF_COEFFICIENTS),
+        "gain": Field("float", 1.0, "scale applied to b (um per amplifier V overall)", min=-1e6, max=1e6),
         "delay_samples": Field("int", 0, "extra input delay in samples (at most 1000)", min=0, max=1000),
         "hysteresis": HYSTERESIS_SCHEMA,
-        "extra_modes": Field("any", [], "list of {b, a} discrete TFs added in series (unmodelled dynamics)"),
+        "extra_modes": ListOf(TF_SCHEMA, doc="discrete TFs {b, a} added in series (unmodelled dynamics), "
+                              "at most 16", max_length=16),
     }, doc="actuator dynamics from amplifier volts to position um"),
     "sensor": Section({
-        "gain_v_per_um": Field("float", doc="sensor gain in V per um"),
-        "offset_v": Field("float", 0.0, "sensor output at 0 um in V"),
-        "noise_v_rms": Field("float", 0.0, "white sensor noise, RMS in V", min=0),
+        "gain_v_per_um": Field("float", doc="sensor gain in V per um, nonzero", min=-1e6, max=1e6),
+        "offset_v": Field("float", 0.0, "sensor output at 0 um in V", **_V),
+        "noise_v_rms": Field("float", 0.0, "white sensor noise, RMS in V", min=0, max=MAX_VOLTS),
     }),
     "adc": _CONVERTER("A/D converter"),
-    "stroke_um": Field("floats", doc="actuator travel [low, high] in um", length=2),
+    "stroke_um": Field("floats", doc="actuator travel [low, high] in um; references must stay within it "
+                       "(and within what the A/D converter reads)", length=2, **_UM),
     "limits": Section({
         "command_v": Field("floats", None, "allowed command range [low, high] in DAC volts "
-                           "(default: amplifier limits / gain, within the DAC range)", nullable=True, length=2),
+                           "(default: amplifier limits / gain, within the DAC range)", nullable=True, length=2,
+                           **_V),
         "slew_v_per_s": Field("float", None, "largest allowed command rate in DAC volts per second",
                               nullable=True, min=0, exclusive_min=True),
     }),
-    "feedback": Field("any", None, "a fixed real-time controller of this rig, {b, a} in z^-1 on e = r - y "
-                      "(DAC V per sensor V); closed in the trial when the law declares none of its own",
-                      nullable=True),
-    "model": Field("any", None, "what was identified, for model-based laws: {description, plant: {b, a}, "
-                   "feedback: {b, a} or null}, in z^-1, DAC V -> sensor V (never the simulated plant)",
-                   nullable=True),
+    "feedback": Optional(TF_SCHEMA, doc="a fixed real-time controller of this rig, {b, a} in z^-1 on e = r - y "
+                         "(DAC V per sensor V); closed in the trial when the law declares none of its own"),
+    "model": Optional(Section({
+        "description": Field("str", "", "how it was identified"),
+        "plant": TF_SCHEMA,
+        "feedback": Optional(TF_SCHEMA, doc="the fixed controller the model-based laws assume, or null"),
+    }), doc="what was identified, for model-based laws: {description, plant: {b, a}, feedback: {b, a} or "
+            "null}, in z^-1, DAC V -> sensor V (never the simulated plant)"),
 }, doc="a rig profile")
 
 
 def _check_tf(tf, path, ctx, what):
-    if not isinstance(tf, dict) or set(tf) - {"b", "a"} or "b" not in tf or "a" not in tf:
-        raise ctx.error(path, f"{what} must be a mapping {{b: [...], a: [...]}}")
-    for k in ("b", "a"):
-        v = tf[k]
-        if not isinstance(v, list) or not v or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                      for x in v):
-            raise ctx.error(path + (k,), "expected a non-empty list of numbers")
-    if tf["a"][0] == 0:
+    """A validated {b, a}: a[0] non-zero, no pole outside the unit circle (the simulation, or a law
+    filtering through a model, would grow without bound)."""
+    import numpy as np
+
+    a = tf["a"]
+    if a[0] == 0:
         raise ctx.error(path + ("a",), "a[0] must be non-zero")
+    at = np.trim_zeros(np.asarray(a, float), "b")
+    if at.size > 1:
+        r = float(np.max(np.abs(np.roots(at))))
+        if not r <= 1 + POLE_TOLERANCE:
+            raise ctx.error(path + ("a",), f"{what} has a pole at |z| = {r:.6g}, outside the unit circle: "
+                                           f"it is unstable")
 
 
 def builtin_dir() -> Path:
@@ -131,44 +169,49 @@ def profile_location(profile: dict, key: tuple) -> str:
 
 
 def _check_chain(prof: dict, ctx) -> dict:
-    """Cross-field checks of the simulated-chain profile (and the default command limits)."""
-    for conv in ("dac", "adc"):
-        lo, hi = prof[conv]["range_v"]
-        if not hi > lo:
-            raise ctx.error((conv, "range_v"), f"high must exceed low, got [{lo:g}, {hi:g}]")
-    lo, hi = prof["amplifier"]["limits_v"]
-    if not hi > lo:
-        raise ctx.error(("amplifier", "limits_v"), f"high must exceed low, got [{lo:g}, {hi:g}]")
-    b, a = prof["plant"]["b"], prof["plant"]["a"]
-    if not a or a[0] == 0:
-        raise ctx.error(("plant", "a"), "a[0] must be non-zero")
-    if not b or b[0] != 0:
-        raise ctx.error(("plant", "b"), "b[0] must be 0 (the plant must be strictly proper)")
-    h = prof["plant"]["hysteresis"]
-    if h["kind"] == "prandtl_ishlinskii":
-        at = ("plant", "hysteresis")
-        r, w = h["radii_v"], h["weights"]
-        if not r:
-            raise ctx.error(at + ("radii_v",), "needs at least one play radius")
-        if len(w) != len(r):
-            raise ctx.error(at + ("weights",), f"one weight per radius: {len(r)} radii but {len(w)} weights")
-        if min(r) <= 0:
-            raise ctx.error(at + ("radii_v",), f"radii must be positive, got {min(r):g}")
-        if min(w) < 0 or sum(w) >= 1:
-            raise ctx.error(at + ("weights",), f"weights must be >= 0 and sum to less than 1 (w0 = 1 - sum), "
-                                              f"got sum {sum(w):g}")
-    if prof["sensor"]["gain_v_per_um"] == 0:
-        raise ctx.error(("sensor", "gain_v_per_um"), "must be non-zero")
-    if prof["feedback"] is not None:
-        _check_tf(prof["feedback"], ("feedback",), ctx, "feedback")
-    model = prof["model"]
-    if model is not None:
-        if not isinstance(model, dict) or set(model) - {"description", "plant", "feedback"} or "plant" not in model:
-            raise ctx.error(("model",), "model must be a mapping with 'plant' (and optional 'feedback', 'description')")
-        _check_tf(model["plant"], ("model", "plant"), ctx, "model.plant")
-        if model.get("feedback") is not None:
-            _check_tf(model["feedback"], ("model", "feedback"), ctx, "model.feedback")
+    """Cross-field checks of the simulated-chain profile (and the default command limits); every
+    failing one is reported."""
+    with ctx.collecting():
+        for key in (("dac", "range_v"), ("adc", "range_v"), ("amplifier", "limits_v"), ("stroke_um",),
+                    ("limits", "command_v")):
+            v = prof
+            for k in key:
+                v = v[k]
+            if v is not None and not v[1] > v[0]:
+                ctx.report(ctx.error(key, f"high must exceed low, got [{v[0]:g}, {v[1]:g}]"))
+        for key in (("amplifier", "gain"), ("sensor", "gain_v_per_um"), ("plant", "gain")):
+            if prof[key[0]][key[1]] == 0:
+                ctx.report(ctx.error(key, "must be non-zero"))
+        b = prof["plant"]["b"]
+        if b[0] != 0:
+            ctx.report(ctx.error(("plant", "b"), "b[0] must be 0 (the plant must be strictly proper)"))
+        with ctx.attempt():
+            _check_tf(prof["plant"], ("plant",), ctx, "the plant")
+        for k, mode in enumerate(prof["plant"]["extra_modes"]):
+            with ctx.attempt():
+                _check_tf(mode, ("plant", "extra_modes", k), ctx, f"plant.extra_modes[{k}]")
+        h = prof["plant"]["hysteresis"]
+        if h["kind"] == "prandtl_ishlinskii":
+            at = ("plant", "hysteresis")
+            r, w = h["radii_v"], h["weights"]
+            if len(w) != len(r):
+                ctx.report(ctx.error(at + ("weights",), f"one weight per radius: {len(r)} radii but {len(w)} "
+                                                        f"weights"))
+            elif sum(w) >= 1:
+                ctx.report(ctx.error(at + ("weights",), f"weights must be >= 0 and sum to less than 1 "
+                                                        f"(w0 = 1 - sum), got sum {sum(w):g}"))
+        if prof["feedback"] is not None:
+            with ctx.attempt():
+                _check_tf(prof["feedback"], ("feedback",), ctx, "feedback")
+        model = prof["model"]
+        if model is not None:
+            with ctx.attempt():
+                _check_tf(model["plant"], ("model", "plant"), ctx, "model.plant")
+            if model["feedback"] is not None:
+                with ctx.attempt():
+                    _check_tf(model["feedback"], ("model", "feedback"), ctx, "model.feedback")
     if prof["limits"]["command_v"] is None:
+        lo, hi = prof["amplifier"]["limits_v"]
         g = prof["amplifier"]["gain"]
         la, ha = sorted((lo / g, hi / g))
         dl, dh = prof["dac"]["range_v"]

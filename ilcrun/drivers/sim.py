@@ -34,9 +34,14 @@ class SimulatedRig(Driver):
     @classmethod
     def describe(cls, profile: dict, chain: Chain | None = None) -> DriverInfo:
         """The standard info; noise floor sqrt(sensor noise^2 + ADC quantization noise^2) in sensor
-        volts, command resolution one DAC LSB."""
+        volts, command resolution one DAC LSB; positions: the stroke, within what the A/D converter
+        reads through the sensor."""
         chain = chain or Chain.from_profile(profile)
+        s = profile["sensor"]
+        read = sorted((v - s.get("offset_v", 0.0)) / s["gain_v_per_um"] for v in profile["adc"]["range_v"])
+        lo, hi = profile["stroke_um"]
         return replace(super().describe(profile), command_quantum_v=chain.dac_lsb,
+                       position_range_um=(max(float(lo), read[0]), min(float(hi), read[1])),
                        noise_floor=float(np.hypot(chain.noise_rms, chain.adc_lsb / np.sqrt(12.0))))
 
     def trial(self, command, task: Task, *, feedback: FeedbackLaw | None = None, channels=None) -> Trial:

@@ -24,49 +24,61 @@ Returned: ``y`` = encoder position in counts (one count = ``resolution_nm``),
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ilcrun.config.schema import Field, Section
 from ilcrun.drivers.base import Driver, DriverInfo, Task, Trial, iteration_rng
 from ilcrun.drivers.stepper import CHANNELS, PiezoStepper, StepperParams, contact_events, experiment_voltages
 
-_PAIR = lambda doc: Field("floats", doc=doc, length=2)  # noqa: E731
+#: Voltages a stepper profile may name, in V (its amplifiers' range is below 1 kV).
+MAX_VOLTS = 1e4
+#: Displacements a stepper profile may name, in um.
+MAX_UM = 1e3
+_PAIR = lambda doc, lim=MAX_VOLTS: Field("floats", doc=doc, length=2, min=-lim, max=lim)  # noqa: E731
 
 PROFILE_SCHEMA = Section({
     "name": Field("str", doc="profile name"),
     "description": Field("str", "", "what real setup this models, with its source"),
     "driver": Field("str", "stepper", "driver that runs this profile"),
-    "fs_hz": Field("float", 10_000.0, "encoder sample rate in Hz", min=0, exclusive_min=True),
+    "fs_hz": Field("float", 10_000.0, "encoder sample rate in Hz", min=0, exclusive_min=True, max=1e7),
     "actuator": Section({
         "step_um": Field("float", 2.10, "step with standard waveforms, low drive frequency, no hysteresis [um]",
-                         min=0, exclusive_min=True),
+                         min=0, exclusive_min=True, max=MAX_UM),
         "shear_waveform_v": _PAIR("standard shear waveform range [low, high] in V"),
         "clamp_waveform_v": _PAIR("standard clamp waveform range [low, high] in V"),
         "sitoff_v": _PAIR("sitoff voltage of clamp groups 1, 2 in V (Table 4.1)"),
         "liftoff_v": _PAIR("liftoff voltage of clamp groups 1, 2 in V (Table 4.1)"),
         "rate_kappa": Field("float", 0.10, "relative step loss at high drive frequency (section 4.5)", min=0, max=1),
         "rate_fc_hz": Field("float", 8.0, "corner frequency of the rate dependence in Hz", min=0,
-                            exclusive_min=True),
-        "hysteresis_w0": Field("float", 0.70, "linear weight of the Prandtl-Ishlinskii shear hysteresis"),
-        "hysteresis_radii_v": Field("floats", [8.0, 25.0, 60.0], "play-operator radii in V"),
-        "hysteresis_weights": Field("floats", [0.14, 0.10, 0.06], "play-operator weights"),
-        "tilt_sitoff_um": _PAIR("tilted-clamp displacement after sitoff of groups 1, 2 in um"),
-        "tilt_liftoff_um": _PAIR("tilted-clamp displacement after liftoff of groups 1, 2 in um"),
-        "tilt_width_rad": Field("float", 0.10, "width of the tilt displacement edges in rad", min=0,
-                                exclusive_min=True),
-        "tilt_lag_rad": Field("float", 0.20, "lag of the tilt displacement after its event in rad", min=0),
-        "slip_positive": Field("floats", [1.0, 1.0], "take-over slip (relative gain change), groups 1, 2, f > 0",
-                               length=2),
-        "slip_negative": Field("floats", [-0.9, -0.6], "take-over slip, groups 1, 2, f < 0", length=2),
-        "slip_width_rad": Field("float", 0.12, "width of the take-over slip in rad", min=0, exclusive_min=True),
+                            exclusive_min=True, max=1e6),
+        "hysteresis_w0": Field("float", 0.70, "linear weight w0 of the Prandtl-Ishlinskii shear hysteresis "
+                               "H = w0 s + sum w_i P_i (w0 + sum w_i <= 1)", min=0, exclusive_min=True, max=1),
+        "hysteresis_radii_v": Field("floats", [8.0, 25.0, 60.0], "play-operator radii in V, each > 0",
+                                    min=0, exclusive_min=True, max=MAX_VOLTS, max_length=100),
+        "hysteresis_weights": Field("floats", [0.14, 0.10, 0.06], "play-operator weights, each in [0, 1]",
+                                    min=0, max=1, max_length=100),
+        "tilt_sitoff_um": _PAIR("tilted-clamp displacement after sitoff of groups 1, 2 in um", MAX_UM),
+        "tilt_liftoff_um": _PAIR("tilted-clamp displacement after liftoff of groups 1, 2 in um", MAX_UM),
+        "tilt_width_rad": Field("float", 0.10, "width of the tilt displacement edges in rad (at most pi)", min=0,
+                                exclusive_min=True, max=math.pi),
+        "tilt_lag_rad": Field("float", 0.20, "lag of the tilt displacement after its event in rad (at most pi)",
+                              min=0, max=math.pi),
+        "slip_positive": Field("floats", [1.0, 1.0], "take-over slip (relative gain change), groups 1, 2, f > 0; "
+                               "each in [-1, 1]", length=2, min=-1, max=1),
+        "slip_negative": Field("floats", [-0.9, -0.6], "take-over slip, groups 1, 2, f < 0; each in [-1, 1]",
+                               length=2, min=-1, max=1),
+        "slip_width_rad": Field("float", 0.12, "width of the take-over slip in rad (at most pi)", min=0,
+                                exclusive_min=True, max=math.pi),
     }, doc="the simulated actuator (see ilcrun.drivers.stepper)"),
     "limits_v": Section({
         "clamp": _PAIR("allowed clamp voltages [low, high] in V; beyond: clipped and counted"),
         "shear": _PAIR("allowed shear voltages [low, high] in V; beyond: clipped and counted"),
     }, doc="amplifier voltage limits per channel"),
     "encoder": Section({
-        "resolution_nm": Field("float", 1.0, "one count in nm", min=0, exclusive_min=True),
-        "noise_nm": Field("float", 1.0, "white position noise before quantisation, std in nm", min=0),
+        "resolution_nm": Field("float", 1.0, "one count in nm", min=1e-6, max=1e6),
+        "noise_nm": Field("float", 1.0, "white position noise before quantisation, std in nm", min=0, max=1e6),
     }, doc="the position encoder (sampled at fs_hz)"),
 }, doc="a piezo-stepper rig profile")
 
@@ -98,16 +110,21 @@ class StepperRig(Driver):
 
     @classmethod
     def check_profile(cls, prof: dict, ctx) -> dict:
-        for key in ("clamp", "shear"):
-            lo, hi = prof["limits_v"][key]
-            if not hi > lo:
-                raise ctx.error(("limits_v", key), f"high must exceed low, got [{lo:g}, {hi:g}]")
         a = prof["actuator"]
-        if abs(sum(a["tilt_sitoff_um"]) + sum(a["tilt_liftoff_um"])) > 1e-9:
-            raise ctx.error(("actuator", "tilt_liftoff_um"), "the four tilt displacements must sum to 0 "
-                            "(the disturbance repeats every step)")
-        if len(a["hysteresis_radii_v"]) != len(a["hysteresis_weights"]):
-            raise ctx.error(("actuator", "hysteresis_weights"), "needs one weight per radius")
+        with ctx.collecting():        # every failing check is reported
+            for at in (("limits_v", "clamp"), ("limits_v", "shear"), ("actuator", "shear_waveform_v"),
+                       ("actuator", "clamp_waveform_v")):
+                lo, hi = prof[at[0]][at[1]]
+                if not hi > lo:
+                    ctx.report(ctx.error(at, f"high must exceed low, got [{lo:g}, {hi:g}]"))
+            if abs(sum(a["tilt_sitoff_um"]) + sum(a["tilt_liftoff_um"])) > 1e-9:
+                ctx.report(ctx.error(("actuator", "tilt_liftoff_um"), "the four tilt displacements must sum to 0 "
+                                     "(the disturbance repeats every step)"))
+            if len(a["hysteresis_radii_v"]) != len(a["hysteresis_weights"]):
+                ctx.report(ctx.error(("actuator", "hysteresis_weights"), "needs one weight per radius"))
+            elif a["hysteresis_w0"] + sum(a["hysteresis_weights"]) > 1 + 1e-9:
+                ctx.report(ctx.error(("actuator", "hysteresis_w0"), f"w0 + sum of hysteresis_weights must be at "
+                                     f"most 1, got {a['hysteresis_w0'] + sum(a['hysteresis_weights']):.6g}"))
         try:
             params = params_from_profile(prof)
         except ValueError as exc:
