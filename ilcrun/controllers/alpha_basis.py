@@ -365,13 +365,13 @@ class AlphaBasisILC(LearningLaw):
                        choices=RBF_KINDS + ("fourier", "polynomial")),
         "n_functions": Field("int", 30, "number of basis functions (fourier: odd, 2 order + 1); at most 1000: "
                              "the Gram matrices of eq. 3.27 take 4001 quadrature points", min=1, max=1000),
-        "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True),
-        "W_e": Field("float", 1.0, "error weight of eq. 3.10", min=0),
-        "W_u": Field("float", 0.0, "input weight of eq. 3.10", min=0),
+        "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True, max=1e6),
+        "W_e": Field("float", 1.0, "error weight of eq. 3.10", min=0, max=1e30),
+        "W_u": Field("float", 0.0, "input weight of eq. 3.10", min=0, max=1e30),
         "W_du": Field("float", 4.68e-17, "input-change weight of eq. 3.10 (thesis: 3.6e-17 clamping, "
-                      "4.68e-17 walking)", min=0),
+                      "4.68e-17 walking)", min=0, max=1e30),
         "h0_m_per_v": Field("float", H0_M_PER_V, "model gain h0 = G in m/V (section 5.1: 1 / 1.67e8)",
-                            min=0, exclusive_min=True),
+                            min=0, exclusive_min=True, max=1),
         "enhancement": Field("bool", True, "split the compensation into two shear waveforms (eq. 5.1, section "
                              "5.1.1); off: add it to both shears unchanged"),
         "remove_step_offset": Field("bool", True, "subtract each step's mean error before the fit"),

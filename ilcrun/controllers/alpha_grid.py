@@ -51,6 +51,8 @@ RULE_NAMES = {EXACT: "exact", ZOH: "zoh", INTERP: "interp"}
 def nominal_grid(f_nominal_hz: float, fs_hz: float):
     """Nominal angles ``alpha_n`` of one step (eq. 2.5); ``f_s / f_n`` must be an integer."""
     ratio = fs_hz / f_nominal_hz
+    if not ratio <= 50_000_000:          # as many points as an iteration's longest record (and an int)
+        raise ValueError(f"fs/f_nominal must be at most 50000000 nominal points per step, got {ratio:g}")
     n = int(round(ratio))
     if n < 2 or abs(ratio - n) > 1e-9 * ratio:
         raise ValueError(f"fs/f_nominal must be an integer >= 2, got {ratio}")
@@ -109,10 +111,12 @@ class AlphaGridILC(LearningLaw):
     name = "alpha_grid"
     CONFIG = Section({
         "f_nominal_hz": Field("float", 1.0, "nominal drive frequency f_n in Hz: N = fs / f_n nominal points per "
-                              "step (eq. 2.5; fs / f_n must be an integer)", min=0, exclusive_min=True),
-        "beta": Field("float", 0.3, "learning-gain factor beta of eq. 2.13", min=0, exclusive_min=True),
-        "Q": Field("float", 1.0, "robustness filter Q of eq. 2.13 (a scalar; thesis: 1)"),
-        "L_v_per_m": Field("float", 1.67e8, "learning filter L = G^-1 in V/m (section 5.1)"),
+                              "step (eq. 2.5; fs / f_n must be an integer from 2 to 50000000)", min=0,
+                              exclusive_min=True, max=5e6),
+        "beta": Field("float", 0.3, "learning-gain factor beta of eq. 2.13 (0 < beta < 2: |1 - beta| < 1 with "
+                      "an exact model, Q = 1)", min=0, exclusive_min=True, max=2, exclusive_max=True),
+        "Q": Field("float", 1.0, "robustness filter Q of eq. 2.13 (a scalar, 0 ... 1; thesis: 1)", min=0, max=1),
+        "L_v_per_m": Field("float", 1.67e8, "learning filter L = G^-1 in V/m (section 5.1)", min=-1e15, max=1e15),
         "enhancement": Field("bool", True, "split the compensation into two shear waveforms (eq. 5.1, section "
                              "5.1.1); off: add it to both shears unchanged"),
         "remove_step_offset": Field("bool", True, "subtract each step's mean error before learning"),

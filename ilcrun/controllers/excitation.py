@@ -24,6 +24,8 @@ from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 
 KINDS = ("chirp", "multisine")
+#: The most multisine lines: each costs a cosine over a whole period.
+MAX_LINES = 10_000
 
 
 def excitation_signal(kind: str, n: int, fs_hz: float, band_hz, amplitude_v: float, offset_v: float = 0.0,
@@ -84,12 +86,17 @@ class Excitation(LearningLaw):
     CONFIG = Section({
         "signal": Field("str", "chirp", "excitation: chirp (log sine sweep) or multisine (Schroeder phases)",
                         choices=KINDS),
-        "band_hz": Field("floats", doc="excited band [low, high] in Hz", length=2),
-        "amplitude_v": Field("float", doc="excitation amplitude (peak) in DAC volts", min=0, exclusive_min=True),
-        "offset_v": Field("float", 0.0, "operating point in DAC volts the excitation is centred on"),
-        "settle_s": Field("float", 0.2, "ramp to the operating point and hold before the excitation, s", min=0),
-        "fade_s": Field("float", 0.05, "raised-cosine fade in and out of the excitation, s", min=0),
-        "period_s": Field("float", 1.0, "multisine period (line spacing 1/period_s), s", min=0, exclusive_min=True),
+        "band_hz": Field("floats", doc="excited band [low, high] in Hz, 0 < low < high <= fs/2", length=2,
+                         min=0, exclusive_min=True, max=5e6),
+        "amplitude_v": Field("float", doc="excitation amplitude (peak) in DAC volts", min=0, exclusive_min=True,
+                             max=1e4),
+        "offset_v": Field("float", 0.0, "operating point in DAC volts the excitation is centred on",
+                          min=-1e4, max=1e4),
+        "settle_s": Field("float", 0.2, "ramp to the operating point and hold before the excitation, s "
+                          "(at least 16 samples of the record must follow it)", min=0, max=1e6),
+        "fade_s": Field("float", 0.05, "raised-cosine fade in and out of the excitation, s", min=0, max=1e6),
+        "period_s": Field("float", 1.0, f"multisine period (line spacing 1/period_s), s; at most {MAX_LINES} "
+                          "lines in the band", min=0, exclusive_min=True, max=1e6),
     })
 
     def __init__(self, signal_kind="chirp", band_hz=(1.0, 100.0), amplitude_v=0.1, offset_v=0.0, settle_s=0.2,
@@ -102,6 +109,30 @@ class Excitation(LearningLaw):
     def from_config(cls, cfg: dict, problem) -> "Excitation":
         return cls(cfg["signal"], cfg["band_hz"], cfg["amplitude_v"], cfg["offset_v"], cfg["settle_s"],
                    cfg["fade_s"], cfg["period_s"])
+
+    def preflight(self, tasks) -> None:
+        """Refuse, before the run, an excitation the records cannot hold: a band beyond fs/2, a
+        settle time that leaves fewer than 16 samples, more than :data:`MAX_LINES` multisine lines."""
+        from ilcrun.errors import ConfigError
+
+        kw = self.kw
+        for task in tasks:
+            fs, n = task.fs_hz, task.n
+            f_lo, f_hi = kw["band_hz"]
+            if not 0 < f_lo < f_hi <= fs / 2:
+                raise ConfigError(f"controller.band_hz: must satisfy 0 < low < high <= fs/2 = {fs / 2:g} Hz, got "
+                                  f"[{f_lo:g}, {f_hi:g}]", key=("controller", "band_hz"))
+            if n - kw["settle_s"] * fs < 16:
+                raise ConfigError(f"controller.settle_s: {kw['settle_s']:g} s leaves fewer than 16 of the {n} "
+                                  f"samples of iteration {task.iteration} for the excitation",
+                                  key=("controller", "settle_s"))
+            if kw["kind"] == "multisine":
+                p = min(max(round(kw["period_s"] * fs), 16), n - round(kw["settle_s"] * fs))
+                lines = f_hi * p / fs - f_lo * p / fs
+                if lines > MAX_LINES:
+                    raise ConfigError(f"controller.period_s: {kw['period_s']:g} s puts about {lines:.0f} lines of "
+                                      f"{fs / p:g} Hz spacing in the band (at most {MAX_LINES})",
+                                      key=("controller", "period_s"))
 
     def start(self, task: Task) -> dict:
         u, k0 = excitation_signal(n=task.n, fs_hz=task.fs_hz, **self.kw)

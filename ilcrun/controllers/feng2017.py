@@ -377,6 +377,16 @@ class ProjectionIlc(_FengLaw):
         law.model.check_stable(problem)
         return law
 
+    def preflight(self, tasks):
+        """Refuse an FIR (with its preview) as long as a record: eq. (15) would have more unknowns
+        than samples."""
+        lead = 2 * self.fir_order if self.fir_lead is None else self.fir_lead
+        for task in tasks:
+            if self.fir_order + lead >= task.n:
+                raise ConfigError(f"controller.fir_order: an FIR of order {self.fir_order} with a preview of up to "
+                                  f"{lead} samples needs records longer than the {task.n} samples of iteration "
+                                  f"{task.iteration}", key=("controller", "fir_order"))
+
     def start(self, task: Task) -> dict:          # theta_0 = 0: feedback alone in the first iteration
         return {"u_ff": np.zeros(task.n), "theta": np.zeros(self.fir_order), "fir_lead": np.int64(0)}
 
@@ -398,13 +408,17 @@ class WaveletProjectionIlc(ProjectionIlc):
                             min=0, exclusive_min=True),
         "omega_h_hz": Field("float", 250.0, "high bandwidth omega_h at the located regions (eq. 20) in Hz",
                             min=0, exclusive_min=True),
-        "width_samples": Field("int", 20, "width W of each high-bandwidth window (eq. 20) in samples", min=0),
-        "locations": Field("int", 5, "number l of high-frequency locations per iteration", min=1),
+        "width_samples": Field("int", 20, "width W of each high-bandwidth window (eq. 20) in samples, at most the "
+                               "record length", min=0, max=50_000_000),
+        "locations": Field("int", 5, "number l of high-frequency locations per iteration, at most the record "
+                           "length", min=1, max=50_000_000),
         "smoothing_hz": Field("float", 150.0, "cutoff of the zero-phase Gaussian that smooths the profile in Hz "
-                              "(-3 dB); null: none", nullable=True, min=0, exclusive_min=True),
+                              "(-3 dB; the Gaussian must be narrower than the record); null: none", nullable=True,
+                              min=0, exclusive_min=True, max=5e6),
         "wavelet": Field("str", "db1", "wavelet of the DWT"),
         "dwt_levels": Field("int", 4, "levels p of the DWT", min=1, max=10),
-        "detail_level": Field("int", 2, "detail coefficients cD_q whose modulus maxima locate the errors", min=1),
+        "detail_level": Field("int", 2, "detail coefficients cD_q whose modulus maxima locate the errors "
+                              "(1 ... dwt_levels)", min=1, max=10),
     })
 
     def __init__(self, model, fs_hz, rig_feedback=True, q_order=4, zpetc_margin=0.0, fir_order=10,
@@ -438,12 +452,19 @@ class WaveletProjectionIlc(ProjectionIlc):
         return law
 
     def preflight(self, tasks):
-        """Refuse references too short for a DWT of ``dwt_levels`` levels of the wavelet."""
+        """Refuse references too short for a DWT of ``dwt_levels`` levels of the wavelet, and a smoothing
+        Gaussian wider than a record."""
         import pywt
 
         super().preflight(tasks)
         w = pywt.Wavelet(self.wavelet)
         for task in tasks:
+            if self.smoothing_hz is not None:
+                sigma = np.sqrt(np.log(2.0)) / (2 * np.pi * self.smoothing_hz) * self.fs_hz
+                if sigma > task.n:     # a Gaussian wider than the record: its kernel costs O(N sigma)
+                    raise ConfigError(f"controller.smoothing_hz: {self.smoothing_hz:g} Hz gives a Gaussian of "
+                                      f"{sigma:.3g} samples, wider than the {task.n}-sample record of iteration "
+                                      f"{task.iteration}", key=("controller", "smoothing_hz"))
             if pywt.dwt_max_level(task.n, w.dec_len) < self.dwt_levels:
                 raise ConfigError(f"controller.dwt_levels: {self.dwt_levels} levels of {self.wavelet} need longer "
                                   f"iterations than the {task.n} samples of iteration {task.iteration}'s reference",
@@ -478,7 +499,7 @@ class StaticFeedforward(LearningLaw):
     CONFIG = Section({
         **_COMMON,
         "gain": Field("float", None, "feedforward gain g in DAC V per sensor V; null: 1 / P(1) of the rig's model",
-                      nullable=True),
+                      nullable=True, min=-1e6, max=1e6),
     })
 
     def __init__(self, gain: float, rig_feedback: bool = True):

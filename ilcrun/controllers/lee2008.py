@@ -20,13 +20,17 @@ from __future__ import annotations
 from ilcrun.config.schema import Field, Section, Tagged
 from ilcrun.controllers.base import LearningLaw, Record, Task, advance, fit_length
 from ilcrun.problem import FeedbackLaw
+from ilcrun.errors import ConfigError
 from ilcrun.filters import make_error_filter
+from ilcrun.trajectories import MAX_SAMPLES
 
 FILTER_SCHEMA = Tagged("kind", {
     "none": Section({}),
-    "bsn": Section({"half_width": Field("int", 4, "half support width B in samples (Lee eq. 10)", min=1)}),
+    "bsn": Section({"half_width": Field("int", 4, "half support width B in samples (Lee eq. 10); the support "
+                                        "2B + 1 must fit in the record", min=1, max=MAX_SAMPLES // 2)}),
     "butterworth": Section({
-        "cutoff_hz": Field("float", doc="cutoff in Hz (zero-phase, filtfilt)", min=0, exclusive_min=True),
+        "cutoff_hz": Field("float", doc="cutoff in Hz (zero-phase, filtfilt), below half the sample rate",
+                           min=0, exclusive_min=True, max=5e6),
         "order": Field("int", 4, "one-way filter order", min=1, max=12),
     }),
 }, doc="filter for the learnable error", default={"kind": "none"})
@@ -51,6 +55,22 @@ class _Lee2008Law(LearningLaw):
     def from_config(cls, cfg: dict, problem) -> "_Lee2008Law":
         flt = make_error_filter(cfg["filter"], problem.fs_hz)
         return cls(cfg["learning_gain"], cfg.get("feedback_gain", 0.0), flt)
+
+    def preflight(self, tasks) -> None:
+        """Refuse a Butterworth cutoff at or above half the sample rate, and a BSN whose support
+        2B + 1 is longer than a record: the filter would cost O(N B) per iteration for an output
+        that no longer depends on B."""
+        f = self.error_filter
+        if f is not None and f.kind == "butterworth" and not f.cutoff_hz < f.fs_hz / 2:
+            raise ConfigError(f"controller.filter.cutoff_hz: {f.cutoff_hz:g} Hz is not below half the sample rate "
+                              f"({f.fs_hz / 2:g} Hz)", key=("controller", "filter", "cutoff_hz"))
+        if f is None or f.kind != "bsn":
+            return
+        for task in tasks:
+            if 2 * f.half_width + 1 > task.n:
+                raise ConfigError(f"controller.filter.half_width: {f.half_width} samples: the BSN support "
+                                  f"2B + 1 = {2 * f.half_width + 1} is longer than the {task.n}-sample record of "
+                                  f"iteration {task.iteration}", key=("controller", "filter", "half_width"))
 
     def update(self, state: dict, task: Task, record: Record, next_task: Task) -> dict:
         e_learn = advance(record.e, 1)                       # e_{i-1}(n+1)
