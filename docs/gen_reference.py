@@ -50,6 +50,11 @@ def _bounds(node: dict) -> str:
                       ("minItems", "items >="), ("maxItems", "items <=")):
         if key in node:
             parts.append(f"{sign} {node[key]:g}" if isinstance(node[key], float) else f"{sign} {node[key]}")
+    items = node.get("items")
+    if isinstance(items, dict) and "properties" not in items:
+        each = _bounds(items)
+        if each:
+            parts.append(f"each {each}")
     return ", ".join(parts)
 
 
