@@ -72,14 +72,24 @@ def test_python_dash_m_and_version():
 
 @pytest.mark.parametrize("config, sets, says", [
     ("aarnoudse2019-walking-10s", ["controller.n_functions=1001"], "controller.n_functions: 1001 is out of range"),
-    ("aarnoudse2019-walking-10s", ["drive.duration_s=1e9"], "drive.duration_s: 1000000000 steps need more than"),
-    ("aarnoudse2019-walking-basis", ["drive.steps=100000000"], "drive.steps: 100000000 steps need more than"),
-    ("feng2017-c1", ["trajectory.frequency_hz=1e9"], "trajectory: 4 cycles of 1e+09 Hz are 0 samples"),
-    ("feng2017-c1", ["trajectory.cycles=1000000000"], "are 125000000000 samples at fs = 2500 Hz"),
+    ("aarnoudse2019-walking-10s", ["drive.duration_s=1e9"], "drive.duration_s: 1e+09 is out of range"),
+    ("aarnoudse2019-walking-10s", ["drive.duration_s=1e5"], "drive.duration_s: 100000 steps need more than"),
+    ("aarnoudse2019-walking-basis", ["drive.steps=100000000"], "drive.steps: 100000000 is out of range"),
+    ("aarnoudse2019-walking-basis", ["drive.steps=20000000"], "drive.steps: 20000000 steps need more than"),
+    ("feng2017-c1", ["trajectory.frequency_hz=1e9"], "trajectory.frequency_hz: 1e+09 is out of range"),
+    ("feng2017-c1", ["trajectory.frequency_hz=2000"], "trajectory: 2000 Hz is above half the sample rate"),
+    ("feng2017-c1", ["trajectory.cycles=20000000"], "are 2.5e+09 samples at fs = 2500 Hz"),
     ("feng2017-c4", ["controller.wavelet=abc"], "controller.wavelet: 'abc' is not a discrete wavelet"),
     ("feng2017-c4", ["controller.detail_level=9"], "controller.detail_level: cD9 needs a DWT"),
+    ("feng2017-c4", ["trajectory.frequency_hz=1000", "schedule=[]", "controller.fir_order=2",
+                     "controller.fir_lead_samples=0"], "controller.dwt_levels: 4 levels of db1 need longer iterations"),
     ("feng2017-c4", ["trajectory.frequency_hz=1000", "schedule=[]"],
-     "controller.dwt_levels: 4 levels of db1 need longer iterations"),
+     "controller.fir_order: an FIR of order 10 with a preview of up to 20 samples needs records longer"),
+    ("lee2008-scilc-bsn", ["controller.filter.half_width=100000000"], "controller.filter.half_width: 100000000 is out"),
+    ("lee2008-scilc-bsn", ["controller.filter.half_width=1000000"], "the BSN support 2B + 1 = 2000001 is longer "
+                                                                     "than the 500-sample record"),
+    ("lee2008-scilc-bsn", ["trajectory.stroke_um=60"], "trajectory: the reference spans 0 to 60 um, beyond what"),
+    ("lee2008-scilc-bsn", ["seed=18446744073709551616"], "seed: 18446744073709551616 is out of range"),
 ])
 def test_records_and_laws_that_cannot_run_are_refused_before_the_run(cli, tmp_path, config, sets, says):
     """Sizes and settings a run cannot take are bad input (exit 2, one line, located), found
@@ -101,7 +111,9 @@ def test_schedule_entries_and_set_options_that_cannot_run_are_located(cli, tmp_p
     for entry, says in (("{iteration: 11, delay_s: 0.2}", "schedule[0].delay_s: 0.2 s delays the reference past "
                                                            "the end of its 500-sample record (0.2 s)"),
                         ("{iteration: 11, trajectory: {kind: triangle, frequency_hz: 1e9, stroke_um: 2}}",
-                         "schedule[0].trajectory: 5 cycles of 1e+09 Hz are 0 samples")):
+                         "schedule[0].trajectory.frequency_hz: 1e+09 is out of range"),
+                        ("{iteration: 11, trajectory: {kind: triangle, frequency_hz: 0.001, stroke_um: 2, "
+                         "cycles: 100000}}", "schedule[0].trajectory: 100000 cycles of 0.001 Hz are 2.5e+11")):
         cfg = tmp_path / "c.yaml"
         cfg.write_text(text.replace("{iteration: 11, delay_s: 0.01}", entry))
         code, _, err = cli("experiment", cfg, "--out", out)

@@ -105,7 +105,7 @@ def test_prandtl_ishlinskii_hysteresis_loop_and_its_profile_checks():
         up, mid = np.gradient(u) > 0, np.abs(u - 2) < 0.05
         assert abs(np.mean(y[mid & up][5:]) - np.mean(y[mid & ~up][5:])) > 0.01
     bad = {"radii_v: [2.0, 8.0, 20.0], weights: [0.1, 0.1]": r"hysteresis.weights.*one weight per radius",
-           "radii_v: [0.0, 8.0], weights: [0.1, 0.1]": r"hysteresis.radii_v.*positive",
+           "radii_v: [0.0, 8.0], weights: [0.1, 0.1]": r"hysteresis.radii_v\[0\]: 0 is out of range \(must be > 0",
            "radii_v: [2.0, 8.0], weights: [0.6, 0.5]": r"hysteresis.weights.*sum to less than 1",
            "radii_v: [], weights: []": r"hysteresis.radii_v.*at least one"}
     for body, message in bad.items():

@@ -111,7 +111,8 @@ def test_runner_with_toy_driver_and_abort_on_clip(tmp_path, toy_registered):
 
 def test_abort_on_clip_off_counts_and_goes_on(tmp_path):
     cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",
-                      ["iterations=3", "trajectory.stroke_um=60", "watchdog.saturation_share=null"])
+                      ["iterations=3", "trajectory.offset_um=-8", "trajectory.stroke_um=48",   # the whole stroke
+                       "watchdog.saturation_share=null"])
     run = open_run(run_experiment(cfg, tmp_path / "clip.h5").path)
     assert len(run.iterations) == 4 and run.summary["clipped"].max() > 0
 
