@@ -161,7 +161,8 @@ def test_a_sample_rate_too_low_for_whole_steps_is_refused_before_the_run(tmp_pat
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
     code, _, err = cli("experiment", tmp_path / "c.yaml", "--out", tmp_path / "r.h5")
     assert code == 2 and len(err.strip().splitlines()) == 1
-    assert "drive: the " in err and "do not split into whole steps (Assumption 2.2)" in err and "c.yaml:" in err
+    assert "drive.frequencies_hz: a drive frequency of 1 Hz is above half the sample rate (0.25 Hz)" in err
+    assert "c.yaml:" in err
     assert not (tmp_path / "r.h5").exists()
 
 

@@ -173,8 +173,8 @@ class Field:
             if self.max_length is not None and len(v) > self.max_length:
                 raise ctx.error(path, f"expected at most {self.max_length} values, got {len(v)}")
             if self.min_length is not None and len(v) < self.min_length:
-                raise ctx.error(path, f"expected at least {self.min_length} value{'s' if self.min_length > 1 else ''}, "
-                                      f"got {len(v)}")
+                many = "one value" if self.min_length == 1 else f"{self.min_length} values"
+                raise ctx.error(path, f"expected at least {many}, got {len(v)}")
             kind = "float" if self.type == "floats" else "str"
             out = []
             with ctx.collecting():

@@ -277,7 +277,7 @@ _COMMON = {
 _LEARN = {
     **_COMMON,
     "q_cutoff_hz": Field("float", 120.0, "cutoff of the zero-phase Butterworth Q-filter in Hz (one-way -3 dB); "
-                         "null: Q = 1", nullable=True, min=0, exclusive_min=True),
+                         "null: Q = 1", nullable=True, min=0, exclusive_min=True, max=5e6),
     "q_order": Field("int", 4, "one-way order of the Butterworth Q-filter", min=1, max=12),
     "zpetc_margin": Field("float", 0.0, "ZPETC: zeros of P with |z| >= 1 - margin are not cancelled", min=0, max=0.5),
 }
@@ -405,9 +405,9 @@ class WaveletProjectionIlc(ProjectionIlc):
     CONFIG = Section({
         **{k: v for k, v in _PROJ.items() if k != "q_cutoff_hz"},
         "omega_l_hz": Field("float", 100.0, "low bandwidth omega_l of the profile (eq. 20) in Hz",
-                            min=0, exclusive_min=True),
+                            min=0, exclusive_min=True, max=5e6),
         "omega_h_hz": Field("float", 250.0, "high bandwidth omega_h at the located regions (eq. 20) in Hz",
-                            min=0, exclusive_min=True),
+                            min=0, exclusive_min=True, max=5e6),
         "width_samples": Field("int", 20, "width W of each high-bandwidth window (eq. 20) in samples, at most the "
                                "record length", min=0, max=50_000_000),
         "locations": Field("int", 5, "number l of high-frequency locations per iteration, at most the record "

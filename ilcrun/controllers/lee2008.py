@@ -36,7 +36,7 @@ FILTER_SCHEMA = Tagged("kind", {
 }, doc="filter for the learnable error", default={"kind": "none"})
 
 _GAINS = {
-    "learning_gain": Field("float", doc="learning gain L (DAC V per sensor V)"),
+    "learning_gain": Field("float", doc="learning gain L (DAC V per sensor V)", min=-1e6, max=1e6),
     "filter": FILTER_SCHEMA,
 }
 
@@ -94,7 +94,8 @@ class CiteIlc(_Lee2008Law):
     """CITE-ILC, Lee et al. 2008 eq. (1), implemented as eq. (3)."""
 
     name = "cite"
-    CONFIG = Section({**_GAINS, "feedback_gain": Field("float", doc="proportional gain K (DAC V per sensor V)")})
+    CONFIG = Section({**_GAINS, "feedback_gain": Field("float", doc="proportional gain K (DAC V per sensor V)",
+                                                 min=-1e6, max=1e6)})
 
 
 class Scilc(_Lee2008Law):
@@ -102,4 +103,5 @@ class Scilc(_Lee2008Law):
 
     name = "scilc"
     state_compensated = True
-    CONFIG = Section({**_GAINS, "feedback_gain": Field("float", doc="proportional gain K (DAC V per sensor V)")})
+    CONFIG = Section({**_GAINS, "feedback_gain": Field("float", doc="proportional gain K (DAC V per sensor V)",
+                                                 min=-1e6, max=1e6)})

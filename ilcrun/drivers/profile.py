@@ -23,6 +23,9 @@ MAX_TF_COEFFICIENTS = 64
 MAX_VOLTS = 1e4
 #: Positions a profile may name, in um (1 m of travel).
 MAX_UM = 1e6
+#: The largest magnitude of a transfer-function coefficient.
+MAX_COEFFICIENT = 1e12
+_COEF = dict(min=-MAX_COEFFICIENT, max=MAX_COEFFICIENT)
 #: Poles this far outside the unit circle count as on it (the printed digits of a published
 #: integrator, e.g. C_fb of Feng 2017 eq. 29, put its pole at |z| = 1 within rounding).
 POLE_TOLERANCE = 1e-9
@@ -37,9 +40,10 @@ _CONVERTER = lambda doc: Section({  # noqa: E731
 
 #: A discrete transfer function in z^-1: finite coefficients, at most MAX_TF_COEFFICIENTS each.
 TF_SCHEMA = Section({
-    "b": Field("floats", doc="numerator coefficients in z^-1", min_length=1, max_length=MAX_TF_COEFFICIENTS),
+    "b": Field("floats", doc="numerator coefficients in z^-1", min_length=1, max_length=MAX_TF_COEFFICIENTS,
+               **_COEF),
     "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0; no pole outside the unit circle)",
-               min_length=1, max_length=MAX_TF_COEFFICIENTS),
+               min_length=1, max_length=MAX_TF_COEFFICIENTS, **_COEF),
 }, doc="a discrete transfer function {b, a} in z^-1")
 
 HYSTERESIS_SCHEMA = Tagged("kind", {
@@ -74,9 +78,9 @@ RIG_SCHEMA = Section({
     }),
     "plant": Section({
         "b": Field("floats", doc="numerator coefficients in z^-1 (b[0] must be 0: strictly proper)",
-                   min_length=2, max_length=MAX_TF_COEFFICIENTS),
+                   min_length=2, max_length=MAX_TF_COEFFICIENTS, **_COEF),
         "a": Field("floats", doc="denominator coefficients in z^-1 (a[0] != 0; no pole outside the unit circle)",
-                   min_length=1, max_length=MAX_TF_COEFFICIENTS),
+                   min_length=1, max_length=MAX_TF_COEFFICIENTS, **_COEF),
         "gain": Field("float", 1.0, "scale applied to b (um per amplifier V overall)", min=-1e6, max=1e6),
         "delay_samples": Field("int", 0, "extra input delay in samples (at most 1000)", min=0, max=1000),
         "hysteresis": HYSTERESIS_SCHEMA,
@@ -96,7 +100,7 @@ RIG_SCHEMA = Section({
                            "(default: amplifier limits / gain, within the DAC range)", nullable=True, length=2,
                            **_V),
         "slew_v_per_s": Field("float", None, "largest allowed command rate in DAC volts per second",
-                              nullable=True, min=0, exclusive_min=True),
+                              nullable=True, min=0, exclusive_min=True, max=1e12),
     }),
     "feedback": Optional(TF_SCHEMA, doc="a fixed real-time controller of this rig, {b, a} in z^-1 on e = r - y "
                          "(DAC V per sensor V); closed in the trial when the law declares none of its own"),
