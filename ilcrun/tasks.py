@@ -102,7 +102,12 @@ class ReferenceTasks:
         tol = 1e-9 * max(1.0, hi - lo) if np.isfinite(hi - lo) else 0.0
         if r_lo >= lo - tol and r_hi <= hi + tol:
             return
-        key = ("schedule", rid - 1) if rid else ("trajectory",)
+        base = self.cfg["schedule"][rid - 1]["trajectory"] if rid else None
+        if rid:
+            key = ("schedule", rid - 1) + (("trajectory", "stroke_um") if base else ("scale",))
+        else:
+            off = self.cfg["trajectory"]["offset_um"]
+            key = ("trajectory", "stroke_um" if lo <= off <= hi else "offset_um")
         raise ConfigError(f"{_path_str(key)}: the reference spans {r_lo:g} to {r_hi:g} um, beyond what the rig "
                           f"can reach and measure ({lo:g} to {hi:g} um: its stroke_um, within its sensor's "
                           f"range)", key=key)

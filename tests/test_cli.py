@@ -88,7 +88,7 @@ def test_python_dash_m_and_version():
     ("lee2008-scilc-bsn", ["controller.filter.half_width=100000000"], "controller.filter.half_width: 100000000 is out"),
     ("lee2008-scilc-bsn", ["controller.filter.half_width=1000000"], "the BSN support 2B + 1 = 2000001 is longer "
                                                                      "than the 500-sample record"),
-    ("lee2008-scilc-bsn", ["trajectory.stroke_um=60"], "trajectory: the reference spans 0 to 60 um, beyond what"),
+    ("lee2008-scilc-bsn", ["trajectory.stroke_um=60"], "trajectory.stroke_um: the reference spans 0 to 60 um, beyond what"),
     ("lee2008-scilc-bsn", ["seed=18446744073709551616"], "seed: 18446744073709551616 is out of range"),
 ])
 def test_records_and_laws_that_cannot_run_are_refused_before_the_run(cli, tmp_path, config, sets, says):

@@ -107,9 +107,9 @@ def test_stepper_hysteresis_weight_out_of_range_is_refused(cli, tmp_path):
     (["seed=18446744073709551616"], "seed: 18446744073709551616 is out of range (must be >= 0 and <= "
                                     "9223372036854775807)"),
     (["controller.filter.half_width=1000000"], "controller.filter.half_width: 1000000 samples: the BSN support"),
-    (["trajectory.stroke_um=1000"], "trajectory: the reference spans 0 to 1000 um, beyond what the rig can reach"),
-    (["trajectory.offset_um=-20"], "trajectory: the reference spans -20 to 12 um"),
-    (["schedule=[{iteration: 2, scale: 1.5}]"], "schedule[0]: the reference spans 0 to 48 um"),
+    (["trajectory.stroke_um=1000"], "trajectory.stroke_um: the reference spans 0 to 1000 um, beyond what the rig can reach"),
+    (["trajectory.offset_um=-20"], "trajectory.offset_um: the reference spans -20 to 12 um"),
+    (["schedule=[{iteration: 2, scale: 1.5}]"], "schedule[0].scale: the reference spans 0 to 48 um"),
     (["trajectory.frequency_hz=600"], "trajectory: 600 Hz is above half the sample rate (500 Hz)"),
     (["trajectory.kind=multisine", "trajectory.frequency_hz=200", "trajectory.harmonics=[1, 0.5, 0.2]"],
      "the highest harmonic (3 x 200 Hz) is above half the sample rate"),

@@ -81,7 +81,9 @@ def test_convergence_stop_rule(tmp_path):
 
 
 def test_watchdog_saturation_rule(tmp_path):
-    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml", ["trajectory.stroke_um=60", "iterations=10"])
+    cfg = load_config(CONFIGS / "lee2008-scilc-bsn.yaml",     # the whole stroke, a learning gain that overshoots
+                      ["trajectory.offset_um=-8", "trajectory.stroke_um=48", "controller.learning_gain=-20",
+                       "iterations=10"])
     res = run_experiment(cfg, tmp_path / "sat.h5")
     run = open_run(res.path)
     assert run.status == "diverged" and "clipped or saturated" in run.attrs["stop_reason"]

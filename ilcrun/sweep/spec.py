@@ -47,7 +47,8 @@ class Axis:
         "start": Field("float", doc="first value"),
         "stop": Field("float", doc="last value (included when the steps land on it)"),
         "step": Field("float", None, "distance between values (sign follows stop - start)", nullable=True),
-        "num": Field("int", None, "number of evenly spaced values (like numpy.linspace)", nullable=True, min=1),
+        "num": Field("int", None, "number of evenly spaced values (like numpy.linspace)", nullable=True, min=1,
+                     max=MAX_POINTS),
     })
 
     def validate(self, v, path, ctx):
@@ -119,7 +120,7 @@ SWEEP_SCHEMA = Section({
     "check": ListOf(Field("str"), doc="assertions checked by --check, e.g. 'final_rms_pct < 0.3'"),
     "executor": Field("str", "local", "where points run: local processes or an existing Dask scheduler",
                       choices=("local", "dask")),
-    "jobs": Field("int", 1, "points run at the same time (local executor)", min=1),
+    "jobs": Field("int", 1, "points run at the same time (local executor)", min=1, max=1024),
     "dask_address": Field("str", None, "scheduler address for executor: dask, e.g. tcp://10.0.0.5:8786",
                           nullable=True),
     "parallel_hardware": Field("bool", False, "allow more than one job when the rig's driver drives hardware (is not simulated) "
