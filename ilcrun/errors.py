@@ -70,8 +70,15 @@ class ConfigErrors(ConfigError):
         more = f" (and {len(flat) - 1} more error{'s' if len(flat) > 2 else ''})" if len(flat) > 1 else ""
         super().__init__(first.message + more, where=first.where, key=first.key)
 
+    #: the most lines :meth:`lines` gives; a last line counts the rest
+    MAX_LINES = 50
+
     def lines(self) -> list[str]:
-        return [str(e) for e in self.errors]
+        out = [str(e) for e in self.errors]
+        if len(out) > self.MAX_LINES:
+            rest = len(out) - (self.MAX_LINES - 1)
+            out = out[:self.MAX_LINES - 1] + [f"... and {rest} more errors"]
+        return out
 
 
 class RunFileError(IlcrunError):

@@ -319,3 +319,12 @@ def test_each_of_several_mistakes_is_reported_once(picks):
     for k in picks:
         path, _ = BAD_VALUES[k]
         assert sum(g.startswith(f"c.yaml:{10 + k}: {'.'.join(path)}: ") for g in got) == 1, (path, got)
+
+
+def test_a_list_of_many_bad_values_reports_them_in_bounded_lines(cli, tmp_path):
+    cfg = tmp_path / "many.yaml"
+    cfg.write_text(THREE.replace("kind: sine", "kind: multisine\n  harmonics: [" + ", ".join(["x"] * 80) + "]"))
+    code, _, err = cli("validate", cfg)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == ConfigErrors.MAX_LINES
+    assert "trajectory.harmonics[0]: expected a number" in err and lines[-1].endswith("more errors")
