@@ -8,10 +8,11 @@ Nodes:
 * :class:`Tagged` - a mapping whose ``tag`` key (e.g. ``law``, ``kind``) selects
   one of several sections, so each variant accepts exactly its own keys.
 
-Validation reports every mistake at once: a node gathers the errors of its keys and
-items in its :class:`Context` and goes on with the next one; the outermost scope
-(:meth:`Context.collecting`) raises them together as one
-:class:`~ilcrun.errors.ConfigErrors` (one line each: key path, file:line).
+Validation reports every mistake at once: a node validates its keys and items in a
+scope of its :class:`Context` (:meth:`Context.collecting`) that gathers their errors and
+goes on with the next one, then raises them together as one
+:class:`~ilcrun.errors.ConfigErrors` (one line each: key path, file:line); the node
+around it gathers those in turn. A node returns a complete value or raises.
 """
 
 from __future__ import annotations
