@@ -26,6 +26,7 @@ from ilcrun.config.schema import Context, Field, ListOf, Optional, Section, Tagg
 from ilcrun.drivers.profile import RIG_SCHEMA, load_profile, profile_from_text
 from ilcrun.drivers.stepper_rig import PROFILE_SCHEMA as STEPPER_SCHEMA
 from ilcrun.errors import ConfigError, ConfigErrors
+from test_config_properties import bad_documents, check_rejection   # the mutation generator of configs
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -328,3 +329,51 @@ def test_a_list_of_many_bad_values_reports_them_in_bounded_lines(cli, tmp_path):
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == ConfigErrors.MAX_LINES
     assert "trajectory.harmonics[0]: expected a number" in err and lines[-1].endswith("more errors")
+
+
+# -- rig profiles: mutated ones are refused by key, or carried out -----------------------------------
+
+def _profile_doc(path: Path) -> dict:
+    import yaml
+
+    return yaml.safe_load(path.read_text())
+
+
+SIM_PROFILE = _profile_doc(FENG)
+STEPPER_PROFILE = _profile_doc(STEPPER)
+
+
+def _validate_profile(doc):
+    import yaml
+
+    return profile_from_text(yaml.safe_dump(doc, allow_unicode=True), "<property>")
+
+
+@settings(max_examples=int(__import__("os").environ.get("ILCRUN_FUZZ_EXAMPLES", 60)), deadline=None)
+@given(st.data())
+def test_bad_rig_profiles_are_refused_by_key_or_run(data):
+    """A mutated profile is refused with one ConfigError line naming the key, or it describes
+    itself and runs a short open-loop trial with finite output (the simulated chain)."""
+    import numpy as np
+    from hypothesis import assume
+
+    from conftest import run_trial
+    from ilcrun.drivers import make_driver
+
+    valid = data.draw(st.sampled_from([SIM_PROFILE, STEPPER_PROFILE]))
+    doc, path, kind = data.draw(bad_documents(valid))
+    assume(path[0] not in ("name", "description"))       # free text, any value of it is fine
+    # a new key such as 0E0: written plain by PyYAML, read back as a number by ilcrun's YAML 1.2 floats
+    assume(not re.fullmatch(r"[-+]?[0-9._]*[eE][-+]?[0-9]+", str(path[-1])))
+    if isinstance(path[-1], int):        # an item of a list (coefficients, a range): the list may be named
+        path = path[:-1]
+    try:
+        rejected = check_rejection(_validate_profile, doc, path, kind)
+    except ConfigError as exc:      # refused by the driver key itself (an unknown driver)
+        assert path[0] == "driver" and "\n" not in str(exc)
+        return
+    if rejected or doc.get("driver", "sim") != "sim":
+        return
+    rig = make_driver(_validate_profile(doc), seed=1)
+    y = run_trial(rig, np.full(64, 0.01)).y
+    assert y.shape == (64,) and np.all(np.isfinite(y))

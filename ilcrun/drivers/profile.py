@@ -120,7 +120,7 @@ def _check_tf(tf, path, ctx, what):
 
     a = tf["a"]
     if a[0] == 0:
-        raise ctx.error(path + ("a",), "a[0] must be non-zero")
+        raise ctx.error(path + ("a", 0), "must be non-zero")
     at = np.trim_zeros(np.asarray(a, float), "b")
     if at.size > 1:
         r = float(np.max(np.abs(np.roots(at))))
@@ -199,8 +199,8 @@ def _check_chain(prof: dict, ctx) -> dict:
             at = ("plant", "hysteresis")
             r, w = h["radii_v"], h["weights"]
             if len(w) != len(r):
-                ctx.report(ctx.error(at + ("weights",), f"one weight per radius: {len(r)} radii but {len(w)} "
-                                                        f"weights"))
+                ctx.report(ctx.error(at + ("weights",), f"one weight per radius: {len(r)} radii in "
+                                                        f"plant.hysteresis.radii_v but {len(w)} weights"))
             elif sum(w) >= 1:
                 ctx.report(ctx.error(at + ("weights",), f"weights must be >= 0 and sum to less than 1 "
                                                         f"(w0 = 1 - sum), got sum {sum(w):g}"))

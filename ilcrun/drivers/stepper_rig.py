@@ -121,7 +121,9 @@ class StepperRig(Driver):
                 ctx.report(ctx.error(("actuator", "tilt_liftoff_um"), "the four tilt displacements must sum to 0 "
                                      "(the disturbance repeats every step)"))
             if len(a["hysteresis_radii_v"]) != len(a["hysteresis_weights"]):
-                ctx.report(ctx.error(("actuator", "hysteresis_weights"), "needs one weight per radius"))
+                ctx.report(ctx.error(("actuator", "hysteresis_weights"), f"needs one weight per radius: "
+                                     f"{len(a['hysteresis_weights'])} weights, {len(a['hysteresis_radii_v'])} in "
+                                     f"actuator.hysteresis_radii_v"))
             elif a["hysteresis_w0"] + sum(a["hysteresis_weights"]) > 1 + 1e-9:
                 ctx.report(ctx.error(("actuator", "hysteresis_w0"), f"w0 + sum of hysteresis_weights must be at "
                                      f"most 1, got {a['hysteresis_w0'] + sum(a['hysteresis_weights']):.6g}"))
@@ -132,7 +134,8 @@ class StepperRig(Driver):
         try:        # both clamps must hold and release the mover once per step (Fig. 1.3)
             contact_events(params, +1)
         except ValueError as exc:
-            raise ctx.error(("actuator", "sitoff_v"), str(exc)) from None
+            raise ctx.error(("actuator", "sitoff_v"), f"{exc} (sitoff_v with actuator.liftoff_v and "
+                                                      f"actuator.clamp_waveform_v)") from None
         return prof
 
     @classmethod
