@@ -377,3 +377,45 @@ def test_bad_rig_profiles_are_refused_by_key_or_run(data):
     rig = make_driver(_validate_profile(doc), seed=1)
     y = run_trial(rig, np.full(64, 0.01)).y
     assert y.shape == (64,) and np.all(np.isfinite(y))
+
+
+# -- in-range values: accepted configs are checked before the run without anything but ConfigError -----
+
+def _law_fields(law: str) -> dict:
+    from ilcrun.controllers import law_class
+
+    return {k: f for k, f in law_class(law).CONFIG.fields.items() if isinstance(f, Field)
+            and f.type in ("float", "int")}
+
+
+def _in_range_or_edge(field: Field):
+    """Values inside a field's range, its edges included, favouring small and large magnitudes."""
+    edges = [x for x in (field.min, field.max) if x is not None]
+    if field.exclusive_min:
+        edges = [x for x in edges if x != field.min]
+    if field.exclusive_max:
+        edges = [x for x in edges if x != field.max]
+    if not edges:
+        return _inside(field)
+    return st.one_of(_inside(field), st.sampled_from([int(x) if field.type == "int" else float(x) for x in edges]))
+
+
+@settings(max_examples=int(__import__("os").environ.get("ILCRUN_FUZZ_EXAMPLES", 40)), deadline=None)
+@given(st.data())
+def test_in_range_law_values_are_run_or_refused_before_the_run(data):
+    """Any values within the laws' ranges either pass every check before a run or are refused with
+    a ConfigError naming a key (never another exception) - the rig's limits and the record length
+    included."""
+    from ilcrun.runner import check_experiment
+
+    base, law = data.draw(st.sampled_from([("lee2008-scilc-bsn", "scilc"), ("feng2017-c4", "wavelet_projection_ilc"),
+                                           ("feng2017-c2", "projection_ilc"), ("feng2017-c1", "freq_ilc")]))
+    fields = _law_fields(law)
+    keys = data.draw(st.lists(st.sampled_from(sorted(fields)), min_size=1, max_size=4, unique=True))
+    sets = [f"controller.{k}={data.draw(_in_range_or_edge(fields[k]))!r}" for k in keys]
+    try:
+        from ilcrun.config import load_config
+
+        check_experiment(load_config(CONFIGS / f"{base}.yaml", sets))
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and "controller" in str(exc), (sets, str(exc))
