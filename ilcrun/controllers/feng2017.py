@@ -39,6 +39,8 @@ eq. (9)-(15) minimised over the window position as well as over theta.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ilcrun.config.schema import Field, Section
@@ -460,7 +462,8 @@ class WaveletProjectionIlc(ProjectionIlc):
         w = pywt.Wavelet(self.wavelet)
         for task in tasks:
             if self.smoothing_hz is not None:
-                sigma = np.sqrt(np.log(2.0)) / (2 * np.pi * self.smoothing_hz) * self.fs_hz
+                # sigma of gaussian_smooth, in Python floats: a tiny cutoff gives inf, not a warning
+                sigma = math.sqrt(math.log(2.0)) / (2 * math.pi * float(self.smoothing_hz)) * self.fs_hz
                 if sigma > task.n:     # a Gaussian wider than the record: its kernel costs O(N sigma)
                     raise ConfigError(f"controller.smoothing_hz: {self.smoothing_hz:g} Hz gives a Gaussian of "
                                       f"{sigma:.3g} samples, wider than the {task.n}-sample record of iteration "
