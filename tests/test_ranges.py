@@ -82,6 +82,14 @@ def test_a_model_or_plant_with_a_pole_outside_the_unit_circle_is_refused(tmp_pat
     profile_from_text(FENG.read_text(), "r.yaml")
 
 
+def test_a_model_whose_controller_does_not_stabilise_it_is_refused():
+    """The model's loop P / (1 + C P): stable with eq. (28)-(29) (|z| = 0.99627), unstable with C's
+    leading coefficient negated."""
+    with pytest.raises(ConfigError, match=r"model\.feedback: the modelled closed loop P / \(1 \+ C P\) has a pole "
+                                          r"at \|z\| = 1\.247"):
+        profile_from_text(_model_text(("b: [0.05239", "b: [-0.5239")), "r.yaml")
+
+
 def test_drive_frequencies_beyond_any_clock_are_refused(cli):
     line = _one_error(cli, "validate", CONFIGS / "aarnoudse2019-walking-grid.yaml", "--set", "drive.sequence=null",
                       "--set", "drive.frequencies_hz=[20, 1e308]")

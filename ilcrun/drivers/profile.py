@@ -129,6 +129,26 @@ def _check_tf(tf, path, ctx, what):
                                            f"it is unstable")
 
 
+def _check_closed_loop(plant, controller, path, ctx):
+    """The loop of ``controller`` around ``plant`` (both validated {b, a} in z^-1) must have no pole
+    outside the unit circle: characteristic polynomial a_P a_C + b_P b_C."""
+    import numpy as np
+
+    ap, bp, ac, bc = (np.asarray(plant["a"], float), np.asarray(plant["b"], float),
+                      np.asarray(controller["a"], float), np.asarray(controller["b"], float))
+    x, y = np.convolve(ap, ac), np.convolve(bp, bc)
+    char = np.zeros(max(x.size, y.size))
+    char[:x.size] += x                 # polynomials in z^-1: aligned at z^0
+    char[:y.size] += y
+    char = np.trim_zeros(char, "b")
+    if char.size > 1 and char[0] != 0:
+        r = float(np.max(np.abs(np.roots(char))))
+        if not r <= 1 + POLE_TOLERANCE:
+            raise ctx.error(path, f"the modelled closed loop P / (1 + C P) has a pole at |z| = {r:.6g}, outside "
+                                  f"the unit circle: this controller does not stabilise the model (P: "
+                                  f"model.plant.b, model.plant.a; C: model.feedback.b, model.feedback.a)")
+
+
 def builtin_dir() -> Path:
     """The folder of built-in rig profiles (installed package data, or the source tree)."""
     installed = Path(__file__).resolve().parents[1] / "rigs"
@@ -214,6 +234,7 @@ def _check_chain(prof: dict, ctx) -> dict:
             if model["feedback"] is not None:
                 with ctx.attempt():
                     _check_tf(model["feedback"], ("model", "feedback"), ctx, "model.feedback")
+                    _check_closed_loop(model["plant"], model["feedback"], ("model", "feedback"), ctx)
     if prof["limits"]["command_v"] is None:
         lo, hi = prof["amplifier"]["limits_v"]
         g = prof["amplifier"]["gain"]
