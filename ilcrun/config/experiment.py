@@ -201,10 +201,21 @@ def builtin_configs() -> dict:
     return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
 
 
+def path_exists(p: Path) -> bool:
+    """``p.exists()``, with a name the system cannot look up (too long, a NUL character) refused
+    as bad input instead of raising OSError or ValueError."""
+    if "\0" in str(p):                # pathlib says "does not exist", open() raises ValueError
+        raise ConfigError(f"{str(p)!r} is not a file name (it holds a NUL character)")
+    try:
+        return p.exists()
+    except OSError as exc:
+        raise ConfigError(f"cannot look up {str(p)!r}: {exc.strerror or exc}") from None
+
+
 def find_named(path_or_name, builtins: dict, what: str) -> Path:
     """A path as given (it exists or has a suffix), else the shipped file of that name."""
     p = Path(path_or_name)
-    if p.exists() or p.suffix:
+    if path_exists(p) or p.suffix:
         return p
     if str(path_or_name) in builtins:
         return builtins[str(path_or_name)]

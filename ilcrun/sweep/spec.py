@@ -216,11 +216,11 @@ def load_sweep(path) -> Sweep:
     # The base config.
     base = spec["base"]
     if isinstance(base, str):
-        from ilcrun.config.experiment import find_config
+        from ilcrun.config.experiment import find_config, path_exists
 
         cand = Path(source).parent / base
         try:
-            bpath = cand if cand.exists() else find_config(base)
+            bpath = cand if path_exists(cand) else find_config(base)
             braw, blines, bsource = read_yaml(bpath)
         except ConfigError as exc:
             raise ConfigError(f"base: {exc.message}", where=ctx.where(("base",))) from None
