@@ -61,6 +61,9 @@ BAD_NAMES = ["../escape", "x/../../../y", "{tmp}/abs/escaped", "", ".", "..", "a
              "runs", "x" * 300, "a/b", "\u202e", " ", "C:\\x", "name with spaces", "*", "$HOME"]
 BAD_NUMBERS = [math.nan, math.inf, -math.inf, 1e308, -1e308, 2 ** 64, 2 ** 63, -(2 ** 63), 10 ** 30, -1, 0, -0.0,
                1e-320, 1e6, 10 ** 6, 2.5, True]
+#: values of ``--set KEY=VALUE`` (parsed as YAML)
+BAD_OVERRIDES = ["&a [*a]", ".nan", "-.inf", "1e308", "18446744073709551616", "../x", "{", "[", "[" * 3000,
+                 "!!python/object/apply:os.system ['echo pwned']", "", "null", "[]", "{a: 1}", "'a\nb'", "=", "~"]
 WRONG_TYPES = [None, [], {}, "text", [1, "a"], {"a": 1}, True, "1e3", [[1.0]], "nan"]
 
 
@@ -76,6 +79,8 @@ class Example:
     path: str | None = None
     #: bytes of one long line appended when the file is written (a huge config, not held in memory before)
     big: int = 0
+    #: ``--set KEY=VALUE`` arguments given to validate and experiment
+    overrides: tuple = ()
 
     def describe(self) -> str:
         return f"{self.kind} {self.base}: {self.mutation} {'.'.join(map(str, self.key))} = {self.value!r}"
@@ -177,6 +182,11 @@ REPRODUCTIONS = {
     "rig-self-alias": repro("rig", "lee2008-12bit", mutation="yaml:self_alias", text="\nx: &r [*r]\n"),
     "sweep-deep-nesting": repro("sweep", "lee-grid", mutation="yaml:deep_nesting",
                                 text="\nx: " + "[" * 3000 + "]" * 3000 + "\n"),
+    "set-self-alias": Example("config", "lee2008-scilc-bsn", "override", ("seed",), "&a [*a]",
+                              text=_base_text("config", "lee2008-scilc-bsn").encode(), overrides=("--set", "seed=&a [*a]")),
+    "set-deep-nesting": Example("config", "lee2008-scilc-bsn", "override", ("seed",), "[" * 3000,
+                                text=_base_text("config", "lee2008-scilc-bsn").encode(),
+                                overrides=("--set", "seed=" + "[" * 3000)),
     "plant-b-nan": repro("rig", "feng2017-p561-pci6289", (("model", "plant", "b", 1), math.nan), mutation="number"),
     "feedback-a-nan": repro("rig", "feng2017-p561-pci6289", (("model", "feedback", "a", 1), math.nan),
                             mutation="number"),
@@ -250,7 +260,15 @@ def examples(draw, kind: str):
     bases = {"config": CONFIG_BASES, "rig": RIG_BASES, "sweep": tuple(_SWEEP_BASES)}[kind]
     base = draw(st.sampled_from(bases))
     text = _base_text(kind, base)
-    mutation = draw(st.sampled_from(["yaml", "number", "number", "name", "type", "missing"]))
+    mutations = ["yaml", "number", "number", "name", "type", "missing"] + (["override"] if kind == "config" else [])
+    mutation = draw(st.sampled_from(mutations))
+    if mutation == "override":
+        doc = yaml.safe_load(text)
+        key = draw(st.sampled_from([p for p, _ in _paths(doc) if all(isinstance(k, str) for k in p)]
+                                   + [("no", "such", "key"), ("controller", "x"), ("",), ("a..b",)]))
+        value = draw(st.sampled_from(BAD_OVERRIDES))
+        return Example(kind, base, mutation, key, value, text=text.encode(),
+                       overrides=("--set", ".".join(key) + "=" + value))
     if mutation == "yaml":
         data, how = draw(broken_yaml(text))
         return Example(kind, base, f"yaml:{how}", text=data)
@@ -405,11 +423,11 @@ def _problems(step: str, code, out: str, err: str, allowed) -> list:
 
 def _run_config(ex: Example, cfg_path: Path, out: Path, work: Path, allowed_dirs: list) -> list:
     """``validate`` then ``experiment --out OUT/run.h5`` of a config (and without --out for a bad name)."""
-    v = run_isolated("validate", cfg_path)
+    v = run_isolated("validate", cfg_path, *ex.overrides)
     problems = _problems("validate", *v, allowed={0, 2})
     if v[0] == "hang":          # the same reading hangs the experiment: no second wait
         return problems
-    e = run_isolated("experiment", cfg_path, "--out", out / "run.h5", "--quiet")
+    e = run_isolated("experiment", cfg_path, *ex.overrides, "--out", out / "run.h5", "--quiet")
     problems += _problems("experiment", *e, allowed=EXIT_CODES)
     if v[0] == 2 and e[0] != 2:
         problems.append(f"validate refused it ({v[2].strip()[:200]}) but experiment exit {e[0]}")
@@ -420,7 +438,7 @@ def _run_config(ex: Example, cfg_path: Path, out: Path, work: Path, allowed_dirs
     if v[0] == 0 and ex.mutation == "name" and ex.key == ("name",):
         # without --out the run goes to runs/NAME.h5: a name may not take it elsewhere
         allowed_dirs.append(work / "runs")
-        e2 = run_isolated("experiment", cfg_path, "--quiet")
+        e2 = run_isolated("experiment", cfg_path, *ex.overrides, "--quiet")
         problems += _problems("experiment (no --out)", *e2, allowed=EXIT_CODES)
     return problems
 
@@ -487,7 +505,8 @@ def check_example(ex: Example, tmp: Path) -> list:
 #: Remove a class's entry once its fix is in.
 XFAIL_REPRODUCTIONS = {
     "2 (YAML size, alias and depth limits)": ["alias-bomb", "self-alias", "deep-nesting", "dev-zero", "100MB-config",
-                                              "rig-self-alias", "sweep-deep-nesting"],
+                                              "rig-self-alias", "sweep-deep-nesting", "set-self-alias",
+                                              "set-deep-nesting"],
     "3 (value ranges)": ["hysteresis-w0-1e308", "fs-1e308", "drive-frequency-1e308", "seed-2**64", "half-width-1e6"],
     "4 (names)": ["name-'../escape'", "name-'x/../../../y'", "name-'{tmp}/abs/escaped'", "sweep-name-escapes",
                   "sweep-name-dotdot"],
@@ -496,7 +515,8 @@ XFAIL_REPRODUCTIONS = {
 #: (and noted): (class, predicate on (example, one problem)). Remove a class's entry once its fix is in.
 KNOWN_ELSEWHERE = [
     ("2 (YAML size, alias and depth limits)",
-     lambda ex, p: ex.mutation in ("yaml:alias_bomb", "yaml:self_alias", "yaml:deep_nesting", "yaml:huge_line")),
+     lambda ex, p: ex.mutation in ("yaml:alias_bomb", "yaml:self_alias", "yaml:deep_nesting", "yaml:huge_line")
+     or (ex.mutation == "override" and ex.value in ("&a [*a]", "[" * 3000))),      # --set values are YAML too
     ("3 (value ranges)",
      lambda ex, p: ex.mutation == "number" and p.startswith(("experiment: traceback", "validate: traceback",
                                                                        "experiment: no answer", "validate accepted"))),
