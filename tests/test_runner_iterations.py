@@ -226,6 +226,48 @@ def test_the_runner_stops_at_the_iteration_the_watchdog_names(tmp_path, monkeypa
     assert run.metrics(stop - 1)["outcome"] == "running"
 
 
+def _scripted_limits(monkeypatch, clipped: dict, saturated: dict):
+    """The rig reports ``clipped[i]`` / ``saturated[i]`` samples in iteration i (0 elsewhere)."""
+    from ilcrun import runner
+
+    real = runner.make_driver
+
+    class Scripted:
+        def __init__(self, driver):
+            self.driver, self.info = driver, driver.info
+
+        def __enter__(self):
+            self.driver.__enter__()
+            return self
+
+        def __exit__(self, *exc):
+            return self.driver.__exit__(*exc)
+
+        def trial(self, command, task, **kw):
+            tr = self.driver.trial(command, task, **kw)
+            tr.clipped, tr.saturated = clipped.get(task.iteration, 0), saturated.get(task.iteration, 0)
+            return tr
+
+    monkeypatch.setattr(runner, "make_driver", lambda *a, **kw: Scripted(real(*a, **kw)))
+
+
+@pytest.mark.parametrize("rule", ["saturation_share", "abort_on_clip"])
+def test_the_runner_stops_at_the_first_limited_iteration_grace_or_not(tmp_path, monkeypatch, rule):
+    """The limit rules have no grace period: the first iteration beyond them is the run's last."""
+    n = 500                                    # samples of the Lee config's record
+    if rule == "saturation_share":             # 20 % of the samples is the limit: 100 goes on, 101 stops
+        _scripted_limits(monkeypatch, {}, {1: n // 5, 2: n // 5 + 1})
+        sets = ["watchdog.saturation_share=0.2"]
+    else:
+        _scripted_limits(monkeypatch, {2: 1}, {})
+        sets = ["watchdog.abort_on_clip=true", "watchdog.saturation_share=null"]
+    cfg = load_config(LEE, ["iterations=6", "watchdog.grace_iterations=5", *sets])
+    res = run_experiment(cfg, tmp_path / "l.h5")
+    assert open_run(res.path).iterations[0].e.size == n
+    assert res.status == "diverged" and res.iterations == 3, res.stop_reason
+    assert ("abort_on_clip" if rule == "abort_on_clip" else "clipped or saturated") in res.stop_reason
+
+
 def test_the_watchdog_judges_each_reference_from_its_first_iteration(tmp_path, monkeypatch):
     """A reference change at iteration 3 starts a new grace period and a new best/initial RMS."""
     _scripted_rms(monkeypatch, [1.0, 1.0, 1.0] + [10.0] * 4 + [31.0] * 5)
