@@ -8,16 +8,14 @@ type, keys that are missing. It then runs ``ilcrun validate`` / ``experiment`` /
 killed at the deadline) and asserts what the CLI promises for any input:
 
 * no traceback: the command ends with ``SystemExit`` and a documented exit code
-  (:mod:`ilcrun.errors`: 0, 1, 2, 3), a refusal as one line on stderr;
+  (:mod:`ilcrun.errors`: 0, 1, 2, 3), a refusal as one 'ilcrun: error:' line per mistake on stderr;
 * no hang: each command ends within ``DEADLINE_S``;
 * what ``validate`` accepts, ``experiment`` does not refuse as bad input, and what it
   refuses, ``experiment`` refuses too, before any run file exists;
 * nothing is written outside the run's ``--out`` (or ``runs/`` without it); bad input
   leaves no file at all.
 
-The reproductions of the hostile-input list run every time (:data:`REPRODUCTIONS`); those of
-classes fixed by other changes are listed in :data:`XFAIL_REPRODUCTIONS` and
-:data:`KNOWN_ELSEWHERE`, to be removed when those fixes are in.
+The reproductions of the hostile-input list run every time (:data:`REPRODUCTIONS`).
 """
 
 from __future__ import annotations
@@ -416,8 +414,9 @@ def _problems(step: str, code, out: str, err: str, allowed) -> list:
         p.append(f"{step}: a traceback is printed")
     if code in (2, 3):
         lines = [ln for ln in err.splitlines() if ln.strip()]
-        if len(lines) != 1 or not lines[0].startswith("ilcrun: error: "):
-            p.append(f"{step}: refusal is not one 'ilcrun: error:' line: {err[:300]!r}")
+        # one line per mistake (validation reports every mistake at once), each its own 'ilcrun: error:'
+        if not lines or not all(ln.startswith("ilcrun: error: ") for ln in lines):
+            p.append(f"{step}: refusal is not 'ilcrun: error:' lines: {err[:300]!r}")
     return p
 
 
@@ -499,49 +498,7 @@ def check_example(ex: Example, tmp: Path) -> list:
     return problems
 
 
-# -- what other changes fix -------------------------------------------------------------------------
-#: Reproductions of input classes whose fixes are made elsewhere, by class (numbered as in the list
-#: of hostile-input classes): marked xfail and not run (they take the whole deadline until fixed).
-#: Remove a class's entry once its fix is in.
-XFAIL_REPRODUCTIONS = {
-    "2 (YAML size, alias and depth limits)": ["alias-bomb", "self-alias", "deep-nesting", "dev-zero", "100MB-config",
-                                              "rig-self-alias", "sweep-deep-nesting", "set-self-alias",
-                                              "set-deep-nesting"],
-    "3 (value ranges)": ["hysteresis-w0-1e308", "fs-1e308", "drive-frequency-1e308", "seed-2**64", "half-width-1e6"],
-    "4 (names)": ["name-'../escape'", "name-'x/../../../y'", "name-'{tmp}/abs/escaped'", "sweep-name-escapes",
-                  "sweep-name-dotdot"],
-}
-#: Drawn examples that break a promise only in a way a class fixed elsewhere explains are tolerated
-#: (and noted): (class, predicate on (example, one problem)). Remove a class's entry once its fix is in.
-KNOWN_ELSEWHERE = [
-    ("2 (YAML size, alias and depth limits)",
-     lambda ex, p: ex.mutation in ("yaml:alias_bomb", "yaml:self_alias", "yaml:deep_nesting", "yaml:huge_line")
-     or (ex.mutation == "override" and ex.value in ("&a [*a]", "[" * 3000))),      # --set values are YAML too
-    ("3 (value ranges)",
-     lambda ex, p: ex.mutation == "number" and p.startswith(("experiment: traceback", "validate: traceback",
-                                                                       "experiment: no answer", "validate accepted"))),
-    ("4 (names)", lambda ex, p: ex.mutation == "name" and ex.key == ("name",) and p.startswith("written outside")),
-]
-
-
-def _xfail_class(name: str):
-    return next((c for c, names in XFAIL_REPRODUCTIONS.items() if name in names), None)
-
-
-def _known(ex: Example, problems: list) -> str | None:
-    """The class that explains every problem of ``ex``, or None."""
-    classes = set()
-    for p in problems:
-        hit = next((name for name, pred in KNOWN_ELSEWHERE if pred(ex, p)), None)
-        if hit is None:
-            return None
-        classes.add(hit)
-    return ", ".join(sorted(classes))
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(reason=f"class {_xfail_class(n)}: fixed elsewhere", run=False))
-    if _xfail_class(n) else n for n in REPRODUCTIONS])
+@pytest.mark.parametrize("name", list(REPRODUCTIONS))
 def test_reproductions(name, tmp_path):
     ex = REPRODUCTIONS[name]
     problems = check_example(ex, tmp_path)
@@ -552,12 +509,6 @@ def _fuzz(ex: Example, tmp_path_factory):
     note(ex.describe())
     tmp = tmp_path_factory.mktemp("fuzz")
     problems = check_example(ex, tmp)
-    if problems:
-        known = _known(ex, problems)
-        note("\n".join(problems))
-        if known:
-            note(f"tolerated (fixed elsewhere: {known})")
-            return
     assert not problems, ex.describe() + "\n" + "\n".join(problems)
 
 
