@@ -282,8 +282,9 @@ def test_the_watchdog_judges_each_reference_from_its_first_iteration(tmp_path, m
 # -- commits are atomic -------------------------------------------------------------------------------
 
 def test_no_iteration_file_is_visible_before_it_is_complete(tmp_path, monkeypatch):
-    """Intercept the writer: while a file is written (HDF5 opened for writing) its final name does
-    not exist and readers do not list it; at the rename the file is closed and complete."""
+    """Intercept the writer: while a file is written (HDF5 opened for writing, on disk under a
+    temporary name or in memory) its final name does not exist and readers do not list it; at the
+    rename the file is closed and complete."""
     import os
 
     import h5py
@@ -302,7 +303,9 @@ def test_no_iteration_file_is_visible_before_it_is_complete(tmp_path, monkeypatc
 
     def file(name, mode="r", *args, **kw):
         if mode in ("w", "w-", "x", "a", "r+"):
-            final = final_name(os.fspath(name))
+            in_memory = kw.get("driver") == "core" and kw.get("backing_store") is False
+            # a file built in memory touches no disk (its image goes to the temporary name later)
+            final = os.fspath(name) if in_memory else final_name(os.fspath(name))
             assert not os.path.exists(final) or final == os.fspath(path), f"{final} exists while being written"
             done = complete_iterations(path) if path.exists() else []
             if final != os.fspath(path):
