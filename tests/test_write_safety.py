@@ -365,6 +365,26 @@ def test_sweep_summary_on_a_full_disk_leaves_no_temporary_file(disk):
     assert os.listdir(disk) == ["filler"]
 
 
+def test_a_sweep_whose_points_meet_a_full_disk_is_exit_3(tmp_path, cli, monkeypatch):
+    """Points that fail on a full disk fail the sweep with exit 3 (the environment), each saying so."""
+    import json
+
+    real = os.write
+    out = tmp_path / "sw"
+
+    def write(fd, data):
+        if str(out) in os.readlink(f"/proc/self/fd/{fd}") and ".h5" in os.readlink(f"/proc/self/fd/{fd}"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, data)
+
+    monkeypatch.setattr(os, "write", write)
+    code, _, err = cli("sweep", CONFIGS / "sweeps" / "bsn-half-width.yaml", "--jobs", "1", "--out", out, "--quiet")
+    monkeypatch.undo()
+    assert code == EXIT_ENVIRONMENT, err
+    rows = json.loads((out / "summary.json").read_text())["rows"]
+    assert rows and all(r["status"] == "failed" and "disk full" in r["error"] for r in rows)
+
+
 def test_disk_full_is_exit_3_whatever_write_meets_it(cli, monkeypatch, tmp_path):
     """A full disk met outside the run writer (here: the summary printed to a full disk) is
     still one line and exit 3."""

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ilcrun.errors import EnvironmentProblem, IlcrunError
+from ilcrun.errors import EXIT_ENVIRONMENT, EnvironmentProblem, IlcrunError
 
 FINAL = ("completed", "converged", "diverged")
 CSV_COLUMNS = ("status", "final_rms_um", "final_rms_pct", "final_max_um", "final_max_pct", "converged_at",
@@ -67,7 +67,8 @@ def run_point(task: dict) -> dict:
         run_experiment(task["config"], task["path"], force=True, subscribers=[on_stop])
         row = partial()
     except IlcrunError as exc:
-        row = partial() | {"status": "failed", "error": str(exc)}
+        # the point's exit code too: a full disk (3) is the sweep's environment, not its points'
+        row = partial() | {"status": "failed", "error": str(exc), "exit_code": exc.exit_code}
     except Exception as exc:  # a driver or law bug: recorded, the sweep goes on
         row = partial() | {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
     row["wall_s"] = round(time.perf_counter() - t0, 3)
@@ -161,6 +162,10 @@ class SweepResult:
 
     @property
     def exit_code(self) -> int:
+        """3 when a point met the environment (a full disk: the sweep cannot go on as it is),
+        else 1 when a point did not finish, the sweep was interrupted or a check failed, else 0."""
+        if any(r.get("exit_code") == EXIT_ENVIRONMENT for r in self.rows):
+            return EXIT_ENVIRONMENT
         bad = any(r["status"] not in FINAL for r in self.rows)
         return 1 if (bad or self.interrupted or self.failures) else 0
 
