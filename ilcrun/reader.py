@@ -291,6 +291,16 @@ class Run:
         return f"<Run {self.path} status={self.status} iterations={len(self.iterations)}>"
 
 
+def damage_line(damaged: list) -> str | None:
+    """One line naming the first damaged iteration file of :meth:`Run.damaged` and how many
+    more there are; None when all are whole."""
+    if not damaged:
+        return None
+    more = f" (and {len(damaged) - 1} more: {', '.join(str(i) for i, _ in damaged[1:6])}" \
+           f"{', ...' if len(damaged) > 6 else ''})" if len(damaged) > 1 else ""
+    return damaged[0][1] + more
+
+
 def _identity_problem(attrs: dict, i: int, run_id: str | None) -> str | None:
     """Why a file with these attributes is not iteration ``i`` of the run ``run_id`` (None if it is)."""
     why = rf.format_problem(attrs)

@@ -234,3 +234,22 @@ def test_any_value_in_any_attribute_opens_or_is_refused_as_damage(tmp_path_facto
             assert "\n" not in str(exc)
 
     check()
+
+
+@pytest.mark.parametrize("how", ["missing", "cut", "not hdf5"])
+def test_analyze_refuses_a_run_with_a_damaged_listed_iteration_file(tmp_path, runs, cli, how):
+    """The convergence table reads the index, but a listed iteration file that is gone, cut
+    short or not HDF5 is refused (exit 2, one line naming it), not tabulated over."""
+    p = _copy(runs[0], tmp_path / "d.h5")
+    f = iteration_path(p, 1)
+    if how == "missing":
+        f.unlink()
+    elif how == "cut":
+        data = f.read_bytes()
+        f.write_bytes(data[:len(data) // 2])
+    else:
+        f.write_bytes(b"not an HDF5 file")
+    code, out, err = cli("analyze", p, "--no-figure")
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "iteration 1" in lines[0] and "damaged" in lines[0], err

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilcrun.errors import EnvironmentProblem, IlcrunError
+from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
 
 __all__ = ["AnalysisReport", "jsonable", "write_figure_bundle", "figure_path", "check_figure_path",
            "parse_iterations", "parse_zoom", "detail_energies", "convergence_table", "convergence_csv",
@@ -365,7 +365,14 @@ def analyze(run, log: bool = False, figure=None, out_dir=None, no_figure: bool =
     check_figure_path(figure)
     from ilcrun.analysis.run import rms_convergence
 
+    from ilcrun.reader import damage_line
+
     run = _open(run)
+    # the table reads the index; a listed iteration file that is missing, cut or not HDF5 is
+    # damage to report, not to tabulate over (structural check: microseconds per file)
+    damaged = damage_line(run.damaged(read=False))
+    if damaged:
+        raise RunFileError(damaged)
     conv = rms_convergence(run)
     files, notes = [], []
     if len(conv["iteration"]):

@@ -35,12 +35,9 @@ class InspectReport:
     @property
     def damaged_message(self) -> str | None:
         """One line naming the first damaged iteration file and how many more there are; None when all are whole."""
-        d = self.damaged
-        if not d:
-            return None
-        more = f" (and {len(d) - 1} more: {', '.join(str(i) for i, _ in d[1:6])}" \
-               f"{', ...' if len(d) > 6 else ''})" if len(d) > 1 else ""
-        return d[0][1] + more
+        from ilcrun.reader import damage_line
+
+        return damage_line(self.damaged)
 
 
 def state_text(v) -> str:
