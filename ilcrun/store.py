@@ -263,18 +263,7 @@ class RunWriter:
             fh = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT, 0o666), "r+")   # not O_APPEND: see below
         except OSError as exc:
             raise _write_error(exc, f"the lock file of {self.path}") from None
-        for attempt in range(LOCK_TRIES):
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                # a reader holds the lock shared for the instant it tests it (runfile.lock_held);
-                # a writer holds it for its whole run, so it still holds it after these tries
-                if attempt + 1 < LOCK_TRIES:
-                    time.sleep(0.001)
-                    continue
-            except OSError:
-                pass
+        if not _take_lock(fh):
             fh.close()
             raise IlcrunError(f"{self.path} is being written by {_writer_name(self.path)}") from None
         try:
@@ -439,9 +428,7 @@ def _remove_run(path: Path):
         fh = None                       # no folder (or not a folder): nothing to lock
     try:
         if fh is not None:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
+            if not _take_lock(fh):
                 raise IlcrunError(f"{path} is being written by {_writer_name(path)}: "
                                   f"--force overwrites only a run whose writer has stopped") from None
         if path.exists():
@@ -455,6 +442,24 @@ def _remove_run(path: Path):
     finally:
         if fh is not None:
             fh.close()
+
+
+def _take_lock(fh) -> bool:
+    """Take the exclusive lock of the open lock file ``fh``; False when a writer holds it.
+
+    A reader holds the lock shared for the instant it tests it (:func:`ilcrun.runfile.lock_held`),
+    so a refusal is retried :data:`LOCK_TRIES` times, 1 ms apart; a writer holds it for its
+    whole run, so it still holds it after these tries."""
+    for attempt in range(LOCK_TRIES):
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if attempt + 1 < LOCK_TRIES:
+                time.sleep(0.001)
+        except OSError:
+            return False
+    return False
 
 
 def _writer_name(path) -> str:

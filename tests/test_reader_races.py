@@ -215,3 +215,33 @@ def test_a_reader_testing_the_lock_does_not_make_a_resume_fail(tmp_path, monkeyp
     with pytest.raises(Exception, match="being written by (another process|process [0-9]+)"):
         RunWriter.reopen(out, META, CONFIG, RIG, [])        # a live writer still refuses a second one
     w2.close()
+
+
+def test_a_reader_testing_the_lock_does_not_make_force_refuse_a_stopped_run(tmp_path, monkeypatch):
+    """--force on a stopped run while a reader tests its lock: the removal waits the instant out."""
+    import fcntl
+
+    out = tmp_path / "probe.h5"
+    w = RunWriter.create(out, META, CONFIG, RIG)
+    _iteration(w, 0)
+    w.write_index("completed", ended=True)
+    w.close()
+    real = fcntl.flock
+    probes = []
+
+    def flock(fh, op):
+        if op & fcntl.LOCK_EX and not probes:               # a reader tests the lock at this moment
+            with open(lock_path(out)) as reader_fh:
+                real(reader_fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                probes.append(op)
+                try:
+                    return real(fh, op)
+                finally:
+                    real(reader_fh, fcntl.LOCK_UN)
+        return real(fh, op)
+
+    monkeypatch.setattr(fcntl, "flock", flock)
+    w2 = RunWriter.create(out, META, CONFIG, RIG, force=True)
+    monkeypatch.undo()
+    assert probes and writer_alive(out)
+    w2.close()
