@@ -303,10 +303,21 @@ def _check_feedback(cfg, profile, law, feedback, info):
     if law.feedback is not None:
         key = ("controller", "feedback_gain") if "feedback_gain" in cfg["controller"] else ("controller", "law")
         raise ConfigError(f"{_path_str(key)}: law '{cfg['controller']['law']}' closes a feedback law inside the "
-                          f"trial, but driver '{profile['driver']}' cannot (it runs open loop)", key=key)
+                          f"trial, but driver '{profile['driver']}' cannot (it runs open loop){_no_feedback_hint(profile)}",
+                          key=key)
     raise ConfigError(f"feedback: rig '{profile['name']}' has a fixed feedback controller, but driver "
-                      f"'{profile['driver']}' cannot close one inside the trial",
+                      f"'{profile['driver']}' cannot close one inside the trial{_no_feedback_hint(profile)}",
                       where=profile_location(profile, ("feedback",)))
+
+
+def _no_feedback_hint(profile) -> str:
+    """What a profile whose driver could close feedback in another mode says about it (the driver's
+    ``feedback_hint(profile)``), or nothing."""
+    from ilcrun.drivers import driver_class
+
+    hint = getattr(driver_class(profile["driver"]), "feedback_hint", None)
+    text = hint(profile) if hint is not None else ""
+    return f": {text}" if text else ""
 
 
 def run_meta(cfg: dict, prep: "Prepared") -> dict:

@@ -13,7 +13,8 @@ from ilcrun.drivers.base import Driver, DriverInfo, DriverProtocol, FeedbackLaw,
 from ilcrun.errors import ConfigError
 
 GROUP = "ilcrun.drivers"
-_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig"}
+_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig",
+            "nidaqmx": "ilcrun.drivers.daqmx:NiDaqmx"}
 
 
 def available_drivers() -> dict:
