@@ -27,6 +27,7 @@ from __future__ import annotations
 import abc
 import contextlib
 import time
+import warnings
 
 import numpy as np
 from scipy.signal import lfilter
@@ -183,7 +184,7 @@ class CardDouble(BaseInterpreter):
             if self._fault("underflow"):
                 raise DaqWriteError("Onboard device memory underflow. Because of system and/or bus-bandwidth "
                                     "limitations, the driver could not write data to the device fast enough "
-                                    "to keep up with the device output rate.", -200621)
+                                    "to keep up with the device output rate.", -200621, 0)
         t.y, _, _, _ = open_loop(self.chain, u, self._noise(t.n))
         t.pos = 0
         if ao is not None and ao.data is not None:
@@ -230,7 +231,7 @@ class CardDouble(BaseInterpreter):
         t = self.tasks[task]
         n = int(num_samps_per_chan)
         if self._fault("timeout"):
-            raise DaqReadError("Some or all of the samples requested have not yet been acquired.", -200284)
+            raise DaqReadError("Some or all of the samples requested have not yet been acquired.", -200284, 0)
         f = self._fault("interrupt")
         if f:
             raise KeyboardInterrupt
@@ -248,26 +249,22 @@ class CardDouble(BaseInterpreter):
             now = time.perf_counter()
             if now > due + 1.0 / self.fs:
                 warn = DaqWarning("Read not completed before the next sample clock.", 209800)
-                import warnings
-
                 warnings.warn(warn)
             while time.perf_counter() < due:
                 pass
         for f in self.faults:
             if f.get("trial", 0) == self.trials - 1 and f.get("sample", 0) == k:
                 if f["kind"] == "late":
-                    import warnings
-
                     warnings.warn(DaqWarning("DAQmx detected that the sample clock ticked more than once "
                                              "while waiting: samples were missed.", 209802))
                 elif f["kind"] == "late_error":
                     raise DaqReadError("Read did not complete before the arrival of the next sample clock.",
-                                       -209800)
+                                       -209800, 0)
                 elif f["kind"] == "interrupt":
                     raise KeyboardInterrupt
                 elif f["kind"] == "timeout":
                     raise DaqReadError("Some or all of the samples requested have not yet been acquired.",
-                                       -200284)
+                                       -200284, 0)
         c = self.chain
         vs = c.sensor_offset + c.sensor_gain * sp["zi"][0] + sp["noise"][k % sp["noise"].size]
         return float(quantize(vs, c.adc_bits, c.adc_lo, c.adc_hi))
