@@ -25,15 +25,37 @@ CASES = {
     "sim-lee2008": "lee2008-scilc-bsn.yaml",           # closes the law's feedback in the trial
     "sim-feng2017": "feng2017-c1.yaml",                # closes the rig's fixed feedback
     "stepper": "aarnoudse2019-walking-grid.yaml",       # open loop, four channels
+    # NI-DAQmx through the real nidaqmx package on the card double (tests/nidaqmx_double.py)
+    "nidaqmx-single-point": ("single_point", -5.0),     # closes SCILC's K = -5 on the host
+    "nidaqmx-buffered": ("buffered", 0.0),              # open loop, one finite trial
 }
 
 
 @pytest.fixture(scope="module", params=sorted(CASES))
-def case(request):
-    cfg = load_config(CONFIGS / CASES[request.param])
+def case(request, tmp_path_factory):
+    spec = CASES[request.param]
+    if isinstance(spec, tuple):
+        from test_nidaqmx_driver import write_config, write_rig
+
+        d = tmp_path_factory.mktemp(request.param)
+        cfg = load_config(write_config(d, write_rig(d, spec[0]), request.param, feedback_gain=spec[1]))
+    else:
+        cfg = load_config(CONFIGS / spec)
     profile, _ = load_profile(cfg["_rig_path"])
     prep = prepare(cfg, profile)
     return cfg, profile, prep
+
+
+@pytest.fixture(autouse=True)
+def card_double(monkeypatch):
+    """The NI-DAQmx cases talk to a card double over Lee 2008's noise-free chain."""
+    import nidaqmx.utils
+    from nidaqmx_double import CardDouble
+    from test_nidaqmx_driver import sim_profile
+
+    card = CardDouble(sim_profile())
+    monkeypatch.setattr(nidaqmx.utils, "_select_interpreter", lambda grpc_options=None, interpreter=None: card)
+    return card
 
 
 def check_driver(profile: dict, task, *, seed: int = 7, feedback=None, channels=None):
@@ -74,6 +96,8 @@ def test_noise_of_an_iteration_comes_from_the_seed_and_the_iteration(case):
     cfg, profile, prep = case
     if not prep.info.noise_floor:
         pytest.skip("a rig without measurement noise")
+    if not prep.info.simulated:
+        pytest.skip("real hardware: its noise is the rig's, not drawn from a seed")
     t0, t1 = prep.tasks.task(0), prep.tasks.task(1)
     u = np.zeros(t0.n)
 
@@ -138,3 +162,35 @@ def test_checking_a_config_never_builds_or_opens_the_driver(case, monkeypatch):
 
     monkeypatch.setattr(cls, "__init__", no)
     check_experiment(cfg)
+
+
+def test_a_hardware_driver_leaves_the_safe_output_after_every_trial_error_and_close(case, card_double):
+    cfg, profile, prep = case
+    if profile["driver"] != "nidaqmx":
+        pytest.skip("a simulated rig has no output to leave")
+    task = prep.tasks.task(0)
+    with limited(make_driver(profile)) as rig:
+        assert card_double.ao_value == profile["safe_output_v"]          # opened: safe
+        rig.trial(np.full(task.n, 1.0), task, feedback=prep.feedback)
+        assert card_double.ao_value == profile["safe_output_v"] and not card_double.tasks
+        card_double.faults = [{"kind": "timeout", "trial": 1, "sample": 5}]
+        with pytest.raises(DriverFault, match="DAQmx error -200284"):
+            rig.trial(np.full(task.n, 1.0), task, feedback=prep.feedback)
+        assert card_double.ao_value == profile["safe_output_v"] and not card_double.tasks
+        card_double.ao_value = 3.0
+    assert card_double.ao_value == profile["safe_output_v"]              # closed: safe
+
+
+def test_the_declared_feedback_capability_and_the_trial_length(case):
+    cfg, profile, prep = case
+    task = prep.tasks.task(0)
+    info = driver_class(profile["driver"]).describe(profile)
+    with limited(make_driver(profile, seed=cfg["seed"])) as rig:
+        tr = rig.trial(np.zeros(task.n), task, feedback=prep.feedback,
+                       channels=prep.law.channel_feedforward(prep.law.start(task)) or None)
+        assert tr.u.size == tr.y.size == task.n
+        if info.can_feedback:
+            assert rig.trial(np.zeros(task.n), task, feedback=FeedbackLaw.proportional(0.0)).y.size == task.n
+        else:
+            with pytest.raises(DriverFault, match="cannot close"):
+                rig.trial(np.zeros(task.n), task, feedback=FeedbackLaw.proportional(1.0))
