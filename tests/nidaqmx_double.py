@@ -97,6 +97,25 @@ class CardDouble(BaseInterpreter):
         if dev != self.device or any(f["kind"] == "missing" for f in self.faults):
             raise DaqError(f"Device identifier is invalid.\n\nDevice Specified: {dev}", -200220)
 
+    # -- system ------------------------------------------------------------------------------------
+    product_type = "PCI-6289"
+    serial = 0x1A2B3C4D
+
+    def get_system_info_attribute_string(self, attribute):
+        if attribute == 0x193B:             # DAQmx_Sys_DevNames
+            return "" if any(f["kind"] == "missing" for f in self.faults) else self.device
+        raise NotModelled(f"system attribute {attribute:#x}")
+
+    def get_device_attribute_string(self, device_name, attribute):
+        if attribute == 0x631:              # DAQmx_Dev_ProductType
+            return self.product_type
+        raise NotModelled(f"device attribute {attribute:#x}")
+
+    def get_device_attribute_uint32(self, device_name, attribute):
+        if attribute == 0x632:              # DAQmx_Dev_SerialNum
+            return self.serial
+        raise NotModelled(f"device attribute {attribute:#x}")
+
     # -- task ----------------------------------------------------------------------------------
     def create_task(self, session_name):
         self._count += 1

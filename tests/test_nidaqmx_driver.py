@@ -185,3 +185,59 @@ def test_the_hardware_profiles_validate_without_opening_a_device(cli, tmp_path, 
     assert code == 0, err + out
     code, out, err = cli("validate", write_config(tmp_path, "lee2008-12bit-daqmx-sp", "lee-sp"))
     assert code == 0, err + out
+
+
+# -- ilcrun drivers --probe ----------------------------------------------------------------------
+
+def test_probe_lists_the_cards_devices(card, cli):
+    code, out, err = cli("drivers", "--probe")
+    assert code == 0 and err == ""
+    assert "nidaqmx: Dev1 PCI-6289 (serial 1A2B3C4D)" in out.splitlines()
+
+
+def test_probe_without_the_ni_runtime_says_so_in_one_line(cli, monkeypatch):
+    import nidaqmx.errors
+
+    def missing(grpc_options=None, interpreter=None):
+        raise nidaqmx.errors.DaqNotFoundError("Could not find an installation of NI-DAQmx.")
+
+    monkeypatch.setattr(nidaqmx.utils, "_select_interpreter", missing)
+    code, out, err = cli("drivers", "--probe")
+    assert code == 0 and "Traceback" not in out + err
+    assert [ln for ln in out.splitlines() if ln.startswith("nidaqmx:")] == \
+        ["nidaqmx: the NI-DAQmx runtime is not installed on this machine (no DAQ devices)"]
+
+
+def test_probe_without_the_nidaqmx_package_says_so_in_one_line(cli, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "nidaqmx", None)
+    code, out, err = cli("drivers", "--probe")
+    assert code == 0
+    assert [ln for ln in out.splitlines() if ln.startswith("nidaqmx:")] == \
+        ['nidaqmx: the nidaqmx package is not installed (pip install "ilcrun[nidaqmx]")']
+
+
+def test_probe_asks_every_registered_driver_and_survives_a_broken_one(cli, monkeypatch):
+    from ilcrun.drivers import probe_drivers
+
+    def broken(cls):
+        raise OSError("bus error")
+
+    monkeypatch.setattr(NiDaqmx, "probe", classmethod(broken))
+    lines = probe_drivers()
+    assert "nidaqmx: probe failed: OSError: bus error" in lines
+    assert not any(ln.startswith("sim") or ln.startswith("stepper") for ln in lines)   # no probe: not listed
+
+
+def test_opening_without_the_runtime_is_one_line(cli, tmp_path, monkeypatch):
+    import nidaqmx.errors
+
+    def missing(grpc_options=None, interpreter=None):
+        raise nidaqmx.errors.DaqNotFoundError("Could not find an installation of NI-DAQmx.")
+
+    monkeypatch.setattr(nidaqmx.utils, "_select_interpreter", missing)
+    code, out, err = cli("experiment", write_config(tmp_path, write_rig(tmp_path, "single_point"), "none"),
+                         "--out", tmp_path / "none.h5")
+    assert code == 1 and err.strip().endswith("the NI-DAQmx runtime is not installed on this machine")
+    assert len(err.strip().splitlines()) == 1

@@ -155,8 +155,16 @@ def schema():
 
 @click.command()
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
-def drivers(as_json):
+@click.option("--probe", is_flag=True, help="Ask each hardware driver what it finds on this machine (its "
+              "devices, or one line saying its runtime is missing); exit 0 either way.")
+def drivers(as_json, probe):
     """List registered drivers, built-in rig profiles and ready experiments."""
+    if probe:
+        from ilcrun.drivers import probe_drivers
+
+        lines = probe_drivers()
+        click.echo(json.dumps({"probe": lines}, indent=2) if as_json else "\n".join(lines))
+        return 0
     from ilcrun.config import catalog, catalog_text
 
     cat = catalog()

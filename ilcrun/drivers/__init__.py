@@ -54,5 +54,28 @@ def make_driver(profile: dict, *, seed: int = 0):
     return cls(profile, seed=seed) if cls.describe(profile).simulated else cls(profile)
 
 
+def probe_drivers() -> list[str]:
+    """What each registered driver finds on this machine: the lines of its ``probe()`` classmethod
+    (a hardware driver lists its devices, or says in one line that its runtime is missing).
+    Drivers without ``probe`` are left out; one that cannot be loaded or whose probe fails gives
+    one line saying so. Nothing here raises."""
+    lines = []
+    for name in sorted(available_drivers()):
+        try:
+            cls = driver_class(name)
+        except ConfigError as exc:
+            lines.append(f"{name}: {exc.message}")
+            continue
+        probe = getattr(cls, "probe", None)
+        if probe is None:
+            continue
+        try:
+            found = list(probe())
+        except Exception as exc:  # a third-party probe must not break the listing
+            found = [f"{name}: probe failed: {type(exc).__name__}: {exc}"]
+        lines += [" ".join(str(x).split()) for x in found]
+    return lines
+
+
 __all__ = ["Driver", "DriverInfo", "DriverProtocol", "FeedbackLaw", "Task", "Trial", "available_drivers",
-           "driver_class", "driver_info", "iteration_rng", "make_driver"]
+           "driver_class", "driver_info", "iteration_rng", "make_driver", "probe_drivers"]

@@ -199,7 +199,7 @@ class NiDaqmx(Driver):
         lines = []
         for d in devices:
             try:
-                lines.append(f"nidaqmx: {d.name} {d.product_type} (serial {d.dev_serial_num:X})")
+                lines.append(f"nidaqmx: {d.name} {d.product_type} (serial {d.serial_num:X})")
             except nidaqmx.errors.Error:
                 lines.append(f"nidaqmx: {d.name}")
         return lines
