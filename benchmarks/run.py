@@ -13,6 +13,9 @@ Rows (see docs/performance.md for what each means):
 * the piezo-stepper walking run (``configs/aarnoudse2019-walking-10s.yaml``) in simulated
   seconds per wall second, in process (at least 100x) and as a whole ``ilcrun experiment``
   process (at least 50x);
+* the highest hardware-timed single-point rate the nidaqmx driver's loop keeps up with,
+  against the card double in real time (``benchmarks/bench_single_point.py``; at least
+  Lee 2008's 1 kS/s);
 * the first run after install, numba's cache empty (``NUMBA_CACHE_DIR`` an empty folder),
   a whole ``ilcrun experiment lee2008-scilc-bsn`` process (within 10 s).
 
@@ -36,7 +39,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]
 
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
@@ -277,6 +280,11 @@ def measure(quick: bool):
                  ">= 100x", in_proc >= 100))
     rows.append(("stepper walking run, whole `ilcrun experiment` process", f"{proc:.0f}x real time", ">= 50x",
                  proc >= 50))
+    from bench_single_point import highest_rate
+
+    sp = highest_rate(*((0.3, 1) if quick else (1.0, 3)))
+    rows.append(("nidaqmx single-point loop (SCILC K = -5, card double in real time), highest rate kept up with",
+                 f"{sp / 1e3:.1f} kS/s", ">= 1 kS/s", sp >= 1000.0))
     t = lee_process(2 if quick else 3, cold=True)
     rows.append(("first run after install (empty numba cache): lee2008-scilc-bsn, whole process", fmt_s(t),
                  "<= 10 s", t <= 10.0))

@@ -241,3 +241,17 @@ def test_opening_without_the_runtime_is_one_line(cli, tmp_path, monkeypatch):
                          "--out", tmp_path / "none.h5")
     assert code == 1 and err.strip().endswith("the NI-DAQmx runtime is not installed on this machine")
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_loop_slower_than_the_sample_clock_fails_with_the_lateness_code(tmp_path, monkeypatch):
+    """The double in real time at 500 kS/s: the Python loop falls behind, DAQmx warns 209800, the
+    trial fails (never passed over in silence) and the output is left safe."""
+    sim = sim_profile()
+    sim["fs_hz"] = 5e5
+    c = CardDouble(sim, realtime=True)
+    monkeypatch.setattr(nidaqmx.utils, "_select_interpreter", lambda grpc_options=None, interpreter=None: c)
+    prof, _ = load_profile(write_rig(tmp_path, "single_point", fs_hz=5e5))
+    task = _task(2000)
+    with limited(make_driver(prof)) as rig, pytest.raises(DriverFault, match="DAQmx error 209800"):
+        rig.trial(np.zeros(task.n), task, feedback=FeedbackLaw.proportional(-5.0))
+    assert c.ao_value == 0.0 and not c.tasks
