@@ -255,3 +255,14 @@ def test_a_loop_slower_than_the_sample_clock_fails_with_the_lateness_code(tmp_pa
     with limited(make_driver(prof)) as rig, pytest.raises(DriverFault, match="DAQmx error 209800"):
         rig.trial(np.zeros(task.n), task, feedback=FeedbackLaw.proportional(-5.0))
     assert c.ao_value == 0.0 and not c.tasks
+
+
+def test_the_extra_and_the_entry_point_are_declared():
+    import tomllib
+
+    from ilcrun.plugins import load
+
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert any(r.startswith("nidaqmx") for r in meta["optional-dependencies"]["nidaqmx"])
+    target = meta["entry-points"]["ilcrun.drivers"]["nidaqmx"]
+    assert load(target) is NiDaqmx and NiDaqmx.name == "nidaqmx"
