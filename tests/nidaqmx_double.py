@@ -18,14 +18,16 @@ single-point trial steps the same chain one sample per read/write pair.
 ``timeout`` (the read times out, -200284), ``short`` (fewer samples than asked),
 ``underflow`` (the AO generation fails, -200621), ``missing`` (the device is not there,
 -200220, from the first channel created), ``late`` (single point: sample m is late,
-DAQmx warning 209802), ``late_error`` (-209800 as an error), ``interrupt`` (Ctrl-C at
-sample m).
+DAQmx warning 209802), ``late_error`` (-209800 as an error), ``interrupt`` (a KeyboardInterrupt at sample
+m: a second Ctrl-C), ``sigint`` (SIGINT to this process at sample m: a first Ctrl-C).
 """
 
 from __future__ import annotations
 
 import abc
 import contextlib
+import os
+import signal
 import time
 import warnings
 
@@ -281,6 +283,8 @@ class CardDouble(BaseInterpreter):
                                        -209800, 0)
                 elif f["kind"] == "interrupt":
                     raise KeyboardInterrupt
+                elif f["kind"] == "sigint":         # a real Ctrl-C, delivered to this process
+                    os.kill(os.getpid(), signal.SIGINT)
                 elif f["kind"] == "timeout":
                     raise DaqReadError("Some or all of the samples requested have not yet been acquired.",
                                        -200284, 0)

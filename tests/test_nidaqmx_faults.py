@@ -66,3 +66,14 @@ def test_ctrl_c_mid_trial_sets_the_safe_output_and_resume_continues(card, cli, t
     code, out, err = cli("experiment", "--resume", tmp_path / "run.h5", "--quiet")
     assert code == 0, err
     assert len(open_run(tmp_path / "run.h5").iterations) == 7
+
+
+def test_a_first_ctrl_c_mid_trial_finishes_the_trial_and_stops_after_it(card, cli, tmp_path):
+    cfg, (code, out, err) = _run(cli, card, tmp_path, "single_point", [{"kind": "sigint", "trial": 2, "sample": 100}])
+    assert code == 1, err
+    run = open_run(tmp_path / "run.h5")
+    assert run.status == "aborted" and len(run.iterations) == 3       # the trial in progress is kept
+    assert card.ao_value == 0.0 and not card.tasks
+    card.faults = []
+    code, out, err = cli("experiment", "--resume", tmp_path / "run.h5", "--quiet")
+    assert code == 0 and len(open_run(tmp_path / "run.h5").iterations) == 7
