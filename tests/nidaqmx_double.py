@@ -17,7 +17,7 @@ single-point trial steps the same chain one sample per read/write pair.
 ``faults`` inject what real cards do: ``{"kind": ..., "trial": k, "sample": m}`` with kind
 ``timeout`` (the read times out, -200284), ``short`` (fewer samples than asked),
 ``underflow`` (the AO generation fails, -200621), ``missing`` (the device is not there,
--200220, from the first channel created), ``late`` (single point: sample m is late,
+-200220, from the first channel created at or after trial k: unplugged), ``late`` (single point: sample m is late,
 DAQmx warning 209802), ``late_error`` (-209800 as an error), ``interrupt`` (a KeyboardInterrupt at sample
 m: a second Ctrl-C), ``sigint`` (SIGINT to this process at sample m: a first Ctrl-C).
 """
@@ -96,7 +96,8 @@ class CardDouble(BaseInterpreter):
 
     def _check_channel(self, phys):
         dev = phys.strip("/").split("/")[0]
-        if dev != self.device or any(f["kind"] == "missing" for f in self.faults):
+        if dev != self.device or any(f["kind"] == "missing" and self.trials >= f.get("trial", 0)
+                                     for f in self.faults):
             raise DaqError(f"Device identifier is invalid.\n\nDevice Specified: {dev}", -200220)
 
     # -- system ------------------------------------------------------------------------------------

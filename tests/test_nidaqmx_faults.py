@@ -77,3 +77,16 @@ def test_a_first_ctrl_c_mid_trial_finishes_the_trial_and_stops_after_it(card, cl
     card.faults = []
     code, out, err = cli("experiment", "--resume", tmp_path / "run.h5", "--quiet")
     assert code == 0 and len(open_run(tmp_path / "run.h5").iterations) == 7
+
+
+def test_a_device_unplugged_mid_run_fails_the_iteration_and_resume_works_after_it_is_back(card, cli, tmp_path):
+    cfg, (code, out, err) = _run(cli, card, tmp_path, "buffered", [{"kind": "missing", "trial": 3}])
+    assert code == 1 and "DAQmx error -200220" in err and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+    run = open_run(tmp_path / "run.h5")
+    # unplugged once trial 2 has measured: its safe output cannot be written, so iteration 2
+    # fails too (a trial counts only with the output made safe after it)
+    assert run.status == "failed" and len(run.iterations) == 2 and not card.tasks
+    card.faults = []
+    code, out, err = cli("experiment", "--resume", tmp_path / "run.h5", "--quiet")
+    assert code == 0 and len(open_run(tmp_path / "run.h5").iterations) == 7

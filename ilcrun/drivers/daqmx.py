@@ -281,14 +281,18 @@ class NiDaqmx(Driver):
             raise DriverFault("driver 'nidaqmx' in buffered mode cannot close a feedback law inside the trial")
         mode = nidaqmx.constants.AcquisitionType
         tasks = ()
+        failed = True
         try:
             with warnings.catch_warnings():
                 # a DAQmx warning (a late sample among them) is an error of the trial, never passed over
                 warnings.simplefilter("error", nidaqmx.errors.DaqWarning)
                 tasks = self._tasks(u_ff.size, mode.HW_TIMED_SINGLE_POINT if single else mode.FINITE)
                 if single:
-                    return self._single_point(*tasks, u_ff, task, feedback)
-                return self._buffered(*tasks, u_ff)
+                    out = self._single_point(*tasks, u_ff, task, feedback)
+                else:
+                    out = self._buffered(*tasks, u_ff)
+            failed = False
+            return out
         except nidaqmx.errors.DaqNotFoundError:
             raise DriverFault("the NI-DAQmx runtime is not installed on this machine") from None
         except (nidaqmx.errors.Error, nidaqmx.errors.DaqWarning) as exc:
@@ -300,7 +304,11 @@ class NiDaqmx(Driver):
                     t.close()
                 except nidaqmx.errors.Error:
                     pass
-            self._safe()
+            try:
+                self._safe()
+            except nidaqmx.errors.Error as exc:
+                if not failed:          # else the trial's own error is the one to report
+                    raise self._fault(exc) from None
 
     def _timeout(self, n: int) -> float:
         return n / float(self.profile["fs_hz"]) + float(self.profile["timeout_margin_s"])
