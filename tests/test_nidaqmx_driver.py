@@ -266,3 +266,31 @@ def test_the_extra_and_the_entry_point_are_declared():
     assert any(r.startswith("nidaqmx") for r in meta["optional-dependencies"]["nidaqmx"])
     target = meta["entry-points"]["ilcrun.drivers"]["nidaqmx"]
     assert load(target) is NiDaqmx and NiDaqmx.name == "nidaqmx"
+
+
+def test_every_nidaqmx_name_the_driver_uses_exists_in_the_installed_package():
+    """Static: each ``nidaqmx.a.b.c`` chain in the driver's source resolves in the installed package
+    (the runtime tests cover the methods called on its Task objects)."""
+    import ast
+    import importlib
+
+    import ilcrun.drivers.daqmx as mod
+
+    tree = ast.parse(inspect.getsource(mod))
+    chains = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            parts, n = [], node
+            while isinstance(n, ast.Attribute):
+                parts.append(n.attr)
+                n = n.value
+            if isinstance(n, ast.Name) and n.id == "nidaqmx":
+                chains.add(tuple(reversed(parts)))
+    assert len(chains) >= 10
+    for chain in sorted(chains):
+        obj = importlib.import_module("nidaqmx")
+        for i, part in enumerate(chain):
+            if not hasattr(obj, part):
+                obj = importlib.import_module("nidaqmx." + ".".join(chain[:i + 1]))
+            else:
+                obj = getattr(obj, part)

@@ -98,6 +98,7 @@ def _daqmx():
     try:
         import nidaqmx
         import nidaqmx.constants  # noqa: F401
+        import nidaqmx.error_codes  # noqa: F401
         import nidaqmx.errors  # noqa: F401
         import nidaqmx.stream_readers  # noqa: F401
         import nidaqmx.stream_writers  # noqa: F401
