@@ -148,13 +148,21 @@ def page_dirs(tmp_path_factory):
     return get
 
 
-def _run_command(body: str, cwd: Path) -> tuple[str, list[str], list[str], int, int]:
+#: Pages whose commands talk to hardware: they run against the test doubles of the hardware
+#: (tests/nidaqmx_site/sitecustomize.py puts the NI-DAQmx card double under nidaqmx).
+HARDWARE_ENV = {"docs/howto/hardware.md": {"ILCRUN_CARD_DOUBLE": "lee2008-12bit",
+                                           "PYTHONPATH": str(ROOT / "tests" / "nidaqmx_site")}}
+
+
+def _run_command(body: str, cwd: Path, page: str = "") -> tuple[str, list[str], list[str], int, int]:
     command, *shown = body.rstrip("\n").split("\n")
     want = 0
     if shown and re.fullmatch(r"\(exit \d+\)", shown[-1].strip()):
         want = int(shown.pop()[6:-1])
     # A process of its own, as the user's.
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    extra = dict(HARDWARE_ENV.get(page, {}))
+    path = [p for p in (extra.pop("PYTHONPATH", ""), str(ROOT), os.environ.get("PYTHONPATH", "")) if p]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(path), **extra)
     proc = subprocess.run([sys.executable, "-m", "ilcrun", *shlex.split(command)[2:]], cwd=cwd, env=env,
                           capture_output=True, text=True)
     text = proc.stdout + (proc.stderr if want else "")
@@ -181,7 +189,7 @@ def _run_step(page: str, line: int, kind: str, body: str, state: _Page, check: b
         except Exception as exc:
             raise AssertionError(f"{where}: the Python example fails: {exc!r}") from exc
     else:
-        command, shown, got, code, want = _run_command(body, state.path)
+        command, shown, got, code, want = _run_command(body, state.path, page)
         if check:
             assert code == want, f"{where}: {command} -> exit {code}, shown {want}:\n" + "\n".join(got)
             got, shown = _without_wall_column(got), _without_wall_column(shown)

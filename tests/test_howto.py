@@ -38,11 +38,10 @@ def _same(shown: str, got: str) -> bool:
         abs(float(u) - float(v)) <= 0.1 * max(abs(float(u)), abs(float(v))) for u, v in zip(x, y))
 
 
-def play(page: Path, folder: Path, pythonpath=()) -> list[tuple[str, subprocess.CompletedProcess]]:
-    """Play a page's blocks in ``folder``; returns (command, process) of every command run
-    (``pythonpath``: folders put before the tree on the commands' PYTHONPATH)."""
+def play(page: Path, folder: Path) -> list[tuple[str, subprocess.CompletedProcess]]:
+    """Play a page's blocks in ``folder``; returns (command, process) of every command run."""
     ran = []
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([*map(str, pythonpath), str(ROOT)]))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
     for lang, name, body in _blocks(page):
         if name:
             (folder / name).write_text(body)
