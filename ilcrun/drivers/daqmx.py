@@ -216,8 +216,10 @@ class NiDaqmx(Driver):
         try:
             self._safe()
         except nidaqmx.errors.DaqNotFoundError:
+            self._nidaqmx = None
             raise DriverFault("the NI-DAQmx runtime is not installed on this machine") from None
         except nidaqmx.errors.Error as exc:
+            self._nidaqmx = None
             raise self._fault(exc) from None
 
     def close(self):
@@ -231,6 +233,15 @@ class NiDaqmx(Driver):
             raise self._fault(exc) from None
         finally:
             self._nidaqmx = None
+
+    def __exit__(self, *exc):
+        """Close; a failing close never hides the error that ended the ``with`` block."""
+        try:
+            self.close()
+        except DriverFault:
+            if exc[0] is None:
+                raise
+        return False
 
     def _phys(self, section: str) -> str:
         return f"{self.profile['device']}/{self.profile[section]['channel']}"
