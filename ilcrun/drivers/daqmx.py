@@ -126,6 +126,7 @@ class NiDaqmx(Driver):
     name = "nidaqmx"
     PROFILE_SCHEMA = PROFILE_SCHEMA
     simulated = False
+    can_feedback = False      # per profile: describe() declares it True in single_point mode
 
     @classmethod
     def describe(cls, profile: dict) -> DriverInfo:
