@@ -294,3 +294,24 @@ def test_every_nidaqmx_name_the_driver_uses_exists_in_the_installed_package():
                 obj = importlib.import_module("nidaqmx." + ".".join(chain[:i + 1]))
             else:
                 obj = getattr(obj, part)
+
+
+def test_the_output_ramps_to_the_safe_value_within_the_slew_limit(card, tmp_path):
+    prof, _ = load_profile(write_rig(tmp_path, "buffered", limits={"command_v": [-1.0, 5.0],
+                                                                   "slew_v_per_s": 1000.0}))
+    task = _task(300)
+    u = np.linspace(0.0, 3.0, 300)                             # 10 mV per sample: within 1 V per ms
+    with limited(make_driver(prof)) as rig:
+        before = len(card.ao_history)
+        rig.trial(u, task)
+        ramp = card.ao_history[before:]
+    assert ramp[-1] == 0.0 and len(ramp) == 3                  # 3 V at 1 V per sample: three steps
+    assert np.max(np.abs(np.diff([3.0, *ramp]))) <= 1.0 + 1e-12
+
+
+def test_a_nonzero_safe_output_with_a_slew_limit_is_refused(tmp_path):
+    from ilcrun.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="safe_output_v.*must be 0 V with a slew limit"):
+        load_profile(write_rig(tmp_path, "buffered", safe_output_v=1.0,
+                               limits={"command_v": [-1.0, 5.0], "slew_v_per_s": 1000.0}))

@@ -27,6 +27,7 @@ is recorded as failed and ``--resume`` repeats the iteration.
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from dataclasses import replace
 
@@ -159,6 +160,9 @@ class NiDaqmx(Driver):
             lo, hi = prof["ao"]["range_v"]
             if not lo <= prof["safe_output_v"] <= hi:
                 ctx.report(ctx.error(("safe_output_v",), f"must lie within ao.range_v [{lo:g}, {hi:g}]"))
+            if prof["limits"]["slew_v_per_s"] is not None and prof["safe_output_v"] != 0:
+                ctx.report(ctx.error(("safe_output_v",), "must be 0 V with a slew limit: the runner's slew "
+                                                         "limit starts every trial from 0 V"))
             cmd = prof["limits"]["command_v"]
             if cmd is not None and (cmd[0] < lo or cmd[1] > hi):
                 ctx.report(ctx.error(("limits", "command_v"), f"must lie within ao.range_v [{lo:g}, {hi:g}]"))
@@ -247,14 +251,27 @@ class NiDaqmx(Driver):
     def _phys(self, section: str) -> str:
         return f"{self.profile['device']}/{self.profile[section]['channel']}"
 
-    def _safe(self):
-        """Write ``safe_output_v`` on demand (a task of its own: the trial's tasks are cleared first)."""
+    def _safe(self, start: float | None = None):
+        """Write ``safe_output_v`` on demand (a task of its own: the trial's tasks are cleared first).
+
+        From a known last output ``start`` and with a slew limit, the output ramps down at most
+        one slew step per sample period (software-timed, so never faster); from an unknown one
+        (a trial stopped part-way) it is set at once."""
         nidaqmx = self._nidaqmx
         lo, hi = self.profile["ao"]["range_v"]
+        safe = float(self.profile["safe_output_v"])
+        values = [safe]
+        step, dt = self.info.slew_step_v, 1.0 / self.info.fs_hz
+        if start is not None and math.isfinite(step) and abs(start - safe) > step:
+            k = math.ceil(abs(start - safe) / step)
+            values = list(start + (safe - start) * np.arange(1, k + 1) / k)
         with nidaqmx.Task() as t:
             t.ao_channels.add_ao_voltage_chan(self._phys("ao"), min_val=lo, max_val=hi)
-            nidaqmx.stream_writers.AnalogSingleChannelWriter(t.out_stream, auto_start=True).write_one_sample(
-                float(self.profile["safe_output_v"]), timeout=float(self.profile["timeout_margin_s"]))
+            writer = nidaqmx.stream_writers.AnalogSingleChannelWriter(t.out_stream, auto_start=True)
+            for i, v in enumerate(values):
+                if i:
+                    time.sleep(dt)
+                writer.write_one_sample(float(v), timeout=float(self.profile["timeout_margin_s"]))
             t.stop()
 
     def _tasks(self, n: int, sample_mode):
@@ -295,6 +312,7 @@ class NiDaqmx(Driver):
         mode = nidaqmx.constants.AcquisitionType
         tasks = ()
         failed = True
+        self._last_v = None       # the last output of a trial that ran to its end
         try:
             with warnings.catch_warnings():
                 # a DAQmx warning (a late sample among them) is an error of the trial, never passed over
@@ -318,7 +336,7 @@ class NiDaqmx(Driver):
                 except nidaqmx.errors.Error:
                     pass
             try:
-                self._safe()
+                self._safe(None if failed else self._last_v)
             except nidaqmx.errors.Error as exc:
                 if not failed:          # else the trial's own error is the one to report
                     raise self._fault(exc) from None
@@ -342,6 +360,7 @@ class NiDaqmx(Driver):
                               f"{nidaqmx.error_codes.DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE.value}: "
                               f"the trial returned {got} of {n} samples")
         ao.wait_until_done(timeout=self._timeout(0))
+        self._last_v = float(u_ff[-1]) if n else None
         return Trial(u=self._dac(u_ff), y=y)
 
     def _single_point(self, ai, ao, u_ff, task: Task, feedback: FeedbackLaw | None) -> Trial:
@@ -373,6 +392,7 @@ class NiDaqmx(Driver):
             clipped += v != cmd
             writer.write_one_sample(v, timeout=timeout)
             u[k] = prev = v
+        self._last_v = prev
         return Trial(u=self._dac(u), y=y, clipped=int(clipped))
 
     def _dac(self, u):
