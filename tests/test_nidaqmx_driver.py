@@ -315,3 +315,9 @@ def test_a_nonzero_safe_output_with_a_slew_limit_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="safe_output_v.*must be 0 V with a slew limit"):
         load_profile(write_rig(tmp_path, "buffered", safe_output_v=1.0,
                                limits={"command_v": [-1.0, 5.0], "slew_v_per_s": 1000.0}))
+
+
+def test_a_trial_on_a_driver_never_opened_is_one_line(tmp_path):
+    prof, _ = load_profile(write_rig(tmp_path, "buffered"))
+    with pytest.raises(DriverFault, match="was not opened"):
+        NiDaqmx(prof).trial(np.zeros(10), _task(10))

@@ -128,6 +128,8 @@ class NiDaqmx(Driver):
     PROFILE_SCHEMA = PROFILE_SCHEMA
     simulated = False
     can_feedback = False      # per profile: describe() declares it True in single_point mode
+    _nidaqmx = None           # the nidaqmx package while the driver is open
+    _last_v = None
 
     @classmethod
     def describe(cls, profile: dict) -> DriverInfo:
