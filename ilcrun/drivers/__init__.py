@@ -2,7 +2,8 @@
 
 Drivers are found through the ``ilcrun.drivers`` entry-point group (:mod:`ilcrun.plugins`);
 the built-in ones register themselves the same way (``sim = ilcrun.drivers.sim:SimulatedRig``,
-``stepper = ilcrun.drivers.stepper_rig:StepperRig``). A rig profile names its driver
+``stepper = ilcrun.drivers.stepper_rig:StepperRig``, ``pi =
+ilcrun.drivers.pi_gcs:PIController``: PI digital controllers, ``pip install "ilcrun[pi]"``). A rig profile names its driver
 (``driver: mydaq``). The runner wraps every driver in the limit check
 (:func:`ilcrun.drivers.limits.limited`).
 """
@@ -13,7 +14,8 @@ from ilcrun.drivers.base import Driver, DriverInfo, DriverProtocol, FeedbackLaw,
 from ilcrun.errors import ConfigError
 
 GROUP = "ilcrun.drivers"
-_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig"}
+_BUILTIN = {"sim": "ilcrun.drivers.sim:SimulatedRig", "stepper": "ilcrun.drivers.stepper_rig:StepperRig",
+            "pi": "ilcrun.drivers.pi_gcs:PIController"}
 
 
 def available_drivers() -> dict:

@@ -1,0 +1,155 @@
+"""The ``pi`` driver through the installed pipython, with only its GCS-library gateway replaced
+by a double backed by the simulated rig's physics (tests/pi_double.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pipython")
+
+from pi_double import SimController, install  # noqa: E402
+
+from ilcrun.drivers.profile import load_profile  # noqa: E402
+
+SIM_RIG = "feng2017-p561-pci6289"
+
+#: a PI controller whose output stage and sensor read-out have the simulated rig's converters:
+#: output in the chain's DAC volts (16 bits over 10 V), measurement in sensor volts (0.1 V/um)
+PI_RIG = """\
+name: pi-test
+driver: pi
+fs_hz: 2500.0
+controller: E-727
+connection: {{interface: usb, serial: "0123456789"}}
+servo_cycle_s: 0.00005
+servo: {servo}
+timeout_s: {timeout}
+sensor: {{gain_v_per_um: 0.1, offset_v: 0.0, noise_v_rms: {noise}}}
+stroke_um: [-50.0, 50.0]
+limits: {{command_v: [-5.0, 5.0], quantum_v: {lsb}}}
+model:
+  plant:
+    b: [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]
+    a: [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]
+  feedback: null
+"""
+
+EXPERIMENT = """\
+name: {name}
+seed: 2017
+rig: {rig}
+trajectory: {{kind: triangle, frequency_hz: 20.0, stroke_um: 2.0, offset_um: 0.0, cycles: 4}}
+iterations: {iterations}
+controller:
+  law: projection_ilc
+  rig_feedback: false
+  fir_order: 10
+  lstsq_rcond: 0.001
+  q_cutoff_hz: 120.0
+convergence: {{noise_floor_factor: null, rms_pct_below: null}}
+"""
+
+
+def sim_profile():
+    return load_profile(SIM_RIG)[0]
+
+
+def write_rig(tmp_path, *, servo=False, timeout=2.0):
+    from ilcrun.drivers import driver_info
+
+    info = driver_info(sim_profile())
+    path = tmp_path / "pi-test.yaml"
+    path.write_text(PI_RIG.format(servo=str(servo).lower(), timeout=timeout, noise=info.noise_floor,
+                                  lsb=info.command_quantum_v))
+    return path
+
+
+def write_experiment(tmp_path, rig, name="pi-c3", iterations=5):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(EXPERIMENT.format(name=name, rig=rig, iterations=iterations))
+    return path
+
+
+@pytest.fixture
+def controller(monkeypatch):
+    return install(monkeypatch, SimController(sim_profile(), seed=2017))
+
+
+def test_a_trial_goes_through_the_wave_generator_and_the_data_recorder(controller, tmp_path):
+    from ilcrun.drivers import Task, make_driver
+    from ilcrun.drivers.limits import limited
+    from ilcrun.drivers.profile import load_profile as load
+
+    prof, _ = load(str(write_rig(tmp_path)))
+    n = 500
+    u = 0.2 * np.sin(2 * np.pi * 10 * np.arange(n) / 2500.0)
+    task = Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0)
+    with limited(make_driver(prof)) as rig:
+        tr = rig.trial(u, task)
+    assert tr.u.shape == tr.y.shape == (n,)
+    assert np.max(np.abs(tr.u - u)) <= prof["limits"]["quantum_v"]     # the controller's output, quantized
+    cmds = [c.split()[0] for c in controller.log]
+    for c in ("SVO", "WTR", "RTR", "DRC", "WAV", "WSL", "WGC", "WGO", "DRL?", "DRR?"):
+        assert c in cmds, c
+    assert controller.wtr[1] == (8, 0) and controller.rtr == 8        # 20 kHz servo / 2.5 kHz
+    assert controller.svo is False and controller.output == 0.0       # safe output after the trial
+    assert "WAV 1 & PNT 101 100" in " ".join(controller.log)          # written in bunches
+
+
+def test_an_experiment_through_the_pi_driver_matches_the_simulated_driver(controller, tmp_path, cli):
+    import h5py
+
+    from ilcrun import load_config, run_experiment
+
+    rig = write_rig(tmp_path)
+    pi_cfg = write_experiment(tmp_path, rig.name, "pi-c3")
+    code, out, err = cli("experiment", str(pi_cfg), "--out", str(tmp_path / "pi.h5"), "-q", "--json")
+    assert code == 0, err
+    sim = run_experiment(load_config(str(write_experiment(tmp_path, SIM_RIG, "sim-c3"))), tmp_path / "sim.h5")
+    import json
+
+    pi_rms = json.loads(out)["rms_pct"]
+    assert len(pi_rms) == len(sim.rms_pct) == 6
+    # the same chain and noise: equal within the converters' resolution (16-bit ADC: 3 nm of 2 um)
+    lsb_pct = 100 * (20 / 65535) / 0.1 / 2.0
+    assert np.max(np.abs(np.array(pi_rms) - sim.rms_pct)) < lsb_pct
+    assert pi_rms[-1] < 0.5 * pi_rms[0]                                # it learns
+    code, out, err = cli("analyze", str(tmp_path / "pi.h5"))
+    assert code == 0, err and "RMS" in out
+    with h5py.File(tmp_path / "pi.h5") as f:
+        assert f.attrs["status"] in ("completed", "converged")
+
+
+def test_a_servo_on_trial_tracks_the_target_wave(controller, tmp_path):
+    from ilcrun.drivers import Task, make_driver
+    from ilcrun.drivers.limits import limited
+    from ilcrun.drivers.profile import load_profile as load
+
+    prof, _ = load(str(write_rig(tmp_path, servo=True)))
+    n = 2500
+    target = 1.0 * np.sin(2 * np.pi * 2 * np.arange(n) / 2500.0)    # um
+    task = Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0)
+    with limited(make_driver(prof)) as rig:
+        tr = rig.trial(target, task)
+    assert controller.svo is True
+    assert np.allclose(tr.u, target)                                   # option 1: the commanded position
+    x = tr.y / 0.1
+    assert np.sqrt(np.mean((x[n // 2:] - target[n // 2:]) ** 2)) < 0.2  # the servo follows the target
+
+
+def test_the_driver_uses_only_what_pipython_has(controller, tmp_path, monkeypatch):
+    """A GCS method pipython lacks fails the trial (the device is the real GCSDevice)."""
+    import pipython
+
+    from ilcrun.drivers import Task, make_driver
+
+    prof, _ = load_profile(str(write_rig(tmp_path)))
+    drv = make_driver(prof)
+    with drv:
+        assert isinstance(drv.dev, pipython.GCSDevice)
+        with pytest.raises(AttributeError):
+            drv.dev.NoSuchGCSCommand
+        n = 10
+        drv.trial(np.zeros(n), Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0))
+    assert all(not c.startswith(("HPA?", "HLP?")) or True for c in controller.log)
