@@ -21,7 +21,7 @@ trial comes from ``iteration_rng(seed, k)``, as the simulator's of iteration k.
 
 Faults for tests: ``hang_at`` (the generator never finishes), ``short_at`` (the
 recorder sends too few samples), ``error_at`` (a controller error on WGO),
-``interrupt_at`` (SIGINTs during the wait, like Ctrl-C); each a trial number (0 = the
+``interrupt_at`` (``interrupts`` SIGINTs during the wait, like Ctrl-C); each a trial number (0 = the
 first trial the controller plays).
 """
 
@@ -67,6 +67,8 @@ class SimController:
         self.running = False
         self.log: list = []
         self.hang_at = self.short_at = self.error_at = self.interrupt_at = None
+        self.interrupts = 2
+        self._interrupted = None
         self.error_code = gcserror.E505_PI_CNTR_SENSOR_SIGNAL_INVALID if hasattr(
             gcserror, "E505_PI_CNTR_SENSOR_SIGNAL_INVALID") else 505
 
@@ -169,9 +171,10 @@ class SimController:
             raise ValueError(append)
 
     def _DRL_q(self, args):
-        if self.interrupt_at == self.trials - 1 and self.recorded == 0:
-            os.kill(os.getpid(), signal.SIGINT)   # Ctrl-C while the host waits for the trial
-            os.kill(os.getpid(), signal.SIGINT)
+        if self.interrupt_at == self.trials - 1 and self.interrupt_at != self._interrupted:
+            self._interrupted = self.interrupt_at
+            for _ in range(self.interrupts):      # Ctrl-C while the host waits for the trial
+                os.kill(os.getpid(), signal.SIGINT)
         n = 0 if self.hang_at == self.trials - 1 else self.recorded
         return "".join(f"{t}={n}" + (" \n" if i < len(args) - 1 else "\n") for i, t in enumerate(args))
 

@@ -153,3 +153,76 @@ def test_the_driver_uses_only_what_pipython_has(controller, tmp_path, monkeypatc
         n = 10
         drv.trial(np.zeros(n), Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0))
     assert all(not c.startswith(("HPA?", "HLP?")) or True for c in controller.log)
+
+
+# -- faults: each ends with a documented exit code and one line, keeps every committed
+# iteration, and --resume finishes the run ----------------------------------------------------
+
+def _run_fault(cli, tmp_path, iterations=4):
+    rig = write_rig(tmp_path, timeout=0.3)
+    cfg = write_experiment(tmp_path, rig.name, "pi-fault", iterations)
+    out = tmp_path / "fault.h5"
+    return out, cli("experiment", str(cfg), "--out", str(out), "-q")
+
+
+def _resumes(cli, out, done_before, iterations=4):
+    from ilcrun import open_run
+
+    before = open_run(out)
+    kept = {i: np.array(before.iterations[i].y) for i in done_before}
+    code, stdout, err = cli("experiment", "--resume", str(out), "-q")
+    assert code == 0, err
+    after = open_run(out)
+    assert after.status in ("completed", "converged")
+    assert len(after.iterations) == iterations + 1
+    for i, y in kept.items():                     # nothing committed was lost or changed
+        assert np.array_equal(np.array(after.iterations[i].y), y)
+
+
+@pytest.mark.parametrize("fault, attr, words", [
+    ("timeout", "hang_at", "trial timed out after"),
+    ("too few samples", "short_at", "GCS error -1088"),
+    ("GCS error mid-run", "error_at", "GCS error 505"),
+])
+def test_a_fault_mid_run_fails_the_iteration_and_resume_repeats_it(controller, tmp_path, cli, fault, attr, words):
+    from ilcrun import open_run
+
+    setattr(controller, attr, 2)
+    out, (code, stdout, err) = _run_fault(cli, tmp_path)
+    lines = err.strip().splitlines()
+    assert code == 1 and len(lines) == 1, err
+    assert lines[0].startswith("ilcrun: error: ") and words in lines[0] and "PI controller at USB" in lines[0]
+    assert "Traceback" not in err
+    run = open_run(out)
+    assert run.status == "failed" and [it.index for it in run.iterations] == [0, 1]
+    assert controller.running is False and controller.output == 0.0    # made safe
+    setattr(controller, attr, None)
+    _resumes(cli, out, [0, 1])
+
+
+def test_a_missing_controller_is_one_line_exit_3_and_resume_runs_once_it_is_there(controller, tmp_path, cli,
+                                                                                   monkeypatch):
+    from pi_double import CONTROLLERS
+
+    monkeypatch.delitem(CONTROLLERS, ("usb", "0123456789"))
+    out, (code, stdout, err) = _run_fault(cli, tmp_path)
+    assert code == 3, err
+    assert err.strip().splitlines() == [err.strip()] and "no PI controller at USB 0123456789: GCS error" in err
+    monkeypatch.setitem(CONTROLLERS, ("usb", "0123456789"), controller)
+    _resumes(cli, out, [])
+
+
+@pytest.mark.parametrize("presses, status_after", [(1, "aborted"), (2, "aborted")])
+def test_ctrl_c_mid_trial(controller, tmp_path, cli, presses, status_after):
+    from ilcrun import open_run
+
+    controller.interrupt_at, controller.interrupts = 2, presses
+    out, (code, stdout, err) = _run_fault(cli, tmp_path)
+    assert code == 1, err
+    run = open_run(out)
+    assert run.status == status_after
+    # one press: the trial in flight finishes and is kept; two: it is dropped
+    assert [it.index for it in run.iterations] == ([0, 1, 2] if presses == 1 else [0, 1])
+    assert controller.running is False and controller.output == 0.0
+    controller.interrupt_at = None
+    _resumes(cli, out, [it.index for it in run.iterations])
