@@ -27,8 +27,10 @@ first trial the controller plays).
 
 from __future__ import annotations
 
+import copy
 import os
 import signal
+from dataclasses import replace
 
 import numpy as np
 
@@ -46,8 +48,10 @@ class SimController:
     """A GCS 2 controller with one axis, a wave generator and a data recorder (see the module doc)."""
 
     def __init__(self, sim_profile: dict, *, seed: int = 0, name: str = "E-727", serial: str = "0123456789",
-                 axis: str = "1", servo_cycle_s: float = 5e-5):
+                 axis: str = "1", servo_cycle_s: float = 5e-5, noise: bool = True):
         self.chain = Chain.from_profile(sim_profile)
+        if not noise:
+            self.chain = replace(self.chain, noise_rms=0.0)
         fb = sim_profile.get("feedback")
         self.servo_law = None if not fb else (np.asarray(fb["b"], float), np.asarray(fb["a"], float))
         self.seed, self.name, self.serial, self.axis = int(seed), name, serial, axis
@@ -291,6 +295,20 @@ class SimGCSDll(PIGateway):
 
     def unload(self):
         self._ctrl = None
+
+
+def e727_rig(feng_profile: dict) -> dict:
+    """The simulated Feng 2017 axis as the E-727 of ``drivers/feng2017-p561-e727.yaml`` sees it: the
+    controller's output is the piezo voltage about 50 V (20 bits over +-50 V, no separate
+    amplifier) and its sensor read-out the position in um (20 bits over +-50 um); the stage,
+    its hysteresis and unmodelled mode and the 2 nm sensor noise are the simulated rig's."""
+    p = copy.deepcopy(feng_profile)
+    p["dac"] = {"bits": 20, "range_v": [-50.0, 50.0]}
+    p["amplifier"] = {"gain": 1.0, "limits_v": [-50.0, 50.0]}
+    p["sensor"] = {"gain_v_per_um": 1.0, "offset_v": 0.0, "noise_v_rms": 0.002}
+    p["adc"] = {"bits": 20, "range_v": [-50.0, 50.0]}
+    p["limits"] = {"command_v": [-50.0, 50.0], "slew_v_per_s": None}
+    return p
 
 
 def install(monkeypatch, controller: SimController, key=("usb", "0123456789")) -> SimController:

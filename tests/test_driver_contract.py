@@ -13,7 +13,7 @@ import inspect
 import numpy as np
 import pytest
 
-from conftest import CONFIGS
+from conftest import CONFIGS, ROOT
 from ilcrun import load_config
 from ilcrun.drivers import DriverInfo, DriverProtocol, FeedbackLaw, Trial, driver_class, make_driver
 from ilcrun.drivers.limits import limited
@@ -25,7 +25,18 @@ CASES = {
     "sim-lee2008": "lee2008-scilc-bsn.yaml",           # closes the law's feedback in the trial
     "sim-feng2017": "feng2017-c1.yaml",                # closes the rig's fixed feedback
     "stepper": "aarnoudse2019-walking-grid.yaml",       # open loop, four channels
+    "pi-double": ROOT / "tests" / "pi-e727-projection.yaml",   # a PI controller (tests/pi_double.py)
 }
+
+
+@pytest.fixture(autouse=True)
+def _pi_controller(request, monkeypatch):
+    """The pi case talks to the PI controller double (noise-free: its trials repeat exactly)."""
+    if "case" in request.fixturenames and request.node.callspec.params.get("case") == "pi-double":
+        pytest.importorskip("pipython")
+        from pi_double import SimController, e727_rig, install
+
+        install(monkeypatch, SimController(e727_rig(load_profile("feng2017-p561-pci6289")[0]), noise=False))
 
 
 @pytest.fixture(scope="module", params=sorted(CASES))
@@ -74,6 +85,8 @@ def test_noise_of_an_iteration_comes_from_the_seed_and_the_iteration(case):
     cfg, profile, prep = case
     if not prep.info.noise_floor:
         pytest.skip("a rig without measurement noise")
+    if not prep.info.simulated:
+        pytest.skip("a hardware driver is given no seed: its noise is the rig's own")
     t0, t1 = prep.tasks.task(0), prep.tasks.task(1)
     u = np.zeros(t0.n)
 

@@ -226,3 +226,60 @@ def test_ctrl_c_mid_trial(controller, tmp_path, cli, presses, status_after):
     assert controller.running is False and controller.output == 0.0
     controller.interrupt_at = None
     _resumes(cli, out, [it.index for it in run.iterations])
+
+
+def test_the_e727_example_rig_runs_projection_ilc_against_the_double(monkeypatch, tmp_path, cli):
+    from conftest import ROOT
+    from pi_double import e727_rig
+
+    install(monkeypatch, SimController(e727_rig(sim_profile()), seed=2017))
+    cfg = ROOT / "tests" / "pi-e727-projection.yaml"
+    code, out, err = cli("validate", str(cfg))
+    assert code == 0 and "valid (projection_ilc on feng2017-p561-e727" in out, err
+    code, out, err = cli("experiment", str(cfg), "--out", str(tmp_path / "e727.h5"), "-q", "--json")
+    assert code == 0, err
+    import json
+
+    rms = json.loads(out)["rms_pct"]
+    assert len(rms) == 11 and rms[-1] < 0.2 * rms[0]
+    code, out, err = cli("analyze", str(tmp_path / "e727.h5"))
+    assert code == 0, err
+
+
+def test_probe_lists_the_controllers_on_usb(controller):
+    from ilcrun.drivers.pi_gcs import PIController
+
+    assert PIController.probe() == ["pi: PI E-727 SN 0123456789"]
+
+
+def test_probe_says_in_one_line_what_is_missing(monkeypatch):
+    import builtins
+
+    from ilcrun.drivers.pi_gcs import PIController
+
+    lines = PIController.probe()            # the real GCS library is not installed here
+    assert len(lines) == 1 and lines[0].startswith("pi: ")
+    assert "GCS library is missing" in lines[0] or "no PI controller" in lines[0]
+    real = builtins.__import__
+
+    def no_pipython(name, *a, **k):
+        if name == "pipython" or name.startswith("pipython."):
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_pipython)
+    assert PIController.probe() == ['pi: pipython is not installed (pip install "ilcrun[pi]")']
+
+
+def test_checking_a_pi_config_imports_no_pipython():
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    code = ("import sys; from ilcrun import load_config; from ilcrun.runner import check_experiment; "
+            "check_experiment(load_config('tests/pi-e727-projection.yaml')); "
+            "assert 'pipython' not in sys.modules, 'pipython imported'")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"},
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
