@@ -283,3 +283,33 @@ def test_checking_a_pi_config_imports_no_pipython():
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"},
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_the_hardware_howto_runs_against_the_double(monkeypatch, tmp_path, cli):
+    """docs/howto/hardware.md, PI section: its files are saved, its `$ ilcrun` commands run (the
+    probe aside: tested above) and end with exit 0, printing the lines shown (decimals within 10 %)."""
+    import re
+
+    from conftest import ROOT
+    from pi_double import e727_rig
+    from test_howto import _same
+
+    install(monkeypatch, SimController(e727_rig(sim_profile()), seed=2017))
+    text = (ROOT / "docs" / "howto" / "hardware.md").read_text()
+    section = text[text.index("## PI digital controllers"):]
+    section = section[:section.find("\n## ", 1) if "\n## " in section[1:] else None]
+    monkeypatch.chdir(tmp_path)
+    ran = 0
+    for lang, name, body in re.findall(r"^```(\w+)(?: (\S+))?\n(.*?)^```$", section, flags=re.S | re.M):
+        if name:
+            (tmp_path / name).write_text(body)
+            continue
+        if not body.startswith("$ ilcrun"):
+            continue
+        command, *shown = body.rstrip("\n").split("\n")
+        code, out, err = cli(*command.split()[2:])
+        assert code == 0, (command, err)
+        for line in shown:
+            assert any(_same(line, got) for got in out.splitlines()), (command, line, out)
+        ran += 1
+    assert ran == 4
