@@ -193,6 +193,9 @@ def test_a_fault_mid_run_fails_the_iteration_and_resume_repeats_it(controller, t
     assert code == 1 and len(lines) == 1, err
     assert lines[0].startswith("ilcrun: error: ") and words in lines[0] and "PI controller at USB" in lines[0]
     assert "Traceback" not in err
+    import logging
+
+    assert logging.getLogger("PIlogger").getEffectiveLevel() >= logging.CRITICAL   # no second line from pipython
     run = open_run(out)
     assert run.status == "failed" and [it.index for it in run.iterations] == [0, 1]
     assert controller.running is False and controller.output == 0.0    # made safe
@@ -313,3 +316,29 @@ def test_the_hardware_howto_runs_against_the_double(monkeypatch, tmp_path, cli):
             assert any(_same(line, got) for got in out.splitlines()), (command, line, out)
         ran += 1
     assert ran == 4
+
+
+@pytest.mark.parametrize("connection, key", [
+    ('{interface: tcpip, host: 192.168.0.20}', ("tcpip", "192.168.0.20", 50000)),
+    ('{interface: rs232, port: /dev/ttyUSB0, baud: 115200}', ("rs232", "/dev/ttyUSB0")),
+])
+def test_tcpip_and_rs232_connections_come_from_the_profile(monkeypatch, tmp_path, connection, key):
+    from ilcrun.drivers import make_driver
+
+    ctrl = install(monkeypatch, SimController(sim_profile()), key=key)
+    path = write_rig(tmp_path)
+    path.write_text(path.read_text().replace('{interface: usb, serial: "0123456789"}', connection))
+    prof, _ = load_profile(str(path))
+    drv = make_driver(prof)
+    with drv:
+        assert drv.dev.connected and "1" in drv.dev.axes
+    assert drv.dev is None and ctrl.output == 0.0 and not ctrl.running
+
+
+def test_a_profile_whose_rate_does_not_divide_the_servo_rate_is_refused(tmp_path):
+    from ilcrun.errors import ConfigError
+
+    path = write_rig(tmp_path)
+    path.write_text(path.read_text().replace("fs_hz: 2500.0", "fs_hz: 3000.0"))
+    with pytest.raises(ConfigError, match="fs_hz: must divide the servo rate 20000 Hz"):
+        load_profile(str(path))

@@ -117,6 +117,12 @@ PROFILE_SCHEMA = Section({
 }, doc="a PI GCS controller rig profile")
 
 
+def _quiet(pipython):
+    """pipython logs GCS errors to stderr itself; the driver reports each as its one line, so
+    pipython's own log is kept to CRITICAL."""
+    pipython.PILogger.setLevel(pipython.CRITICAL)
+
+
 def _gcs_line(exc) -> str:
     """One line for a pipython GCSError, with the error number."""
     return f"GCS error {exc.val} ({one_line(str(exc))})"
@@ -188,6 +194,7 @@ class PIController(Driver):
             import pipython
         except ImportError:
             return ["pi: pipython is not installed (pip install \"ilcrun[pi]\")"]
+        _quiet(pipython)
         try:
             with pipython.GCSDevice() as dev:
                 found = list(dev.EnumerateUSB())
@@ -216,6 +223,7 @@ class PIController(Driver):
         except ImportError:
             raise EnvironmentProblem("driver 'pi' needs pipython: pip install \"ilcrun[pi]\"") from None
         self._gcs_error = pipython.GCSError
+        _quiet(pipython)
         p, c = self.profile, self.profile["connection"]
         try:
             dev = pipython.GCSDevice(p["controller"])
