@@ -342,3 +342,25 @@ def test_a_profile_whose_rate_does_not_divide_the_servo_rate_is_refused(tmp_path
     path.write_text(path.read_text().replace("fs_hz: 2500.0", "fs_hz: 3000.0"))
     with pytest.raises(ConfigError, match="fs_hz: must divide the servo rate 20000 Hz"):
         load_profile(str(path))
+
+
+def test_with_the_servo_on_projection_ilc_learns_the_target(controller, tmp_path, cli):
+    """The controller's servo is Feng's C_fb (eq. 29) on the simulated axis; the law learns the
+    target wave through the modelled closed servo loop T = C P / (1 + C P) (eq. 28, 29)."""
+    import json
+
+    m = sim_profile()["model"]
+    bp, ap = np.array(m["plant"]["b"]), np.array(m["plant"]["a"])
+    bc, ac = np.array(m["feedback"]["b"]), np.array(m["feedback"]["a"])
+    bt, at = np.convolve(bc, bp), np.convolve(ac, ap)
+    at[:bt.size] += bt
+    rig = tmp_path / "pi-servo.yaml"
+    rig.write_text(PI_RIG.format(servo="true", timeout=2.0, noise=0.0022, lsb=0.0)
+                   .replace("gain_v_per_um: 0.1", "gain_v_per_um: 1.0").replace("[-5.0, 5.0]", "[-50.0, 50.0]")
+                   .replace("b: [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]", f"b: {bt.tolist()}")
+                   .replace("a: [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]", f"a: {at.tolist()}"))
+    cfg = write_experiment(tmp_path, rig.name, "pi-servo-run", 6)
+    code, out, err = cli("experiment", str(cfg), "--out", str(tmp_path / "servo.h5"), "-q", "--json")
+    assert code == 0, err
+    rms = json.loads(out)["rms_pct"]
+    assert controller.svo is True and rms[-1] < rms[0] / 3
