@@ -70,6 +70,7 @@ class SimController:
         self.trials = 0
         self.running = False
         self.log: list = []
+        self.unknown: list = []                   # commands this firmware does not know (error 2)
         self.hang_at = self.short_at = self.error_at = self.interrupt_at = None
         self.interrupts = 2
         self._interrupted = None
@@ -96,6 +97,7 @@ class SimController:
         args = rest.split()
         handler = getattr(self, "_" + head.replace("?", "_q").replace("*", ""), None)
         if handler is None:
+            self.unknown.append(line)
             self.error = gcserror.PI_CNTR_UNKNOWN_COMMAND_2 if hasattr(gcserror, "PI_CNTR_UNKNOWN_COMMAND_2") else 2
             return None
         try:

@@ -152,7 +152,7 @@ def test_the_driver_uses_only_what_pipython_has(controller, tmp_path, monkeypatc
             drv.dev.NoSuchGCSCommand
         n = 10
         drv.trial(np.zeros(n), Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0))
-    assert all(not c.startswith(("HPA?", "HLP?")) or True for c in controller.log)
+    assert controller.log and controller.unknown == []      # every command sent is one the firmware knows
 
 
 # -- faults: each ends with a documented exit code and one line, keeps every committed
@@ -364,3 +364,16 @@ def test_with_the_servo_on_projection_ilc_learns_the_target(controller, tmp_path
     assert code == 0, err
     rms = json.loads(out)["rms_pct"]
     assert controller.svo is True and rms[-1] < rms[0] / 3
+
+
+def test_a_gcs_command_the_controller_does_not_know_fails_the_trial_with_its_error_number(controller, tmp_path,
+                                                                                         monkeypatch):
+    from ilcrun.drivers import Task, make_driver
+    from ilcrun.errors import DriverFault
+
+    prof, _ = load_profile(str(write_rig(tmp_path)))
+    monkeypatch.setattr(SimController, "_WSL", None)        # a firmware without WSL
+    n = 10
+    with make_driver(prof) as drv, pytest.raises(DriverFault, match=r"GCS error 2 \("):
+        drv.trial(np.zeros(n), Task(0, np.arange(n) / 2500.0, np.zeros(n), np.zeros(n), 2500.0))
+    assert controller.unknown == ["WSL 1 1"] and not controller.running

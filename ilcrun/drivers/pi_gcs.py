@@ -46,9 +46,6 @@ from ilcrun.drivers.base import Driver, DriverInfo, Task, Trial
 from ilcrun.drivers.profile import MAX_FS_HZ, TF_SCHEMA, _check_closed_loop, _check_tf
 from ilcrun.errors import DriverFault, EnvironmentProblem, one_line
 
-#: The PIPython release range the ``pi`` extra installs (see pyproject.toml).
-PIPYTHON = "pipython"
-
 CONNECTION_SCHEMA = Tagged("interface", {
     "usb": Section({
         "serial": Field("str", doc="the controller's serial number (or a description EnumerateUSB lists)"),
