@@ -33,6 +33,7 @@ servo: false
 safe_output: 0.0                  # the operating point
 timeout_s: 5.0
 sensor:
+  units: um
   gain_v_per_um: 1.0              # the recorder reports um
   offset_v: 0.0
   noise_v_rms: 0.002              # 2 nm RMS, as the simulated rig's sensor

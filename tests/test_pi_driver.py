@@ -25,7 +25,7 @@ connection: {{interface: usb, serial: "0123456789"}}
 servo_cycle_s: 0.00005
 servo: {servo}
 timeout_s: {timeout}
-sensor: {{gain_v_per_um: 0.1, offset_v: 0.0, noise_v_rms: {noise}}}
+sensor: {{units: V, gain_v_per_um: 0.1, offset_v: 0.0, noise_v_rms: {noise}}}
 stroke_um: [-50.0, 50.0]
 limits: {{command_v: [-5.0, 5.0], quantum_v: {lsb}}}
 model:
@@ -356,7 +356,7 @@ def test_with_the_servo_on_projection_ilc_learns_the_target(controller, tmp_path
     at[:bt.size] += bt
     rig = tmp_path / "pi-servo.yaml"
     rig.write_text(PI_RIG.format(servo="true", timeout=2.0, noise=0.0022, lsb=0.0)
-                   .replace("gain_v_per_um: 0.1", "gain_v_per_um: 1.0").replace("[-5.0, 5.0]", "[-50.0, 50.0]")
+                   .replace("units: V, gain_v_per_um: 0.1", "units: um, gain_v_per_um: 1.0").replace("[-5.0, 5.0]", "[-50.0, 50.0]")
                    .replace("b: [0.0, 0.0128, -0.055, 0.113, -0.108, 0.0417]", f"b: {bt.tolist()}")
                    .replace("a: [1.0, -4.11, 7.09, -6.382, 2.983, -0.5796]", f"a: {at.tolist()}"))
     cfg = write_experiment(tmp_path, rig.name, "pi-servo-run", 6)

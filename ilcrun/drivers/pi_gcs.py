@@ -90,6 +90,7 @@ PROFILE_SCHEMA = Section({
     "timeout_s": Field("float", 5.0, "how much longer than the trial a trial may take before it fails", min=0,
                        max=3600),
     "sensor": Section({
+        "units": Field("str", "um", "units of the measurement as reported (um: the recorder's position)"),
         "gain_v_per_um": Field("float", 1.0, "measurement units per um: 1 when the recorder reports um "
                                "(record option 2)", min=-1e6, max=1e6),
         "offset_v": Field("float", 0.0, "measurement at 0 um", min=-1e4, max=1e4),
@@ -153,7 +154,9 @@ class PIController(Driver):
             stroke = prof["stroke_um"]
             if stroke is not None and not stroke[1] > stroke[0]:
                 ctx.report(ctx.error(("stroke_um",), "high must exceed low"))
-            if prof["record_tables"][0] == prof["record_tables"][1]:
+            if any(t != int(t) for t in prof["record_tables"]):
+                ctx.report(ctx.error(("record_tables",), "table numbers are whole numbers"))
+            elif prof["record_tables"][0] == prof["record_tables"][1]:
                 ctx.report(ctx.error(("record_tables",), "needs two different tables"))
             model = prof["model"]
             if model is not None:
@@ -172,7 +175,7 @@ class PIController(Driver):
     def describe(cls, profile: dict) -> DriverInfo:
         """The standard info; command resolution ``limits.quantum_v``, positions the profile's stroke."""
         stroke = profile.get("stroke_um")
-        return replace(super().describe(profile), command_quantum_v=float(profile["limits"]["quantum_v"]),
+        return replace(super().describe(profile), sensor_units=profile["sensor"]["units"], command_quantum_v=float(profile["limits"]["quantum_v"]),
                        position_range_um=(-math.inf, math.inf) if stroke is None else
                        (float(stroke[0]), float(stroke[1])))
 
