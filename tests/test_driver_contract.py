@@ -13,7 +13,7 @@ import inspect
 import numpy as np
 import pytest
 
-from conftest import CONFIGS
+from conftest import CONFIGS, ROOT
 from ilcrun import load_config
 from ilcrun.drivers import DriverInfo, DriverProtocol, FeedbackLaw, Trial, driver_class, make_driver
 from ilcrun.drivers.limits import limited
@@ -28,7 +28,18 @@ CASES = {
     # NI-DAQmx through the real nidaqmx package on the card double (tests/nidaqmx_double.py)
     "nidaqmx-single-point": ("single_point", -5.0),     # closes SCILC's K = -5 on the host
     "nidaqmx-buffered": ("buffered", 0.0),              # open loop, one finite trial
+    "pi-double": ROOT / "tests" / "pi-e727-projection.yaml",   # a PI controller (tests/pi_double.py)
 }
+
+
+@pytest.fixture(autouse=True)
+def _pi_controller(request, monkeypatch):
+    """The pi case talks to the PI controller double (noise-free: its trials repeat exactly)."""
+    if "case" in request.fixturenames and request.node.callspec.params.get("case") == "pi-double":
+        pytest.importorskip("pipython")
+        from pi_double import SimController, e727_rig, install
+
+        install(monkeypatch, SimController(e727_rig(load_profile("feng2017-p561-pci6289")[0]), noise=False))
 
 
 @pytest.fixture(scope="module", params=sorted(CASES))
