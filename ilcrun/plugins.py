@@ -39,8 +39,9 @@ def entry_points(group: str) -> dict:
 
 
 def available(group: str, builtin: dict) -> dict:
-    """The built-ins and the entry points of ``group``, the built-ins winning."""
-    return entry_points(group) | dict(builtin)
+    """The built-ins and the entry points of ``group``, the built-ins winning, sorted by name
+    (the same listing whether the package is installed or run from its source tree)."""
+    return dict(sorted((entry_points(group) | dict(builtin)).items()))
 
 
 def load(target: str):
