@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import click
@@ -12,15 +11,16 @@ import numpy as np
 DEFAULT_EXPERIMENT = "lee2008-scilc-bsn"
 
 
-def _progress_printer(quiet: bool):
-    if quiet or not sys.stderr.isatty():
-        return None
+def _progress_line(quiet: bool):
+    """The progress line of a run on a terminal (stderr), and its ``progress`` callback (None off a terminal)."""
+    from ilcrun.cli._progress import ProgressLine
+
+    line = ProgressLine("experiment", unit="it", quiet=quiet)
 
     def show(i, n, m):
-        click.echo(f"  iteration {i:4d}/{n - 1}  RMS {m['rms_um']:.4f} um  {m['rms_pct']:.3f} % of stroke"
-                   f"  MAX {m['max_um']:.4f} um", err=True)
+        line.update(i + 1, n, f"RMS {m['rms_pct']:.3f} %  MAX {m['max_pct']:.3f} %")
 
-    return show
+    return line, (show if line.enabled else None)
 
 
 def _series(result, key) -> np.ndarray:
@@ -63,7 +63,7 @@ def _summary_lines(result) -> list[str]:
 @click.option("--force", is_flag=True, help="Overwrite an existing run file.")
 @click.option("--resume", type=click.Path(dir_okay=False), metavar="RUN",
               help="Continue an interrupted or aborted run from its last complete iteration.")
-@click.option("--quiet", "-q", is_flag=True, help="No per-iteration progress.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress line (the summary only).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--sync", type=click.Choice(["auto", "iteration", "end", "none"]), default="auto", show_default=True,
               help="When the run's files are flushed to disk: after every iteration (nothing committed is "
@@ -74,10 +74,12 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     """Run the experiment CONFIG and record every iteration in one run file.
 
     CONFIG is a YAML file or the name of a ready experiment (see 'ilcrun drivers');
-    without it the default experiment, lee2008-scilc-bsn, runs. Progress is shown
-    per iteration on a terminal. One Ctrl-C finishes the current iteration and stops
-    with status 'aborted'; a second stops at once. Either way the run file stays
-    consistent and '--resume RUN' continues it.
+    without it the default experiment, lee2008-scilc-bsn, runs. On a terminal one
+    progress line (stderr) shows the iterations done, their rate, the time left and
+    the last RMS; off a terminal and with --quiet only the summary is printed.
+    One Ctrl-C finishes the current iteration and stops with status 'aborted';
+    a second stops at once. Either way the run file stays consistent and
+    '--resume RUN' continues it.
 
     \b
     Examples:
@@ -92,15 +94,16 @@ def experiment(config, out, overrides, force, resume, quiet, as_json, sync):
     from ilcrun.experiment import resume_experiment, run_experiment
 
     threadpool_limits(1, user_api="blas")   # BLAS sums in an order set by its threads: one, on every machine
-    show = _progress_printer(quiet)
-    if resume:
-        if config or overrides:
-            raise IlcrunError("--resume takes the run file only (its config is inside it)")
-        result = resume_experiment(resume, progress=show, sync=sync)
-    else:
-        cfg = load_config(config or DEFAULT_EXPERIMENT, overrides)
-        out = out or str(Path("runs") / f"{cfg['name']}.h5")
-        result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
+    line, show = _progress_line(quiet)
+    with line:
+        if resume:
+            if config or overrides:
+                raise IlcrunError("--resume takes the run file only (its config is inside it)")
+            result = resume_experiment(resume, progress=show, sync=sync)
+        else:
+            cfg = load_config(config or DEFAULT_EXPERIMENT, overrides)
+            out = out or str(Path("runs") / f"{cfg['name']}.h5")
+            result = run_experiment(cfg, out, force=force, progress=show, sync=sync)
     if as_json:
         from ilcrun.runfile import extra_metric_keys
 

@@ -2,30 +2,24 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import click
 
 
-def _bar():
-    """A one-line progress bar over points on a terminal (stderr); nothing otherwise."""
-    if not sys.stderr.isatty():
-        return None, lambda: None
-    t0 = time.monotonic()
+def _bar(quiet: bool):
+    """The progress line over points on a terminal (stderr), and its ``progress`` callback (None off a terminal)."""
+    from ilcrun.cli._progress import ProgressLine
+
+    line = ProgressLine("sweep", unit="point", quiet=quiet)
     counts: dict = {}
 
     def show(done, total, row):
         if row is not None:
             counts[row["status"]] = counts.get(row["status"], 0) + 1
-        width = 30
-        k = int(width * done / max(total, 1))
-        el = time.monotonic() - t0
-        tail = "  ".join(f"{s} {n}" for s, n in sorted(counts.items()))
-        click.echo(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total}  {el:5.0f} s  {tail}\x1b[K", err=True, nl=False)
+        line.update(done, total, "  ".join(f"{s} {n}" for s, n in sorted(counts.items())))
 
-    return show, lambda: click.echo("", err=True)
+    return line, (show if line.enabled else None)
 
 
 @click.command()
@@ -36,7 +30,7 @@ def _bar():
 @click.option("--check", is_flag=True, help="Evaluate the spec's 'check' assertions; exit 1 when a point fails one.")
 @click.option("--dask", "dask_address", metavar="ADDRESS", help="Run the points on the Dask scheduler at ADDRESS.")
 @click.option("--dry-run", is_flag=True, help="Validate the spec and every point, list the points, run nothing.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no table.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress line and no table.")
 def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     """Run one experiment per point of the sweep SPEC and write a summary table.
 
@@ -46,6 +40,8 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
     finished point. Running the same sweep again skips points already complete and
     re-runs failed, aborted or interrupted ones. One Ctrl-C starts no new point and
     lets the running ones stop after their current iteration; a second stops at once.
+    On a terminal one progress line (stderr) shows the points done, their rate,
+    the time left and the statuses so far; --quiet prints the summary lines only.
     `ilcrun analyze OUT` then draws every point's convergence in one figure.
 
     \b
@@ -70,10 +66,10 @@ def sweep(spec, jobs, out, check, dask_address, dry_run, quiet):
         click.echo(f"{len(points)} points, valid")
         return 0
     executor = "dask" if dask_address else sw.executor
-    show, end = (None, lambda: None) if quiet else _bar()
-    result = run_sweep(sw, out_dir, jobs=jobs, executor=executor, check=check, dask_address=dask_address,
-                       progress=show, points=points)
-    end()
+    line, show = _bar(quiet)
+    with line:
+        result = run_sweep(sw, out_dir, jobs=jobs, executor=executor, check=check, dask_address=dask_address,
+                           progress=show, points=points)
     from ilcrun.sweep import sweep_report
 
     rep = sweep_report(result, sw, points, out_dir, table=not quiet)

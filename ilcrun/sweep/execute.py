@@ -340,7 +340,8 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
     dask_address : str
         Scheduler address for the dask executor (default: the spec's ``dask_address``).
     progress : callable, optional
-        ``progress(done, total, row)`` after every finished point.
+        ``progress(done, total, row)`` once before the first point runs (``row`` None, ``done``
+        the points already complete from an earlier run), then after every finished point.
     point_hook : callable, optional
         Called as ``hook(params)`` in the process that runs a point, before it runs (for tests
         of crash handling; it must be picklable).
@@ -396,7 +397,7 @@ def run_sweep(sweep, out_dir, *, jobs: int | None = None, executor=None, check: 
         for r in summary.rows:
             if r["status"] != "not run":
                 _apply_checks(sweep, r)
-    if progress is not None and state["done"]:
+    if progress is not None:
         progress(state["done"], state["total"], None)
     interrupted = False
     with _StopRequests(immediate=executor != "local") as stop:

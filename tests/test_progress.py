@@ -1,0 +1,169 @@
+"""The progress line of long commands, read from a pseudo-terminal as a person would see it.
+
+On a terminal (stderr a TTY) a command draws one line that tqdm redraws in place: carriage
+returns, no newline per iteration, a count like 1500/1500, a rate and elapsed<remaining.
+Off a terminal, and with --quiet, nothing but the summary is printed.
+"""
+
+import fcntl
+import json
+import os
+import re
+import select
+import struct
+import subprocess
+import sys
+import termios
+import tty
+
+import pytest
+
+from conftest import ROOT
+
+# A cheap 1,500-iteration run: one 50 ms cycle per trial on Lee's 12-bit rig, no divergence stop.
+LONG = ["--set", "iterations=1499", "--set", "trajectory.cycles=1", "--set", "trajectory.frequency_hz=20",
+        "--set", "watchdog.rise_over_best=null", "--set", "watchdog.rise_over_initial=null"]
+
+TINY_SWEEP = """\
+name: tiny
+base:
+  seed: 3
+  rig: lee2008-12bit
+  trajectory: {kind: sine, frequency_hz: 20, stroke_um: 32, cycles: 1}
+  iterations: 3
+  controller: {law: scilc, learning_gain: -5, feedback_gain: -5, filter: {kind: bsn, half_width: 4}}
+grid:
+  controller.filter.half_width: [3, 4, 5]
+"""
+
+RATE = re.compile(r"\d+(\.\d+)?(it|point)/s|\d+(\.\d+)?s/(it|point)")
+TIMES = re.compile(r"\[\d\d:\d\d<\d\d:\d\d")      # [elapsed<remaining
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=str(ROOT), COLUMNS="", LINES="")
+
+
+def on_terminal(args, cwd, *, stdout_pipe=False, size=(40, 120)):
+    """Run ``python -m ilcrun ARGS`` with stderr (and stdout, unless ``stdout_pipe``) on a
+    pseudo-terminal of ``size`` (rows, columns; None: a terminal that reports no size).
+    Returns (exit code, what the terminal received, stdout if piped)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)                      # no \n -> \r\n translation: the bytes as the program wrote them
+    if size is not None:
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", size[0], size[1], 0, 0))
+    proc = subprocess.Popen([sys.executable, "-m", "ilcrun", *map(str, args)], cwd=cwd, env=_env(),
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE if stdout_pipe else slave,
+                            stderr=slave, close_fds=True)
+    os.close(slave)
+    chunks, piped = [], b""
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 60)
+            if not ready:
+                proc.kill()
+                pytest.fail("the command wrote nothing for 60 s")
+            try:
+                data = os.read(master, 65536)
+            except OSError:                  # EIO: every writer of the terminal has closed it
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        if stdout_pipe:
+            piped = proc.stdout.read()
+        proc.wait(timeout=60)
+        os.close(master)
+    return proc.returncode, b"".join(chunks).decode(), piped.decode()
+
+
+def off_terminal(args, cwd):
+    """Run ``python -m ilcrun ARGS`` with stdout and stderr on pipes: (exit code, stdout, stderr)."""
+    out = subprocess.run([sys.executable, "-m", "ilcrun", *map(str, args)], cwd=cwd, env=_env(),
+                         stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
+    return out.returncode, out.stdout, out.stderr
+
+
+def redraws(text):
+    """The carriage returns that are not the end of a line: tqdm's redraws of its line."""
+    return len(re.findall(r"\r(?!\n)", text))
+
+
+def progress_part(text, first_summary_line):
+    head, sep, _ = text.partition(first_summary_line)
+    assert sep, text[-2000:]
+    return head
+
+
+def test_a_1500_iteration_experiment_shows_one_updating_line_with_rate_and_eta(tmp_path):
+    code, text, _ = on_terminal(["experiment", "lee2008-scilc-bsn", *LONG, "--out", tmp_path / "long.h5"], tmp_path)
+    assert code == 0, text[-2000:]
+    bar = progress_part(text, "run      ")
+    assert bar.count("\n") == 1 and bar.endswith("\n")      # one line, ended once before the summary
+    assert 2 <= redraws(bar) < 1500                           # redrawn in place, not once per iteration
+    last = bar.rstrip("\n").split("\r")[-1]                  # what the line shows at the end
+    assert "1500/1500" in last and "100%" in last
+    assert RATE.search(last) and TIMES.search(last)
+    assert re.search(r"RMS \d+\.\d{3} %", last)
+    assert "iterations 1500 of 1500" in text                  # the summary follows
+
+
+def test_off_a_terminal_and_with_quiet_only_the_summary_is_printed(tmp_path):
+    args = ["experiment", "lee2008-scilc-bsn", "--set", "iterations=4", "--out", tmp_path / "a.h5"]
+    code, out, err = off_terminal(args, tmp_path)
+    assert code == 0 and err == ""
+    assert out.startswith("run      ") and "iterations 5 of 5" in out
+    code, text, _ = on_terminal([*args, "--force", "--quiet"], tmp_path)
+    assert code == 0
+    assert redraws(text) == 0 and not RATE.search(text)
+    # the same summary, nothing else (but a colour reset some libraries write to a terminal at exit)
+    assert text.replace("\r\n", "\n").replace("\x1b[0m", "") == out
+
+
+def test_json_on_a_terminal_keeps_stdout_clean_json(tmp_path):
+    args = ["experiment", "lee2008-scilc-bsn", "--set", "iterations=9", "--out", tmp_path / "a.h5", "--json"]
+    code, text, out = on_terminal(args, tmp_path, stdout_pipe=True)
+    assert code == 0
+    assert json.loads(out)["iterations"] == 10
+    assert "10/10" in text and RATE.search(text)   # the line went to the terminal (stderr)
+
+
+def test_a_terminal_that_reports_no_size_still_gets_the_line(tmp_path):
+    args = ["experiment", "lee2008-scilc-bsn", "--set", "iterations=9", "--out", tmp_path / "a.h5"]
+    code, text, _ = on_terminal(args, tmp_path, size=None)
+    assert code == 0
+    assert "10/10" in progress_part(text, "run      ")
+
+
+def test_a_sweep_shows_one_line_over_its_points(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    args = ["sweep", tmp_path / "tiny.yaml", "--out", tmp_path / "sw"]
+    code, text, _ = on_terminal(args, tmp_path)
+    assert code == 0, text[-2000:]
+    bar = progress_part(text, "#  half_width")          # the table starts with its header
+    assert bar.count("\n") == 1
+    last = bar.rstrip("\n").split("\r")[-1]
+    assert "3/3" in last and RATE.search(last) and TIMES.search(last)
+    assert "completed 3" in last              # the statuses so far
+    # run again: every point is complete, the line starts (and stays) at 3/3
+    code, text, _ = on_terminal(args, tmp_path)
+    assert code == 0 and "3/3" in progress_part(text, "#  half_width") and "0/3" not in text
+
+
+def test_a_sweep_off_a_terminal_prints_no_bar(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    code, out, err = off_terminal(["sweep", tmp_path / "tiny.yaml", "--out", tmp_path / "sw"], tmp_path)
+    assert code == 0 and err == ""
+    assert "\r" not in out and not RATE.search(out)
+    assert "points   3 completed" in out
+
+
+def test_run_sweep_reports_before_the_first_point_then_after_each(tmp_path):
+    from ilcrun.sweep import load_sweep, run_sweep
+
+    (tmp_path / "tiny.yaml").write_text(TINY_SWEEP)
+    calls = []
+    run_sweep(load_sweep(tmp_path / "tiny.yaml"), tmp_path / "sw", progress=lambda d, n, row: calls.append(
+        (d, n, None if row is None else row["status"])))
+    assert calls == [(0, 3, None), (1, 3, "completed"), (2, 3, "completed"), (3, 3, "completed")]
