@@ -56,26 +56,29 @@ def on_terminal(args, cwd, *, stdout_pipe=False, size=(40, 120)):
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE if stdout_pipe else slave,
                             stderr=slave, close_fds=True)
     os.close(slave)
-    chunks, piped = [], b""
+    chunks, piped = [], []
+    streams = {master: chunks, **({proc.stdout.fileno(): piped} if stdout_pipe else {})}
     try:
-        while True:
-            ready, _, _ = select.select([master], [], [], 60)
+        while streams:
+            ready, _, _ = select.select(list(streams), [], [], 60)
             if not ready:
                 proc.kill()
                 pytest.fail("the command wrote nothing for 60 s")
-            try:
-                data = os.read(master, 65536)
-            except OSError:                  # EIO: every writer of the terminal has closed it
-                break
-            if not data:
-                break
-            chunks.append(data)
+            for fd in ready:
+                try:
+                    data = os.read(fd, 65536)
+                except OSError:              # EIO: every writer of the terminal has closed it
+                    data = b""
+                if data:
+                    streams[fd].append(data)
+                else:
+                    del streams[fd]
     finally:
-        if stdout_pipe:
-            piped = proc.stdout.read()
         proc.wait(timeout=60)
         os.close(master)
-    return proc.returncode, b"".join(chunks).decode(), piped.decode()
+        if stdout_pipe:
+            proc.stdout.close()
+    return proc.returncode, b"".join(chunks).decode(), b"".join(piped).decode()
 
 
 def off_terminal(args, cwd):
@@ -167,3 +170,82 @@ def test_run_sweep_reports_before_the_first_point_then_after_each(tmp_path):
     run_sweep(load_sweep(tmp_path / "tiny.yaml"), tmp_path / "sw", progress=lambda d, n, row: calls.append(
         (d, n, None if row is None else row["status"])))
     assert calls == [(0, 3, None), (1, 3, "completed"), (2, 3, "completed"), (3, 3, "completed")]
+
+
+# -- the hooks of the public functions that do long work --------------------------------------------
+
+def _recorder():
+    calls = []
+    return calls, lambda *args: calls.append(args)
+
+
+def test_bsn_design_reports_every_root_search_and_gives_the_same_design():
+    import numpy as np
+
+    from ilcrun.design import LEE2008_PLANT, bsn_design
+
+    calls, hook = _recorder()
+    a = np.linspace(0, 1, 7)
+    d = bsn_design(LEE2008_PLANT, -5, -5, [3, 4], a_grid=a, progress=hook)
+    total = 2 * 2 * a.size
+    assert calls == [(k, total) for k in range(1, total + 1)]
+    plain = bsn_design(LEE2008_PLANT, -5, -5, [3, 4], a_grid=a)
+    assert np.array_equal(d.f_b, plain.f_b) and np.array_equal(d.f_c, plain.f_c)
+
+
+def test_ltv_condition_reports_each_power_iteration_with_its_estimate():
+    import numpy as np
+
+    from ilcrun.design import FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_PLANT, ltv_condition
+
+    calls, hook = _recorder()
+    res = ltv_condition(FENG2017_PLANT, FENG2017_FEEDBACK, np.full(600, 120.0), FENG2017_FS_HZ, trim=50,
+                        n_iter=40, progress=hook)
+    assert [c[0] for c in calls] == list(range(1, res.iterations + 1))
+    assert all(c[1] == 40 for c in calls)
+    assert [c[2] for c in calls] == res.history
+
+
+def test_wigner_ville_reports_its_columns_and_gives_the_same_distribution():
+    import numpy as np
+
+    from ilcrun.analysis import wigner_ville
+
+    x = np.random.default_rng(0).standard_normal(3000)
+    times = np.arange(0, 3000, 2)
+    calls, hook = _recorder()
+    tfr, _, _ = wigner_ville(x, 1000.0, kind="spwvd", n_freq=512, times=times, progress=hook)
+    done = [c[0] for c in calls]
+    assert done == sorted(set(done)) and done[-1] == times.size and all(c[1] == times.size for c in calls)
+    assert np.array_equal(tfr, wigner_ville(x, 1000.0, kind="spwvd", n_freq=512, times=times)[0])
+
+
+def test_identify_names_its_steps_in_order(tmp_path):
+    from ilcrun.design import identify
+
+    calls, hook = _recorder()
+    identify("lee2008-12bit", "3,1", refine=True, duration_s=1.0, progress=hook)
+    assert calls == [(0, 4, "excitation run"), (1, 4, "ARX fit"), (2, 4, "output-error refinement"),
+                     (3, 4, "frequency response"), (4, 4, "done")]
+
+
+def test_dwt_locations_reports_each_iteration(tmp_path):
+    from ilcrun import load_config, run_experiment
+    from ilcrun.analysis import dwt_locations
+
+    cfg = load_config("lee2008-scilc-bsn", ["iterations=3"])
+    run = run_experiment(cfg, tmp_path / "a.h5").path
+    calls, hook = _recorder()
+    dwt_locations(run, [0, 1, 2, 3], progress=hook)
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]
+
+
+def test_a_long_bsn_design_shows_its_line_and_json_stays_clean(tmp_path):
+    args = ["design", "bsn", "--rig", "lee2008-12bit", "-L", "-5", "-K", "-5", "--half-width", "3", "4",
+            "--a-points", "1001", "--no-plots", "--out", tmp_path / "d", "--json"]
+    code, text, out = on_terminal(args, tmp_path, stdout_pipe=True)
+    assert code == 0, text[-2000:]
+    assert json.loads(out)["half_widths"] == [3, 4]
+    last = text.rstrip("\n").split("\r")[-1]
+    assert "4004/4004" in last and RATE.search(last.replace("root", "it")) and TIMES.search(last)
+    assert text.count("\n") == 1

@@ -497,7 +497,7 @@ def analyze_errors_at(runs, iteration: int, zoom_s=None, figure=None, out_dir=No
 
 def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, time_window=None,
                 freq_window=None, threshold=0.02, remove_mean=True, figure=None, out_dir=None,
-                no_figure: bool = False) -> AnalysisReport:
+                no_figure: bool = False, progress=None) -> AnalysisReport:
     """Time-frequency analysis of one iteration's error (Lee et al. 2008, Fig. 8).
 
     The distribution (eq. 36, smoothed eq. 39), instantaneous frequency (eq. 37),
@@ -511,6 +511,8 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
         Default: the last completed one.
     figure, out_dir, no_figure
         Where the figure goes (default ``RUN-stem.analysis/wvd-KKKKK.png``), or none.
+    progress : callable, optional
+        ``progress(done, total)`` over the distribution's columns (:func:`ilcrun.analysis.wigner_ville`).
 
     Returns
     -------
@@ -523,7 +525,7 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
     check_figure_path(figure)
     k = _iteration_or_last(run, iteration)
     rep = wvd_report(run, k, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
-                     freq_window=freq_window, threshold=threshold, remove_mean=remove_mean)
+                     freq_window=freq_window, threshold=threshold, remove_mean=remove_mean, progress=progress)
     numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "kind", "n_samples",
                                          "n_freq", "max_times", "time_window", "freq_window", "threshold",
                                          "remove_mean", "bands", "t_s", "f_hz", "if_hz", "eds")}
@@ -551,7 +553,7 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
 
 
 def analyze_dwt(run, iteration=None, iterations=None, level=2, depth=4, count=5, wavelet="db1", figure=None,
-                out_dir=None, no_figure: bool = False) -> AnalysisReport:
+                out_dir=None, no_figure: bool = False, progress=None) -> AnalysisReport:
     """Wavelet analysis of the error (Feng et al. 2017 Figs. 4, 5; over several iterations Fig. 15).
 
     One iteration (:func:`ilcrun.analysis.dwt_report`): the detail coefficients
@@ -580,6 +582,8 @@ def analyze_dwt(run, iteration=None, iterations=None, level=2, depth=4, count=5,
     figure, out_dir, no_figure
         Where the figures go (default ``RUN-stem.analysis/dwt-KKKKK.png`` or
         ``dwt-locations-AAAAA-BBBBB.png``), or none.
+    progress : callable, optional
+        With ``iterations``: ``progress(done, total)`` after each iteration analysed.
 
     Returns
     -------
@@ -596,7 +600,7 @@ def analyze_dwt(run, iteration=None, iterations=None, level=2, depth=4, count=5,
     out_dir = _out_dir(run.path, out_dir)
     if iterations is not None:
         its = parse_iterations(iterations, len(run.iterations)) if isinstance(iterations, str) else list(iterations)
-        return _dwt_many(run, its, level, depth, count, wavelet, figure, out_dir, no_figure)
+        return _dwt_many(run, its, level, depth, count, wavelet, figure, out_dir, no_figure, progress)
     return _dwt_one(run, _iteration_or_last(run, iteration), level, depth, count, wavelet, figure, out_dir,
                     no_figure)
 
@@ -647,10 +651,10 @@ def _dwt_one(run, k, level, depth, count, wavelet, figure, out_dir, no_figure):
     return AnalysisReport(numbers, "\n".join(lines), files)
 
 
-def _dwt_many(run, its, level, depth, count, wavelet, figure, out_dir, no_figure):
+def _dwt_many(run, its, level, depth, count, wavelet, figure, out_dir, no_figure, progress=None):
     from ilcrun.analysis.run import dwt_locations
 
-    loc = dwt_locations(run, its, level=level, count=count, wavelet=wavelet, depth=depth)
+    loc = dwt_locations(run, its, level=level, count=count, wavelet=wavelet, depth=depth, progress=progress)
     numbers = {key: loc[key] for key in ("name", "fs_hz", "wavelet", "depth", "level", "count", "iterations",
                                          "reference_id", "locations", "locations_s", "max_offset",
                                          "max_offset_half")}

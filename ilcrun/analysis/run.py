@@ -127,7 +127,7 @@ def _fs(run):
 
 
 def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq=None,
-               time_window=None, freq_window=None, threshold=0.02, remove_mean=True) -> dict:
+               time_window=None, freq_window=None, threshold=0.02, remove_mean=True, progress=None) -> dict:
     """Time-frequency analysis of the error of one iteration (Lee et al. 2008, Fig. 8).
 
     Parameters
@@ -151,6 +151,8 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
         bin 0, and the lag-window smoothing spreads it circularly onto the top
         bins (just below fs/2), where it shows as a spurious band; the
         ``periodogram_share`` of such a band is near 0.
+    progress : callable, optional
+        ``progress(done, total)`` over the distribution's columns (:func:`wigner_ville`).
 
     Returns
     -------
@@ -177,7 +179,7 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
         times = np.unique(np.rint(np.linspace(0, n - 1, int(max_times))).astype(int))
     try:
         tfr, t_s, f_hz = wigner_ville(e, fs, kind=kind, time_window=time_window, freq_window=freq_window,
-                                      n_freq=m, times=times)
+                                      n_freq=m, times=times, progress=progress)
     except ValueError as exc:
         raise IlcrunError(str(exc)) from None
     if_hz = instantaneous_frequency(tfr, f_hz)
@@ -253,7 +255,7 @@ def dwt_report(run, iteration, level=2, count=5, wavelet="db1", depth=4) -> dict
             "offsets_half": match_offsets(loc, half)}
 
 
-def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> dict:
+def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4, progress=None) -> dict:
     """High-frequency locations of several iterations (Feng et al. 2017, Fig. 15).
 
     Returns ``iterations``, ``reference_id``, ``locations`` (an
@@ -263,7 +265,8 @@ def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> 
     iteration the check of :func:`dwt_report`: ``max_offset`` / ``max_offset_half``,
     the largest distance in samples from a location to the nearest of the ``count``
     highest / of every half-height peak of the error's band envelope (``-1`` for an
-    iteration without locations).
+    iteration without locations). ``progress``, if given, is called as ``progress(done, total)``
+    after each iteration.
     """
     run = _open(run)
     its = [int(i) for i in iterations]
@@ -283,6 +286,8 @@ def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> 
         curves.append(rep["curve"])
         curve_n = rep["curve_n"] if curve_n is None else curve_n
         level_used = rep["level"]
+        if progress is not None:
+            progress(row + 1, len(its))
     locs_s = np.where(locs >= 0, locs / fs, np.nan)
     return {"name": run.name, "fs_hz": fs, "wavelet": wavelet, "depth": int(depth), "level": level_used,
             "count": count, "iterations": np.asarray(its), "reference_id": np.asarray(rids),

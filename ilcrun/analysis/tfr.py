@@ -98,7 +98,7 @@ def _default_length(n, divisor):
 
 
 def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
-                 n_freq=None, times=None, analytic=True):
+                 n_freq=None, times=None, analytic=True, progress=None):
     """Wigner-Ville distribution and its pseudo / smoothed pseudo variants.
 
     Parameters
@@ -132,6 +132,9 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
         ``0..N-1``.
     analytic : bool
         Replace a real ``x`` by its analytic signal first (default True).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each block of evaluation times (``done`` of
+        the ``total = len(times)`` columns are computed).
 
     Returns
     -------
@@ -249,6 +252,8 @@ def wigner_ville(x, fs, kind="wvd", time_window=None, freq_window=None,
         spec = np.fft.fft(buf, axis=1)
         tfr[:, start:stop] = (2.0 * spec.real - kern[:, :1].real).T / m_bins
         start = stop
+        if progress is not None:
+            progress(stop, times.size)
 
     f_hz = np.arange(m_bins) * fs / (2.0 * m_bins)
     return tfr, times / fs, f_hz

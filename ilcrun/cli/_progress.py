@@ -9,23 +9,38 @@ from __future__ import annotations
 
 import os
 import sys
+import time
+
+#: Work of design, identify and analysis commands shorter than this (s) draws no line.
+LONG_WORK_S = 1.0
 
 
 class ProgressLine:
     """One updating line: count, rate, elapsed < remaining time and a short postfix.
 
-    ``update(done, total, postfix)`` moves it to ``done`` of ``total``. The bar starts at
-    the first call, at ``done`` (work done before, e.g. by a resumed run or a re-run sweep,
-    does not count in the rate). Use it as a context manager, or call :meth:`close`, so
-    the line ends before the command prints its summary.
+    ``update(done, total, postfix)`` moves it to ``done`` of ``total``. The bar is drawn
+    from the first call; it counts from ``start`` (of the first call, else of the line,
+    else the first ``done``: work done before, by a resumed run or a re-run sweep, does
+    not count in the rate), and its clock starts when the line is made, just before the work. Use it as a context manager, or call :meth:`close`, so
+    the line ends before the command prints its summary. With ``delay`` (s) the line
+    shows only once the work has lasted that long (short work prints nothing).
     """
 
-    def __init__(self, desc: str, unit: str = "it", quiet: bool = False):
-        self.desc, self.unit = desc, unit
+    def __init__(self, desc: str, unit: str = "it", quiet: bool = False, delay: float = 0.0,
+                 start: int | None = None):
+        self.desc, self.unit, self.delay, self.start = desc, unit, delay, start
         self.enabled = not quiet and sys.stderr.isatty()
         self.bar = None
+        self.t0 = time.time()        # the clock of the line starts with the command's work
 
-    def update(self, done: int, total: int | None, postfix: str | None = None):
+    def hook(self, postfix=None):
+        """A ``progress(done, total, *more)`` callback for the public functions, None off a terminal;
+        ``postfix(*more)`` gives the text after the counts."""
+        if not self.enabled:
+            return None
+        return lambda done, total, *more: self.update(done, total, postfix(*more) if postfix else None)
+
+    def update(self, done: int, total: int | None, postfix: str | None = None, start: int | None = None):
         if not self.enabled:
             return
         if self.bar is None:
@@ -40,8 +55,10 @@ class ProgressLine:
                 known = False
             # a terminal that reports no size (a bare pseudo-terminal) gets a line of 100 columns
             size = {"dynamic_ncols": True} if known else {"ncols": 100, "nrows": 24}
-            self.bar = _Bar(total=total, initial=done, desc=self.desc, unit=self.unit, file=sys.stderr,
-                            leave=True, **size)
+            start = start if start is not None else self.start if self.start is not None else done
+            self.bar = _Bar(total=total, initial=start, desc=self.desc, unit=self.unit, file=sys.stderr,
+                            leave=True, delay=self.delay, **size)
+            self.bar.start_t = self.bar.last_print_t = self.t0
         elif total != self.bar.total:
             self.bar.total = total
         if postfix is not None:

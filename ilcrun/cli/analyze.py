@@ -218,10 +218,13 @@ max-times doubles (8 MB with the defaults) plus working blocks of bounded size.
 @click.pass_context
 def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, remove_mean, as_json,
             out, figure, out_dir, no_figure):
+    from ilcrun.cli._progress import LONG_WORK_S, ProgressLine
+
     run, out_dir, no_figure = _settings(ctx, out_dir, no_figure)
-    rep = A.analyze_wvd(run, iteration, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
-                        freq_window=freq_window, threshold=threshold, remove_mean=remove_mean, figure=figure,
-                        out_dir=out_dir, no_figure=no_figure)
+    with ProgressLine(kind, unit="col", delay=LONG_WORK_S, start=0) as line:
+        rep = A.analyze_wvd(run, iteration, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
+                            freq_window=freq_window, threshold=threshold, remove_mean=remove_mean, figure=figure,
+                            out_dir=out_dir, no_figure=no_figure, progress=line.hook())
     return _print(rep, as_json, out)
 
 
@@ -248,7 +251,10 @@ def dwt_cmd(ctx, iteration, spec, level, depth, count, wavelet, as_json, out, fi
     in cD_q's band, which do not use the DWT. With --iterations: the locations
     of each iteration as a table and a figure.
     """
+    from ilcrun.cli._progress import LONG_WORK_S, ProgressLine
+
     run, out_dir, no_figure = _settings(ctx, out_dir, no_figure)
-    rep = A.analyze_dwt(run, iteration, spec, level=level, depth=depth, count=count, wavelet=wavelet, figure=figure,
-                        out_dir=out_dir, no_figure=no_figure)
+    with ProgressLine("dwt", unit="it", delay=LONG_WORK_S, start=0) as line:
+        rep = A.analyze_dwt(run, iteration, spec, level=level, depth=depth, count=count, wavelet=wavelet,
+                            figure=figure, out_dir=out_dir, no_figure=no_figure, progress=line.hook())
     return _print(rep, as_json, out)

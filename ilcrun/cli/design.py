@@ -91,12 +91,14 @@ def bsn(rig, model_path, learning_gain, feedback_gain, half_width, law, threshol
     Example (Lee 2008 section 7.1, picks B = 4):
       ilcrun design bsn --rig lee2008-12bit -L -5 -K -5 --half-width 3 4 5 6 --band 0.08 0.15
     """
+    from ilcrun.cli._progress import LONG_WORK_S, ProgressLine
     from ilcrun.design.report import design_bsn
 
-    rep = design_bsn(rig, model_path, learning_gain=learning_gain, feedback_gain=feedback_gain,
-                     half_width=half_width, law=law, threshold_db=threshold_db, a_points=a_points, band=band,
-                     from_run=from_run, iteration=iteration, wvd_threshold=wvd_threshold, out_dir=out_dir,
-                     no_plots=no_plots)
+    with ProgressLine("design bsn", unit="root", delay=LONG_WORK_S, start=0) as line:
+        rep = design_bsn(rig, model_path, learning_gain=learning_gain, feedback_gain=feedback_gain,
+                         half_width=half_width, law=law, threshold_db=threshold_db, a_points=a_points, band=band,
+                         from_run=from_run, iteration=iteration, wvd_threshold=wvd_threshold, out_dir=out_dir,
+                         no_plots=no_plots, progress=line.hook())
     click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 
@@ -141,12 +143,15 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
       ilcrun design q-filter --model feng.yaml --cutoff-hz 100 150 --ltv 120 400 20 \\
           --locations 500,1500 --samples 2500
     """
+    from ilcrun.cli._progress import LONG_WORK_S, ProgressLine
     from ilcrun.design.report import design_q_filter
 
-    rep = design_q_filter(rig, model_path, order=order, cutoff_hz=cutoff_hz, learning=learning,
-                          no_feedback=no_feedback, ltv=ltv, locations=locations, samples=samples,
-                          smooth_hz=smooth_hz, profile_from=profile_from, trim=trim, max_iter=max_iter,
-                          out_dir=out_dir, no_plots=no_plots)
+    with ProgressLine("eq. 27 power iteration", delay=LONG_WORK_S, start=0) as line:
+        rep = design_q_filter(rig, model_path, order=order, cutoff_hz=cutoff_hz, learning=learning,
+                              no_feedback=no_feedback, ltv=ltv, locations=locations, samples=samples,
+                              smooth_hz=smooth_hz, profile_from=profile_from, trim=trim, max_iter=max_iter,
+                              out_dir=out_dir, no_plots=no_plots,
+                              progress=line.hook(lambda sigma: f"sigma_max >= {sigma:.4g}"))
     click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 
@@ -201,10 +206,13 @@ def identify_cmd(rig, order, excitation, band, amplitude_v, offset_v, duration_s
     Example (Lee 2008 rig, recovers Gp of section 7.1.2):
       ilcrun identify --rig lee2008-12bit --order 3,1 --refine
     """
+    from ilcrun.cli._progress import LONG_WORK_S, ProgressLine
     from ilcrun.design.report import identify_rig
 
-    rep = identify_rig(rig, order, excitation=excitation, band=band, amplitude_v=amplitude_v, offset_v=offset_v,
-                       duration_s=duration_s, settle_s=settle_s, refine=refine, seed=seed, out=out, force=force,
-                       model_out=model_out, no_plot=no_plot)
+    with ProgressLine("identify", unit="step", delay=LONG_WORK_S, start=0) as line:
+        rep = identify_rig(rig, order, excitation=excitation, band=band, amplitude_v=amplitude_v,
+                           offset_v=offset_v, duration_s=duration_s, settle_s=settle_s, refine=refine, seed=seed,
+                           out=out, force=force, model_out=model_out, no_plot=no_plot,
+                           progress=line.hook(lambda step: step))
     click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0

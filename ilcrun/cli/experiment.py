@@ -18,7 +18,7 @@ def _progress_line(quiet: bool):
     line = ProgressLine("experiment", unit="it", quiet=quiet)
 
     def show(i, n, m):
-        line.update(i + 1, n, f"RMS {m['rms_pct']:.3f} %  MAX {m['max_pct']:.3f} %")
+        line.update(i + 1, n, f"RMS {m['rms_pct']:.3f} %  MAX {m['max_pct']:.3f} %", start=i)
 
     return line, (show if line.enabled else None)
 

@@ -167,7 +167,7 @@ def _f_grid(n_grid: int):
 
 
 def convergence_bandwidth(plant, learning_gain: float, feedback_gain: float, half_width: int, a_frac,
-                          law: str = "scilc", n_grid: int = 2001):
+                          law: str = "scilc", n_grid: int = 2001, progress=None):
     """Convergence bandwidth ``f_b(a)`` in cycles/sample, Lee 2008 eq. (33)-(34).
 
     ``f_b(a)`` is the minimal positive root of ``rho(a, f) = 1`` (eq. 34) with ``rho``
@@ -190,7 +190,8 @@ def convergence_bandwidth(plant, learning_gain: float, feedback_gain: float, hal
     brentq on the first sign change, and a bounded maximisation around grid local
     maxima close to 1 to catch touches (accepted when ``|rho - 1| <= 1e-9``).
 
-    Returns a float for scalar ``a_frac``, else an array of the same shape.
+    Returns a float for scalar ``a_frac``, else an array of the same shape. ``progress``, if
+    given, is called as ``progress(done, n_a)`` after the root search of each ``a``.
     """
     law = _check_law(law)
     plant = as_tf(plant)
@@ -203,18 +204,21 @@ def convergence_bandwidth(plant, learning_gain: float, feedback_gain: float, hal
         def fun(x, a=a):
             return float(convergence_rate(plant, x, learning_gain, feedback_gain, half_width, a, law)) - 1.0
         out[i] = _first_reach(fun, f, rho[i] - 1.0)
+        if progress is not None:
+            progress(i + 1, a_arr.size)
     out = out.reshape(a_arr.shape)
     return float(out[0]) if np.ndim(a_frac) == 0 else out
 
 
-def bsn_cutoff(half_width: int, a_frac, threshold_db: float = -8.0, n_grid: int = 2001):
+def bsn_cutoff(half_width: int, a_frac, threshold_db: float = -8.0, n_grid: int = 2001, progress=None):
     """BSN cutoff frequency ``f_c(a)`` in cycles/sample (Lee 2008 section 7.1.4).
 
     ``f_c(a) = min { f in (0, 0.5] : 20 log10 |H(a, f)| <= threshold_db }`` with
     ``H`` of eq. (19) (``|H(a, 0)| = 1``, i.e. 0 dB). The paper uses -8 dB, after
     Chen, Moore & Bahl 2004. Grid of ``n_grid`` points plus brentq on
     ``|H| - 10^(threshold_db/20)``; 0.5 if ``|H|`` never falls that low.
-    Returns a float for scalar ``a_frac``, else an array.
+    Returns a float for scalar ``a_frac``, else an array. ``progress``, if given, is called
+    as ``progress(done, n_a)`` after each ``a``.
     """
     from scipy import optimize
 
@@ -229,12 +233,14 @@ def bsn_cutoff(half_width: int, a_frac, threshold_db: float = -8.0, n_grid: int 
         below = np.flatnonzero(mag[i, 1:] <= level) + 1
         if not below.size:
             out[i] = 0.5
-            continue
-        k = below[0]
+        else:
+            k = below[0]
 
-        def fun(x, a=a):
-            return float(np.abs(bsn_frequency_response(half_width, a, x))) - level
-        out[i] = f[k] if fun(f[k]) == 0.0 else optimize.brentq(fun, f[k - 1], f[k], xtol=1e-12)
+            def fun(x, a=a):
+                return float(np.abs(bsn_frequency_response(half_width, a, x))) - level
+            out[i] = f[k] if fun(f[k]) == 0.0 else optimize.brentq(fun, f[k - 1], f[k], xtol=1e-12)
+        if progress is not None:
+            progress(i + 1, a_arr.size)
     out = out.reshape(a_arr.shape)
     return float(out[0]) if np.ndim(a_frac) == 0 else out
 
@@ -313,7 +319,7 @@ class BsnDesign:
 
 def bsn_design(plant, learning_gain: float, feedback_gain: float, half_widths, a_grid=None,
                threshold_db: float = -8.0, law: str = "scilc", n_grid: int = 2001,
-               a_plot=(0.0, 0.25, 0.5, 0.75), n_plot: int = 501) -> BsnDesign:
+               a_plot=(0.0, 0.25, 0.5, 0.75), n_plot: int = 501, progress=None) -> BsnDesign:
     """Tabulate ``f_b(a)`` (eq. 34) and ``f_c(a)`` (section 7.1.4) for candidate half widths.
 
     Parameters
@@ -334,6 +340,9 @@ def bsn_design(plant, learning_gain: float, feedback_gain: float, half_widths, a
         Frequency grid for the root searches (then refined).
     a_plot, n_plot
         ``a`` values and number of frequencies of the ``rho``/``H`` curves kept for plots.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each root search: one ``f_b`` and one ``f_c``
+        per half width and value of ``a`` (``total = 2 * len(half_widths) * len(a_grid)``).
     """
     law = _check_law(law)
     plant = as_tf(plant)
@@ -343,9 +352,15 @@ def bsn_design(plant, learning_gain: float, feedback_gain: float, half_widths, a
     a_grid = np.linspace(0.0, 1.0, 101) if a_grid is None else np.asarray(a_grid, dtype=float)
     a_plot = np.asarray(a_plot, dtype=float)
     f_plot = np.linspace(0.0, 0.5, int(n_plot))
-    f_b = np.array([convergence_bandwidth(plant, learning_gain, feedback_gain, b, a_grid, law, n_grid)
-                    for b in half_widths])
-    f_c = np.array([bsn_cutoff(b, a_grid, threshold_db, n_grid) for b in half_widths])
+    total = 2 * len(half_widths) * a_grid.size
+
+    def part(k):     # the progress of the k-th search over a_grid
+        return None if progress is None else (lambda done, n: progress(k * a_grid.size + done, total))
+
+    f_b = np.array([convergence_bandwidth(plant, learning_gain, feedback_gain, b, a_grid, law, n_grid,
+                                          progress=part(k)) for k, b in enumerate(half_widths)])
+    f_c = np.array([bsn_cutoff(b, a_grid, threshold_db, n_grid, progress=part(len(half_widths) + k))
+                    for k, b in enumerate(half_widths)])
     rho_plot = np.array([convergence_rate(plant, f_plot[None, :], learning_gain, feedback_gain, b,
                                           a_plot[:, None], law) for b in half_widths])
     h_plot = np.array([bsn_frequency_response(b, a_plot[:, None], f_plot[None, :]) for b in half_widths])

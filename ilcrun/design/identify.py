@@ -259,7 +259,7 @@ def _check_excitation(profile, band_hz, amplitude_v, offset_v, duration_s, settl
 
 def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=None, offset_v=None,
              duration_s: float = 10.0, settle_s: float = 0.2, refine: bool = False, out=None, seed: int = 0,
-             force: bool = True, period_s: float = 1.0) -> IdentifyResult:
+             force: bool = True, period_s: float = 1.0, progress=None) -> IdentifyResult:
     """Identify a rig's small-signal model from one recorded excitation run.
 
     Parameters
@@ -282,6 +282,10 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
         Run file to write (default: a file in a temporary folder, removed afterwards).
     seed : int
         Seed of the run (sensor noise).
+    progress : callable, optional
+        Called as ``progress(done, total, step)`` before each step of the work (``step`` names
+        it: "excitation run", "ARX fit", "output-error refinement", "frequency response") and
+        as ``progress(total, total, "done")`` at the end.
     """
     import tempfile
 
@@ -319,6 +323,13 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
         "watchdog": {"rise_over_best": None, "rise_over_initial": None, "saturation_share": None},
     }
     cfg = resolve(raw, {}, "<identify>")
+    steps = ["excitation run", "ARX fit", *(["output-error refinement"] if refine else []), "frequency response"]
+
+    def step(name):
+        if progress is not None:
+            progress(steps.index(name) if name in steps else len(steps), len(steps), name)
+
+    step("excitation run")
     tmp = None
     if out is None:
         tmp = tempfile.TemporaryDirectory(prefix="ilcrun-identify-")
@@ -343,6 +354,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     k_fit = max(k0 - max(k0 // 4, 1), 0) if k0 else 0
     u = u_all[k_fit:] - offset_v
     y = y_all[k_fit:]
+    step("ARX fit")
     b, a, c = fit_arx(u, y, nb, na)
     a_sum = float(np.sum(a))
     y0 = c / a_sum if abs(a_sum) > 1e-12 else float(np.mean(y[: max(k0 - k_fit, 1)]))
@@ -350,6 +362,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
     nrmse_arx = nrmse_pct(y, y_arx) if np.all(np.isfinite(y_arx)) else float("inf")
     method = "arx"
     if refine:
+        step("output-error refinement")
         b, a, y0 = refine_oe(u, y, b, a, y0)
         method = "arx+oe"
     y_sim = simulate(b, a, u, y0)
@@ -364,6 +377,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
         warnings.append(f"{clipped} command samples were clipped: the excitation left the command limits")
     if saturated:
         warnings.append(f"{saturated} samples saturated the amplifier or the ADC: lower --amplitude-v")
+    step("frequency response")
     f_hz, h_emp, coh = empirical_tf(u, y, fs)
     exc = {"kind": excitation, "band_hz": list(band_hz), "amplitude_v": amplitude_v, "offset_v": offset_v,
            "duration_s": float(duration_s), "settle_s": float(settle_s), "seed": int(seed)}
@@ -373,6 +387,7 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
                             "run": None if out is None else str(run_path)},
                        source=str(run_path), feedback=profile_feedback(profile))
     nominal = nominal_model(profile) if profile["driver"] == "sim" else None
+    step("done")
     return IdentifyResult(model=model, run_path=None if out is None else run_path, fs_hz=fs, order=(nb, na),
                           method=method, excitation=exc, nrmse_pct=err, nrmse_arx_pct=nrmse_arx, u=u, y=y,
                           y_sim=y_sim, f_hz=f_hz, h_emp=h_emp, coherence=coh, nominal=nominal,

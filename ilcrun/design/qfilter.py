@@ -269,7 +269,7 @@ class LtvCondition:
 def ltv_condition(plant, feedback, cutoff_hz_profile, fs_hz: float, q_order: int = 4, learning="zpetc",
                   n_iter: int = 200, tol: float = 1e-6, window: int | None = None,
                   resolution_hz: float | None = 1.0, seed: int = 0, zpetc_margin: float = 0.05,
-                  trim: int = 0) -> LtvCondition:
+                  trim: int = 0, progress=None) -> LtvCondition:
     """LTV Q-filter convergence condition ``sigma_max(Q_LTV (I - L S P)) < 1``, Feng 2017 eq. (27).
 
     ``M = Q_LTV (I - L S P)`` acts on length-N records, N = ``len(cutoff_hz_profile)``;
@@ -295,6 +295,9 @@ def ltv_condition(plant, feedback, cutoff_hz_profile, fs_hz: float, q_order: int
         Samples at each end of the record left out of the condition: the operator is
         ``R M R^T`` with ``R`` keeping samples ``trim .. N-1-trim`` (inputs there are zero,
         outputs there are ignored). 0 (default) is Feng's eq. (27) over the whole record.
+    progress : callable, optional
+        Called as ``progress(it, n_iter, sigma)`` after each power-iteration step ``it`` with
+        its estimate ``sigma`` (a lower bound of ``sigma_max``); the run may stop before ``n_iter``.
 
     Notes
     -----
@@ -346,6 +349,8 @@ def ltv_condition(plant, feedback, cutoff_hz_profile, fs_hz: float, q_order: int
         mv = m(v)
         s = float(np.linalg.norm(mv))
         history.append(s)
+        if progress is not None:
+            progress(it, int(n_iter), s)
         u = mt(mv)
         nu = np.linalg.norm(u)
         if nu == 0:

@@ -112,7 +112,7 @@ def parse_locations(locations, samples: int) -> list:
 
 def design_bsn(rig=None, model=None, *, learning_gain: float, feedback_gain: float, half_width, law="scilc",
                threshold_db: float = -8.0, a_points: int = 101, band=None, from_run=None, iteration=None,
-               wvd_threshold: float = 0.02, out_dir="design", no_plots: bool = False) -> DesignReport:
+               wvd_threshold: float = 0.02, out_dir="design", no_plots: bool = False, progress=None) -> DesignReport:
     """Convergence bandwidth f_b(a) and BSN cutoff f_c(a) of a BSN-filtered SCILC / CITE-ILC (Lee et al. 2008).
 
     For each B: rho(a, f) (eq. 32), f_b(a) (eq. 34), |H(a, f)| and its phase
@@ -144,6 +144,8 @@ def design_bsn(rig=None, model=None, *, learning_gain: float, feedback_gain: flo
         Folder of ``bsn.json`` and the plots (Lee Figs. 5-7, 9-11).
     no_plots : bool
         Write only the JSON.
+    progress : callable, optional
+        ``progress(done, total)`` after each root search of the design (see :func:`~ilcrun.design.bsn_design`).
 
     Returns
     -------
@@ -181,7 +183,7 @@ def design_bsn(rig=None, model=None, *, learning_gain: float, feedback_gain: flo
     a_grid = np.linspace(0.0, 1.0, a_points)
     try:
         d = bsn_design(m.tf, learning_gain, feedback_gain, list(half_width), a_grid=a_grid,
-                       threshold_db=threshold_db, law=law)
+                       threshold_db=threshold_db, law=law, progress=progress)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     if selection is not None:
@@ -219,7 +221,7 @@ def design_bsn(rig=None, model=None, *, learning_gain: float, feedback_gain: flo
 def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learning="zpetc",
                     no_feedback: bool = False, ltv=None, locations=None, samples=None, smooth_hz: float = 150.0,
                     profile_from=None, trim: int = 0, max_iter: int = 200, out_dir="design",
-                    no_plots: bool = False) -> DesignReport:
+                    no_plots: bool = False, progress=None) -> DesignReport:
     """Q-filter convergence conditions of frequency-domain / projection ILC (Feng et al. 2017).
 
     LTI Q, for each cutoff: ``||Q (1 - L S P)||_inf < 1`` (eq. 5) with
@@ -254,6 +256,8 @@ def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learn
         Folder of ``qfilter.json`` and the plots.
     no_plots : bool
         Write only the JSON.
+    progress : callable, optional
+        ``progress(it, max_iter, sigma)`` after each power-iteration step of the eq. (27) check.
 
     Returns
     -------
@@ -306,7 +310,8 @@ def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learn
             pinfo = {"source": str(profile_from), "samples": int(prof.size)}
         pinfo.update(min_hz=float(prof.min()), max_hz=float(prof.max()))
         try:
-            res = ltv_condition(m.tf, fb, prof, fs, q_order=order, learning=learning, trim=trim, n_iter=max_iter)
+            res = ltv_condition(m.tf, fb, prof, fs, q_order=order, learning=learning, trim=trim, n_iter=max_iter,
+                                progress=progress)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         ltv_out = {"profile": pinfo, **res.to_dict()}
@@ -341,7 +346,7 @@ def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learn
 
 def identify_rig(rig, order, *, excitation="chirp", band=None, amplitude_v=None, offset_v=None,
                  duration_s: float = 10.0, settle_s: float = 0.2, refine: bool = False, seed: int = 0, out=None,
-                 force: bool = False, model_out=None, no_plot: bool = False) -> DesignReport:
+                 force: bool = False, model_out=None, no_plot: bool = False, progress=None) -> DesignReport:
     """``ilcrun identify``: identify a rig's model from one recorded excitation run, save it and plot it.
 
     Runs :func:`ilcrun.design.identify` (ARX least squares on one excitation run,
@@ -364,6 +369,8 @@ def identify_rig(rig, order, *, excitation="chirp", band=None, amplitude_v=None,
         Model YAML to write (default ``models/RIG.yaml``); the plot goes beside it (.png).
     no_plot : bool
         No frequency-response plot.
+    progress : callable, optional
+        ``progress(done, total, step)`` before each step of :func:`ilcrun.design.identify`.
 
     Returns
     -------
@@ -383,7 +390,8 @@ def identify_rig(rig, order, *, excitation="chirp", band=None, amplitude_v=None,
     if amplitude_v is not None and not amplitude_v > 0:
         raise ConfigError(f"--amplitude-v must be positive, got {amplitude_v:g}")
     res = identify(rig, order, excitation=excitation, band_hz=band, amplitude_v=amplitude_v, offset_v=offset_v,
-                   duration_s=duration_s, settle_s=settle_s, refine=refine, out=out, seed=seed, force=force)
+                   duration_s=duration_s, settle_s=settle_s, refine=refine, out=out, seed=seed, force=force,
+                   progress=progress)
     try:
         save_model(res.model, model_out)
         plot = None if no_plot else str(plot_identification(res, model_out.with_suffix(".png")))
