@@ -249,3 +249,36 @@ def test_a_long_bsn_design_shows_its_line_and_json_stays_clean(tmp_path):
     last = text.rstrip("\n").split("\r")[-1]
     assert "4004/4004" in last and RATE.search(last.replace("root", "it")) and TIMES.search(last)
     assert text.count("\n") == 1
+
+
+def test_the_line_waits_for_long_work_and_counts_from_its_start(monkeypatch):
+    from ilcrun.cli._progress import ProgressLine
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    term = os.fdopen(slave, "w")
+    monkeypatch.setattr(sys, "stderr", term)
+
+    def shown():
+        term.flush()
+        out = b""
+        while select.select([master], [], [], 0.2)[0]:
+            out += os.read(master, 65536)
+        return out.decode()
+
+    try:
+        with ProgressLine("short", delay=60.0, start=0) as line:     # work shorter than the delay
+            for k in range(1, 11):
+                line.update(k, 10)
+        assert shown() == ""
+        with ProgressLine("resumed") as line:                         # counts from the first call's start
+            for i in range(40, 50):
+                line.update(i + 1, 50, f"step {i}", start=i)
+        text = shown()
+        last = text.rstrip("\n").split("\r")[-1]
+        assert text.count("\n") == 1 and "50/50" in last and "step 49" in last
+        assert re.search(r"\b40/50", text) and not re.search(r"\b[0-9]/50", text)   # from 40, not from 0
+        assert line.enabled and line.bar is None                      # closed
+    finally:
+        term.close()
+        os.close(master)

@@ -18,12 +18,13 @@ LONG_WORK_S = 1.0
 class ProgressLine:
     """One updating line: count, rate, elapsed < remaining time and a short postfix.
 
-    ``update(done, total, postfix)`` moves it to ``done`` of ``total``. The bar is drawn
-    from the first call; it counts from ``start`` (of the first call, else of the line,
-    else the first ``done``: work done before, by a resumed run or a re-run sweep, does
-    not count in the rate), and its clock starts when the line is made, just before the work. Use it as a context manager, or call :meth:`close`, so
-    the line ends before the command prints its summary. With ``delay`` (s) the line
-    shows only once the work has lasted that long (short work prints nothing).
+    ``update(done, total, postfix)`` moves it to ``done`` of ``total``. The line counts
+    from ``start`` (of the line, else of the first call, else the first ``done``: work done
+    before, by a resumed run or a re-run sweep, does not count in the rate); its clock
+    starts when the line is made, just before the work. With ``delay`` (s) it is drawn
+    only once the work has lasted that long: short work prints nothing. Use it as a
+    context manager, or call :meth:`close`, so the line ends before the command prints
+    its summary.
     """
 
     def __init__(self, desc: str, unit: str = "it", quiet: bool = False, delay: float = 0.0,
@@ -44,6 +45,10 @@ class ProgressLine:
         if not self.enabled:
             return
         if self.bar is None:
+            if self.start is None:
+                self.start = start if start is not None else done
+            if time.time() - self.t0 < self.delay:
+                return                  # short work so far: no line (and no tqdm import) yet
             from tqdm import tqdm
 
             class _Bar(tqdm):
@@ -55,9 +60,8 @@ class ProgressLine:
                 known = False
             # a terminal that reports no size (a bare pseudo-terminal) gets a line of 100 columns
             size = {"dynamic_ncols": True} if known else {"ncols": 100, "nrows": 24}
-            start = start if start is not None else self.start if self.start is not None else done
-            self.bar = _Bar(total=total, initial=start, desc=self.desc, unit=self.unit, file=sys.stderr,
-                            leave=True, delay=self.delay, **size)
+            self.bar = _Bar(total=total, initial=self.start, desc=self.desc, unit=self.unit, file=sys.stderr,
+                            leave=True, **size)
             self.bar.start_t = self.bar.last_print_t = self.t0
         elif total != self.bar.total:
             self.bar.total = total
