@@ -189,7 +189,8 @@ def test_convergence_plot_draws_change_marks(schedule_run, tmp_path):
     from ilcrun.analysis.run_plots import plot_convergence
 
     with matplotlib.rc_context({"svg.fonttype": "none"}):
-        svg = plot_convergence(rms_convergence(schedule_run), tmp_path / "c.svg", log=True)
+        svg = tmp_path / "c.svg"
+        plot_convergence(rms_convergence(schedule_run), svg, log=True)
     text = open(svg).read()
     assert "reference change @ 3" in text and "reference and frequency change @ 5" in text
     assert "noise floor" in text

@@ -1,4 +1,4 @@
-"""The figure functions write readable files in the format the extension asks for."""
+"""The figure functions return their figure and write readable files in the format the extension asks for."""
 
 import subprocess
 import sys
@@ -34,7 +34,9 @@ def _wvd_args():
 
 def test_plot_wvd_png(tmp_path):
     e, tfr, t_s, f_hz, if_hz, eds = _wvd_args()
-    out = plot_wvd(e, FS, tfr, t_s, f_hz, if_hz, eds, tmp_path / "wvd.png", "Error WVD")
+    out = tmp_path / "wvd.png"
+    fig = plot_wvd(e, FS, tfr, t_s, f_hz, if_hz, eds, out, "Error WVD")
+    assert fig.get_suptitle() == "Error WVD"
     data = open(out, "rb").read()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
@@ -42,7 +44,8 @@ def test_plot_wvd_png(tmp_path):
 @pytest.mark.parametrize("ext,magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
 def test_format_follows_extension(tmp_path, ext, magic):
     details, _, ranges = dwt_details(_error(), FS, level=4)
-    out = plot_dwt(details, ranges, tmp_path / f"dwt.{ext}", "DWT")
+    out = tmp_path / f"dwt.{ext}"
+    plot_dwt(details, ranges, out, "DWT")
     assert open(out, "rb").read()[: len(magic)] == magic
 
 
@@ -50,7 +53,8 @@ def test_no_extension_writes_png(tmp_path):
     e = _error()
     curve = modulus_maximum_curve(e, FS)
     loc = high_frequency_locations(e, FS, count=3)
-    out = plot_modulus_maxima(curve, loc, tmp_path / "mm", "MM")
+    out = tmp_path / "mm"
+    plot_modulus_maxima(curve, loc, out, "MM")
     assert open(out, "rb").read()[:4] == b"\x89PNG"
 
 
@@ -61,7 +65,8 @@ def test_unknown_extension_raises(tmp_path):
 
 def test_dwt_panel_labels_carry_sub_bands(tmp_path):
     details, _, ranges = dwt_details(_error(), FS, level=3)
-    out = plot_dwt(details, ranges, tmp_path / "d.svg", "DWT")
+    out = tmp_path / "d.svg"
+    plot_dwt(details, ranges, out, "DWT")
     svg = open(out).read()
     assert "62.5-125 Hz" in svg and "250-500 Hz" in svg  # eq. (18) for cD3, cD1
 

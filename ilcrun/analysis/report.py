@@ -343,7 +343,7 @@ def _iteration_or_last(run, iteration):
     return n - 1
 
 
-def analyze(run, log: bool = False, figure=None, out_dir=None, no_figure: bool = False) -> AnalysisReport:
+def analyze(run, log: bool | None = None, figure=None, out_dir=None, no_figure: bool = False) -> AnalysisReport:
     """Per-iteration RMS and MAX of one run and its convergence plot (Lee et al. 2008, Fig. 12).
 
     Parameters
@@ -351,8 +351,10 @@ def analyze(run, log: bool = False, figure=None, out_dir=None, no_figure: bool =
     run : Run or path
         The run (:func:`ilcrun.open_run`); a run still being written gives the
         iterations completed so far.
-    log : bool
-        Logarithmic RMS axis.
+    log : bool or None
+        RMS axis of the convergence plot: logarithmic (True), linear (False) or, None,
+        logarithmic when the RMS spans more than a decade
+        (:func:`ilcrun.analysis.run_plots.plot_convergence`).
     figure, out_dir, no_figure
         Where the figure goes (default ``RUN-stem.analysis/convergence.png``), or none.
 
@@ -497,7 +499,7 @@ def analyze_errors_at(runs, iteration: int, zoom_s=None, figure=None, out_dir=No
 
 def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, time_window=None,
                 freq_window=None, threshold=0.02, remove_mean=True, figure=None, out_dir=None,
-                no_figure: bool = False) -> AnalysisReport:
+                no_figure: bool = False, db: bool = False, db_range: float = 60.0) -> AnalysisReport:
     """Time-frequency analysis of one iteration's error (Lee et al. 2008, Fig. 8).
 
     The distribution (eq. 36, smoothed eq. 39), instantaneous frequency (eq. 37),
@@ -511,6 +513,9 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
         Default: the last completed one.
     figure, out_dir, no_figure
         Where the figure goes (default ``RUN-stem.analysis/wvd-KKKKK.png``), or none.
+    db, db_range
+        Draw the distribution and the energy density spectrum in dB, over ``db_range`` dB
+        below the peak (:func:`ilcrun.analysis.plots.plot_wvd`).
 
     Returns
     -------
@@ -534,7 +539,7 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
 
         plot_wvd(rep["e_v"], rep["fs_hz"], rep["tfr"], rep["t_s"], rep["f_hz"], rep["if_hz"], rep["eds"], p,
                  title=f"{rep['name']} - iteration {k}: {kind.upper()} of the tracking error",
-                 error_label="error [V]")
+                 unit=rep["error_unit"], scale=rep["error_scale"], db=db, db_range=db_range)
 
     files = [] if no_figure else write_figure_bundle(
         figure_path(figure, _out_dir(run.path, out_dir), f"wvd-{k:05d}"), draw, numbers, arrays)
@@ -620,16 +625,17 @@ def _dwt_one(run, k, level, depth, count, wavelet, figure, out_dir, no_figure):
     def draw(p):
         from ilcrun.analysis.plots import plot_dwt, plot_modulus_maxima
 
-        plot_dwt(rep["details"], rep["ranges_hz"], p,
-                 title=f"{title}: {depth}-level DWT ({wavelet}) detail coefficients of the error [V]")
+        unit = dict(unit=rep["error_unit"], scale=rep["error_scale"])
+        plot_dwt(rep["details"], rep["ranges_hz"], p, fs=fs, wavelet=wavelet,
+                 title=f"{title}: {depth}-level DWT ({wavelet}) detail coefficients of the error", **unit)
         q = rep["level"]
         lo, hi = rep["ranges_hz"][f"cD{q}"]
-        plot_modulus_maxima((rep["curve_n"], rep["curve"], q), rep["locations"], maxima,
+        plot_modulus_maxima((rep["curve_n"], rep["curve"], q), rep["locations"], maxima, fs=fs,
                             title=f"{title}: smoothed modulus-maximum curve of cD{q} ({lo:g}-{hi:g} Hz)",
-                            ylabel=f"|cD{q}| at modulus maxima [V]", reference=rep["envelope_peaks_half"])
+                            reference=rep["envelope_peaks_half"], **unit)
 
-    files = [] if no_figure else write_figure_bundle(fig, draw, numbers, arrays, also=[maxima])
     fs = rep["fs_hz"]
+    files = [] if no_figure else write_figure_bundle(fig, draw, numbers, arrays, also=[maxima])
     lines = [f"run {run.path}  iteration {k}  wavelet {wavelet}  depth {depth}  fs={fs:g} Hz",
              "detail   f_lo Hz   f_hi Hz   coefficients   energy V^2"]
     for name, c in rep["details"].items():

@@ -31,7 +31,7 @@ from ilcrun.analysis.tfr import energy_bands, energy_density, instantaneous_freq
 from ilcrun.filters.wavelet import dwt_details, high_frequency_locations, modulus_maximum_curve
 from ilcrun.errors import IlcrunError
 
-__all__ = ["rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs", "errors_at"]
+__all__ = ["error_unit", "rms_convergence", "wvd_report", "dwt_report", "dwt_locations", "sweep_convergence", "compare_runs", "errors_at"]
 
 DEFAULT_MAX_TIMES = 1024
 DEFAULT_N_FREQ = 1024
@@ -51,6 +51,22 @@ def _float_or_none(v):
     except (TypeError, ValueError):
         return None
     return None if math.isnan(v) else v
+
+
+def error_unit(run) -> tuple:
+    """``(scale, unit)`` that turn a run's error (sensor units) into a position error.
+
+    ``scale = 1 / sensor_gain_v_per_um`` and ``unit = "um"`` when the run records a non-zero
+    sensor gain (the rig's ``sensor_gain_per_um``, negative on Lee's rig; e = r - y, so the
+    sensor offset cancels);
+    else ``(1.0, sensor_units)`` (``"V"`` when the run names none): the figures then stay in
+    the sensor's own unit.
+    """
+    run = _open(run)
+    gain = _float_or_none(run.attrs.get("sensor_gain_v_per_um"))
+    if gain and math.isfinite(gain):
+        return 1.0 / gain, "um"
+    return 1.0, str(run.attrs.get("sensor_units") or "V")
 
 
 def _drive_frequencies(run, reference_id):
@@ -194,8 +210,10 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
         sel = (f_spec >= lo - df / 2) & (f_spec <= hi + df / 2)
         bands.append({"f_lo_hz": lo, "f_hi_hz": hi, "f_lo_fs": lo / fs, "f_hi_fs": hi / fs, "share": share,
                       "periodogram_share": float(spec[sel].sum() / spec_total)})
+    scale, unit = error_unit(run)
     return {"name": run.name, "iteration": int(it.index),
             "reference_id": int(it.metrics.get("reference_id", 0)), "fs_hz": fs, "kind": kind,
+            "error_unit": unit, "error_scale": scale,
             "n_samples": int(n), "n_freq": m, "max_times": None if max_times is None else int(max_times),
             "time_window": time_window, "freq_window": freq_window, "threshold": threshold,
             "remove_mean": bool(remove_mean), "t": np.asarray(it.t, dtype=float), "e_v": e, "times": times,
@@ -243,8 +261,10 @@ def dwt_report(run, iteration, level=2, count=5, wavelet="db1", depth=4) -> dict
 
     ref = envelope_peaks(e, fs, level=q, count=count)
     half = envelope_peaks(e, fs, level=q, count=None, rel_height=0.5)
+    scale, unit = error_unit(run)
     return {"name": run.name, "iteration": int(it.index),
             "reference_id": int(it.metrics.get("reference_id", 0)), "fs_hz": fs, "wavelet": wavelet,
+            "error_unit": unit, "error_scale": scale,
             "depth": int(depth), "level": int(q), "count": int(count),
             "t": np.asarray(it.t, dtype=float), "e_v": e, "details": details, "cA": ca,
             "ranges_hz": {k: (float(a), float(b)) for k, (a, b) in ranges.items()},
@@ -284,7 +304,9 @@ def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> 
         curve_n = rep["curve_n"] if curve_n is None else curve_n
         level_used = rep["level"]
     locs_s = np.where(locs >= 0, locs / fs, np.nan)
+    scale, unit = error_unit(run)
     return {"name": run.name, "fs_hz": fs, "wavelet": wavelet, "depth": int(depth), "level": level_used,
+            "error_unit": unit, "error_scale": scale,
             "count": count, "iterations": np.asarray(its), "reference_id": np.asarray(rids),
             "locations": locs, "locations_s": locs_s, "curve_n": curve_n, "curves": curves,
             "max_offset": worst[:, 0], "max_offset_half": worst[:, 1]}

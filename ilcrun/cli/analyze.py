@@ -86,7 +86,8 @@ class _AnalyzeGroup(click.Group):
 @click.argument("runs", metavar="RUN", type=click.Path(), nargs=-1, required=True)
 @_figure_options
 @click.option("--csv", "as_csv", is_flag=True, help="Print the per-iteration table as CSV.")
-@click.option("--log", "log_scale", is_flag=True, help="Logarithmic RMS axis in the convergence plot.")
+@click.option("--log/--linear", "log_scale", default=None,
+              help="RMS axis of the convergence plot  [default: logarithmic when the RMS spans more than a decade].")
 @click.option("--errors-at", "errors_at", type=click.IntRange(min=0), metavar="K",
               help="The runs' tracking errors at iteration K, side by side with a zoomed view "
                    "(Feng 2017 Fig. 14), and their RMS and MAX (Table II).")
@@ -103,7 +104,7 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
     changed the reference or the drive frequency.
 
     \b
-      ilcrun analyze RUN [--json | --csv] [--log]
+      ilcrun analyze RUN [--json | --csv] [--log | --linear]
       ilcrun analyze RUN wvd [--iteration K] [--kind spwvd]   (Lee 2008 Fig. 8)
       ilcrun analyze RUN dwt [--iteration K]                  (Feng 2017 Fig. 4, 5)
       ilcrun analyze RUN dwt --iterations A:B                 (Feng 2017 Fig. 15)
@@ -139,15 +140,16 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
     if errors_at is not None:
         if ctx.invoked_subcommand is not None:
             raise IlcrunError(f"--errors-at and 'analyze ... {ctx.invoked_subcommand}' exclude each other")
-        if as_csv or log_scale:
-            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for the convergence table, not --errors-at")
+        if as_csv or log_scale is not None:
+            raise IlcrunError(f"{'--csv' if as_csv else _scale_flag(log_scale)} is for the convergence table, "
+                              f"not --errors-at")
         return _print(A.analyze_errors_at(runs, errors_at, A.parse_zoom(zoom), figure=figure, out_dir=out_dir,
                                           no_figure=bool(no_figure)), as_json, out)
     if len(runs) > 1:
         if ctx.invoked_subcommand is not None:
             raise IlcrunError(f"'analyze ... {ctx.invoked_subcommand}' works on one run; {len(runs)} were given")
-        if as_csv or log_scale:
-            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for one run; {len(runs)} were given")
+        if as_csv or log_scale is not None:
+            raise IlcrunError(f"{'--csv' if as_csv else _scale_flag(log_scale)} is for one run; {len(runs)} were given")
         return _print(A.analyze_compare(runs, figure=figure, out_dir=out_dir, no_figure=bool(no_figure)),
                       as_json, out)
     run = runs[0]
@@ -155,8 +157,8 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
         if ctx.invoked_subcommand is not None:
             raise IlcrunError(f"{run} is a sweep folder; 'analyze ... {ctx.invoked_subcommand}' works on one run "
                               f"file (e.g. {Path(run) / 'runs'}/NAME.h5)")
-        if as_csv or log_scale:
-            raise IlcrunError(f"{'--csv' if as_csv else '--log'} is for one run; {run} is a sweep folder")
+        if as_csv or log_scale is not None:
+            raise IlcrunError(f"{'--csv' if as_csv else _scale_flag(log_scale)} is for one run; {run} is a sweep folder")
         return _print(A.analyze_sweep(Path(run), figure=figure, out_dir=out_dir, no_figure=bool(no_figure)),
                       as_json, out)
     r = open_run(run)
@@ -167,6 +169,10 @@ def analyze(ctx, runs, as_json, out, figure, out_dir, no_figure, as_csv, log_sca
         raise IlcrunError("--json and --csv exclude each other")
     rep = A.analyze(r, log=log_scale, figure=figure, out_dir=out_dir, no_figure=bool(no_figure))
     return _print(rep, as_json, out, as_csv)
+
+
+def _scale_flag(log_scale):
+    return "--log" if log_scale else "--linear"
 
 
 def _settings(ctx, out_dir, no_figure):
@@ -214,14 +220,17 @@ max-times doubles (8 MB with the defaults) plus working blocks of bounded size.
 @click.option("--remove-mean/--keep-mean", default=True, show_default=True,
               help="Subtract the error's mean first. The discrete WVD's frequency axis is periodic over "
                    "fs/2, so a DC offset smoothed by the lag window would also show as a band just below fs/2.")
+@click.option("--db", is_flag=True, help="Draw the distribution and the energy density spectrum in dB.")
+@click.option("--db-range", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True,
+              help="With --db: the colour scale spans this many dB below the peak.")
 @_figure_options
 @click.pass_context
-def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, remove_mean, as_json,
-            out, figure, out_dir, no_figure):
+def wvd_cmd(ctx, iteration, kind, max_times, n_freq, time_window, freq_window, threshold, remove_mean, db,
+            db_range, as_json, out, figure, out_dir, no_figure):
     run, out_dir, no_figure = _settings(ctx, out_dir, no_figure)
     rep = A.analyze_wvd(run, iteration, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
                         freq_window=freq_window, threshold=threshold, remove_mean=remove_mean, figure=figure,
-                        out_dir=out_dir, no_figure=no_figure)
+                        out_dir=out_dir, no_figure=no_figure, db=db, db_range=db_range)
     return _print(rep, as_json, out)
 
 
