@@ -136,13 +136,12 @@ def test_plots_write_pngs(tmp_path):
 
     d = bsn_design(LEE2008_PLANT, -5, -5, [3, 4], a_grid=np.linspace(0, 1, 11), n_plot=201)
     c = qfilter_condition(FENG2017_PLANT, FENG2017_FEEDBACK, 4, 300.0, FS, n_freq=512)
-    paths = [
-        plots.plot_convergence_rate(d, 4, tmp_path / "rho.png"),
-        plots.plot_convergence_bandwidth(d, tmp_path / "fb.png"),
-        plots.plot_bsn_response(d, 4, tmp_path / "h.png"),
-        plots.plot_cutoff(d, tmp_path / "fc.png", 0.08, 0.15),
-        plots.plot_qfilter_condition(c, tmp_path / "q.png"),
-    ]
+    paths = [tmp_path / f"{name}.png" for name in ("rho", "fb", "h", "fc", "q")]
+    plots.plot_convergence_rate(d, 4, paths[0])
+    plots.plot_convergence_bandwidth(d, paths[1])
+    plots.plot_bsn_response(d, 4, paths[2])
+    plots.plot_cutoff(d, paths[3], 0.08, 0.15)
+    plots.plot_qfilter_condition(c, paths[4])
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

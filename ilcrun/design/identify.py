@@ -379,34 +379,85 @@ def identify(rig, order, excitation: str = "chirp", band_hz=None, amplitude_v=No
                           clipped=clipped, saturated=saturated, warnings=warnings)
 
 
-def plot_identification(result: IdentifyResult, path):
-    """Frequency-response overlay: empirical estimate, fitted model and (simulated rigs) the nominal model."""
-    from ilcrun.design.plots import _plt, _save
+#: magnitudes below this (dB) do not pull the Bode plot's magnitude axis down (a notch, a zero at Nyquist)
+BODE_FLOOR_DB = -120.0
 
-    plt = _plt()
+
+def _bode_ylim(*mags_db, floor=BODE_FLOOR_DB):
+    """Magnitude limits over the finite values above ``floor`` dB, with a 5 dB margin."""
+    v = np.concatenate([np.ravel(m) for m in mags_db])
+    v = v[np.isfinite(v) & (v > floor)]
+    if not v.size:
+        return floor, 0.0
+    return max(float(v.min()), floor) - 5.0, float(v.max()) + 5.0
+
+
+def plot_identification(result: IdentifyResult, path=None, band_hz=None):
+    """Bode overlay of the empirical estimate, the fitted model and (simulated rigs) the nominal model.
+
+    Parameters
+    ----------
+    result : IdentifyResult
+    path : path, optional
+        Where to write the figure (format from the extension); None writes nothing.
+    band_hz : (low, high), optional
+        The frequency span drawn; default the excited band (``result.excitation["band_hz"]``),
+        capped at Nyquist. The models are evaluated and their phase unwrapped over this band
+        only; the empirical points of coherence below 0.5 are drawn lighter. The magnitude axis
+        spans the curves inside the band, values below -120 dB (:data:`BODE_FLOOR_DB`) left out.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig.axes[0]`` magnitude (dB), ``fig.axes[1]`` phase (deg), sharing the Hz axis.
+    """
+    from ilcrun.analysis.plots import _figure, _legend, _save
+
     fs = result.fs_hz
-    lo, hi = result.excitation["band_hz"]
-    f = np.geomspace(max(lo, fs * 1e-4), fs / 2, 800)
+    lo, hi = band_hz if band_hz is not None else result.excitation["band_hz"]
+    lo, hi = max(float(lo), fs * 1e-6), min(float(hi), fs / 2)
+    f = np.geomspace(lo, hi, 800)
     keep = (result.f_hz >= lo) & (result.f_hz <= hi) & (result.f_hz > 0)
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    fig = _figure((8.5, 7))
+    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
     he = result.h_emp[keep]
-    ax_m.semilogx(result.f_hz[keep], 20 * np.log10(np.abs(he)), ".", ms=3, color="0.5",
-                  label="empirical csd/welch")
-    ax_p.semilogx(result.f_hz[keep], np.degrees(np.unwrap(np.angle(he))), ".", ms=3, color="0.5")
+    fe = result.f_hz[keep]
+    coh = np.asarray(result.coherence)[keep] if np.size(result.coherence) == np.size(result.f_hz) else np.ones(fe.size)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mag_e = 20 * np.log10(np.abs(he))
+    ph_e = np.degrees(np.unwrap(np.angle(he))) if he.size else he.real
+    good = coh >= 0.5
+    mags, phases = [mag_e[good]], [ph_e[good]]
+    for sel, alpha, label in ((good, 1.0, "empirical csd/welch"), (~good, 0.3, "empirical, coherence < 0.5")):
+        if np.any(sel):
+            ax_m.semilogx(fe[sel], mag_e[sel], ".", ms=3, color="0.45", alpha=alpha, label=label)
+            ax_p.semilogx(fe[sel], ph_e[sel], ".", ms=3, color="0.45", alpha=alpha)
     curves = [("fitted " + result.method, result.model.tf, "C0", "-")]
     if result.nominal is not None:
         curves.append(("nominal (rig chain)", result.nominal, "C3", "--"))
     for label, tf, color, ls in curves:
         h = tf_response(tf, f / fs)
-        ax_m.semilogx(f, 20 * np.log10(np.abs(h)), ls, color=color, lw=1.5, label=label)
-        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(h))), ls, color=color, lw=1.5, label=label)
-    ax_m.set_ylabel("magnitude (dB, sensor V / DAC V)")
-    ax_p.set_ylabel("phase (deg)")
-    ax_p.set_xlabel("frequency (Hz)")
+        with np.errstate(divide="ignore"):
+            mag = 20 * np.log10(np.abs(h))
+        mags.append(mag)
+        ax_m.semilogx(f, mag, ls, color=color, lw=1.5, label=label)
+        phases.append(np.degrees(np.unwrap(np.angle(h))))
+        ax_p.semilogx(f, phases[-1], ls, color=color, lw=1.5, label=label)
+    out_u = getattr(result.model, "output_units", "V (sensor)")
+    in_u = getattr(result.model, "input_units", "V (DAC)")
+    ax_m.set_ylabel(f"magnitude [dB re 1 {out_u} / {in_u}]")
+    ax_m.set_ylim(*_bode_ylim(*mags))
+    ph = np.concatenate(phases)
+    ph = ph[np.isfinite(ph)]
+    if ph.size:                                  # the curves and the coherent points, not the noise
+        pad = max(10.0, 0.05 * float(ph.max() - ph.min()))
+        ax_p.set_ylim(float(ph.min()) - pad, float(ph.max()) + pad)
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel("frequency [Hz]")
+    ax_p.set_xlim(lo, hi)
     ax_m.set_title(f"Identification, order {result.order[0]},{result.order[1]}, {result.method}: "
-                   f"NRMSE {result.nrmse_pct:.2f} %")
+                   f"NRMSE {result.nrmse_pct:.2f} %, band {lo:g}-{hi:g} Hz")
     for ax in (ax_m, ax_p):
         ax.grid(alpha=0.3, which="both")
-        ax.axvspan(lo, hi, color="C2", alpha=0.05)
-    ax_m.legend(fontsize=8)
+    _legend(ax_m)
     return _save(fig, path)

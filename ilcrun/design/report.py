@@ -193,12 +193,16 @@ def design_bsn(rig=None, model=None, *, learning_gain: float, feedback_gain: flo
     if not no_plots:
         from ilcrun.design import plots as P
 
+        fs = dict(fs_hz=m.fs_hz)
         for b in d.half_widths:
-            plots.append(str(P.plot_convergence_rate(d, b, out / f"bsn-rho-B{b}.png")))
-            plots.append(str(P.plot_bsn_response(d, b, out / f"bsn-H-B{b}.png")))
-        plots.append(str(P.plot_convergence_bandwidth(d, out / "bsn-fb.png")))
+            plots += [str(out / f"bsn-rho-B{b}.png"), str(out / f"bsn-H-B{b}.png")]
+            P.plot_convergence_rate(d, b, plots[-2], **fs)
+            P.plot_bsn_response(d, b, plots[-1], **fs)
+        plots.append(str(out / "bsn-fb.png"))
+        P.plot_convergence_bandwidth(d, plots[-1], **fs)
         sel = selection["band_cps"] if selection else (None, None)
-        plots.append(str(P.plot_cutoff(d, out / "bsn-fc.png", *sel)))
+        plots.append(str(out / "bsn-fc.png"))
+        P.plot_cutoff(d, plots[-1], *sel, **fs)
     json_path = out / "bsn.json"
     data["files"] = {"json": str(json_path), "plots": plots}
     _write_json(json_path, data)
@@ -316,9 +320,11 @@ def design_q_filter(rig=None, model=None, *, order: int = 4, cutoff_hz=(), learn
         from ilcrun.design.plots import plot_ltv_condition, plot_qfilter_condition
 
         for c in lti:
-            plots.append(str(plot_qfilter_condition(c, out / f"qfilter-{c.q_cutoff_hz:g}hz.png")))
+            plots.append(str(out / f"qfilter-{c.q_cutoff_hz:g}hz.png"))
+            plot_qfilter_condition(c, plots[-1])
         if ltv_out is not None:
-            plots.append(str(plot_ltv_condition(prof, res, fs, out / "qfilter-ltv.png")))
+            plots.append(str(out / "qfilter-ltv.png"))
+            plot_ltv_condition(prof, res, fs, plots[-1])
     fb_dict = None if fb is None else {"b": [float(x) for x in fb[0]], "a": [float(x) for x in fb[1]]}
     json_path = out / "qfilter.json"
     data = {"model": _model_dict(m), "feedback": fb_dict, "fs_hz": fs, "q_order": order, "learning": learning,
@@ -386,7 +392,10 @@ def identify_rig(rig, order, *, excitation="chirp", band=None, amplitude_v=None,
                    duration_s=duration_s, settle_s=settle_s, refine=refine, out=out, seed=seed, force=force)
     try:
         save_model(res.model, model_out)
-        plot = None if no_plot else str(plot_identification(res, model_out.with_suffix(".png")))
+        plot = None
+        if not no_plot:
+            plot = str(model_out.with_suffix(".png"))
+            plot_identification(res, plot)
     except OSError as exc:
         raise EnvironmentProblem(f"cannot write: {exc}", where=str(model_out)) from None
     data = res.to_dict()
