@@ -174,7 +174,9 @@ def wvd_report(run, iteration, kind="spwvd", max_times=DEFAULT_MAX_TIMES, n_freq
     indices), ``if_hz`` (eq. 37), ``eds`` (eq. 38), ``e_v`` and ``t`` (the
     record), ``bands`` (list of dicts ``f_lo_hz, f_hi_hz, f_lo_fs, f_hi_fs,
     share`` - of the EDS energy - and ``periodogram_share`` - of the
-    record's periodogram energy in the same Hz range, a cross-check) and the parameters used (``kind, n_freq, time_window,
+    record's periodogram energy in the same Hz range, a cross-check), ``error_unit`` and
+    ``error_scale`` (:func:`error_unit`: the figures' unit and the factor from the sensor
+    units to it) and the parameters used (``kind, n_freq, time_window,
     freq_window, max_times, fs_hz, iteration, reference_id, name``).
     """
     run = _open(run)
@@ -236,8 +238,8 @@ def dwt_report(run, iteration, level=2, count=5, wavelet="db1", depth=4) -> dict
     Returns a dict with ``details`` (``{"cD1": array, ...}``), ``cA``,
     ``ranges_hz`` (``{"cD1": (lo, hi), ..., "cA<p>": (lo, hi)}``), ``curve_n``
     (sample position of each ``cD_q`` coefficient), ``curve``, ``level``,
-    ``locations`` (sample indices), ``locations_s`` and the record ``t``,
-    ``e_v``. As a check independent of the DWT (Feng's Fig. 12 compares with a
+    ``locations`` (sample indices), ``locations_s``, the record ``t``,
+    ``e_v`` (sensor units) and ``error_unit``, ``error_scale`` (:func:`error_unit`). As a check independent of the DWT (Feng's Fig. 12 compares with a
     Wigner-Ville distribution): ``envelope_peaks``, the ``count`` highest peaks of the
     Hilbert envelope of the error band-passed to ``cD_q``'s band, ``envelope_peaks_half``,
     every such peak at least half as high as the highest
@@ -279,7 +281,8 @@ def dwt_locations(run, iterations, level=2, count=5, wavelet="db1", depth=4) -> 
     Returns ``iterations``, ``reference_id``, ``locations`` (an
     ``len(iterations) x count`` int array, ``-1`` where an iteration has fewer
     locations), ``locations_s`` (NaN there), ``curves`` (one smoothed
-    modulus-maximum curve per iteration) with ``curve_n``, the parameters, and per
+    modulus-maximum curve per iteration, sensor units) with ``curve_n``, ``error_unit`` and
+    ``error_scale`` (:func:`error_unit`), the parameters, and per
     iteration the check of :func:`dwt_report`: ``max_offset`` / ``max_offset_half``,
     the largest distance in samples from a location to the nearest of the ``count``
     highest / of every half-height peak of the error's band envelope (``-1`` for an
