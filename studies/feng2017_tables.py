@@ -53,12 +53,14 @@ with h5py.File(runs["c4"].path) as f:
 from ilcrun.analysis.run import compare_runs  # noqa: E402
 from ilcrun.analysis.run_plots import plot_sweep  # noqa: E402
 
-fig = plot_sweep(compare_runs([runs[c] for c in ("c1", "c2", "c3", "c4")]), out / "fig13.png",
-                 title="Feng 2017 Fig. 13 on the simulated rig: RMS error of C1-C4 over the reference changes")
+fig = out / "fig13.png"
+plot_sweep(compare_runs([runs[c] for c in ("c1", "c2", "c3", "c4")]), fig,
+           title="Feng 2017 Fig. 13 on the simulated rig: RMS error of C1-C4 over the reference changes")
 print(f"wrote {fig}")
 from ilcrun.analysis.run import errors_at  # noqa: E402
 from ilcrun.analysis.run_plots import plot_errors  # noqa: E402
 
-fig = plot_errors(errors_at([runs[c] for c in ("c1", "c3", "c4")], 20), out / "fig14.png",
-                  title="Feng 2017 Fig. 14 on the simulated rig: errors of r2 at iteration 20")
+fig = out / "fig14.png"
+plot_errors(errors_at([runs[c] for c in ("c1", "c3", "c4")], 20), fig,
+            title="Feng 2017 Fig. 14 on the simulated rig: errors of r2 at iteration 20")
 print(f"wrote {fig}")

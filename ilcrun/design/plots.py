@@ -58,7 +58,8 @@ def plot_convergence_rate(design, half_width: int, path=None, f_max_cps: float =
                                    design.law)
         ax.plot(f[keep], rho[keep], lw=1.5, label=r"$\rho(a, f)$")
         ax.axhline(1.0, ls="--", color="k", lw=1, label="unity")
-        ax.axvline(fb, color="C3", lw=1, ls=":", label=f"$f_b$ = {fb:.3f}")
+        hz = f" = {fb * float(fs_hz):.4g} Hz" if fs_hz else ""
+        ax.axvline(fb, color="C3", lw=1, ls=":", label=f"$f_b$ = {fb:.3f} cycles/sample{hz}")
         ax.set_title(f"a = {a:g}")
         ax.set_ylabel(r"convergence rate $\rho$ [-]")
         ax.set_xlim(0.0, float(f[keep].max()))
