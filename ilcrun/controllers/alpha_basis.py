@@ -194,6 +194,15 @@ class AlphaBasisILC(LearningLaw):
     """
 
     name = "alpha_basis"
+    units = {**LearningLaw.units,
+             "theta_u": ("V", "input basis coefficients theta_u (command V)"),
+             "theta_e": ("m", "error basis coefficients theta_e (m)"),
+             "s_comp1": ("V", "shear 1 compensation (command V)"), "s_comp2": ("V", "shear 2 compensation (command V)"),
+             "iteration": ("", "iterations learned"),
+             "gamma": ("", "monotonic convergence factor gamma, eq. (3.33)"),
+             "rho": ("", "spectral radius rho"),
+             "rank_min": ("", "smallest rank of the step fits"), "rank_ok": ("", "1 when every step fit is of full rank"),
+             "fit_residual_rms": ("m", "RMS residual of the step fits (m)"), "n_windows": ("", "steps fitted")}
     CONFIG = Section({
         "basis": Field("str", "inverse_quadratic", "basis kind (Table 3.1, section 3.5.2)",
                        choices=RBF_KINDS + ("fourier", "polynomial")),

@@ -109,6 +109,14 @@ class AlphaGridILC(LearningLaw):
     """
 
     name = "alpha_grid"
+    units = {**LearningLaw.units,
+             "u_bar": ("V", "input at the nominal angles u_bar (command V)"),
+             "e_bar": ("m", "error at the nominal angles e_bar (m)"),
+             "s_comp1": ("V", "shear 1 compensation (command V)"), "s_comp2": ("V", "shear 2 compensation (command V)"),
+             "iteration": ("", "iterations learned"),
+             "frac_exact": ("", "fraction of nominal points sampled exactly"),
+             "frac_zoh": ("", "fraction of nominal points held (zero-order hold)"),
+             "frac_interp": ("", "fraction of nominal points interpolated")}
     CONFIG = Section({
         "f_nominal_hz": Field("float", 1.0, "nominal drive frequency f_n in Hz: N = fs / f_n nominal points per "
                               "step (eq. 2.5; fs / f_n must be an integer from 2 to 50000000)", min=0,

@@ -46,6 +46,11 @@ class LearningLaw:
     name = "law"
     feedback: FeedbackLaw | None = None
     rig_feedback: bool = True     # accept the rig's fixed controller when ``feedback`` is None
+    #: units of the state's entries and of the extra metrics: name -> units, or (units, long_name)
+    #: where the units alone are ambiguous ("" for a count, an index or a ratio). The run file
+    #: gives each its ``units`` (:func:`ilcrun.runfile.declared_units`: a name ending in a unit,
+    #: such as ``_hz`` or ``_um``, needs no entry).
+    units: dict = {"u_ff": ("V", "feedforward of the next iteration (DAC V)")}
 
     def start(self, task: Task) -> dict:
         return {"u_ff": np.zeros(task.n)}

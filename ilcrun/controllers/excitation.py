@@ -81,6 +81,8 @@ class Excitation(LearningLaw):
     """A fixed identification input (see the module docstring); ``iterations: 0``."""
 
     name = "excitation"
+    units = {**LearningLaw.units, "u_ff": ("V", "excitation (DAC V)"),
+             "excitation_start": ("", "first sample of the excitation (sample index)")}
     feedback = None
     rig_feedback = False  # open loop: a rig's fixed controller would correlate u with the noise
     CONFIG = Section({

@@ -358,6 +358,9 @@ class ProjectionIlc(_FengLaw):
     """Projection ILC, eq. (9)-(16): the eq. (4) update projected on an n-th order FIR of the reference."""
 
     name = "projection_ilc"
+    units = {**LearningLaw.units,
+             "theta": ("", "FIR coefficients theta, eq. (15) (DAC V per sensor unit)"),
+             "fir_lead": ("", "preview of the FIR (samples)")}
     CONFIG = Section(dict(_PROJ))
 
     def __init__(self, model, fs_hz, rig_feedback=True, q_cutoff_hz=None, q_order=4, zpetc_margin=0.0,
@@ -404,6 +407,9 @@ class WaveletProjectionIlc(ProjectionIlc):
     """Projection ILC with the wavelet-located LTV Q-filter of section III (eq. 17-21, 24)."""
 
     name = "wavelet_projection_ilc"
+    units = {**ProjectionIlc.units,
+             "hf_locations": ("", "high-frequency locations (sample index)"),
+             "bandwidth_hz": ("Hz", "bandwidth profile Omega(k), eq. (20) (Hz)")}
     CONFIG = Section({
         **{k: v for k, v in _PROJ.items() if k != "q_cutoff_hz"},
         "omega_l_hz": Field("float", 100.0, "low bandwidth omega_l of the profile (eq. 20) in Hz",

@@ -103,6 +103,9 @@ class StepperRig(Driver):
     """Simulated piezo-stepper rig behind the driver protocol (see the module doc)."""
 
     name = "stepper"
+    #: units of the extra channels of a trial (the run file's ``channels/``)
+    channel_units = {**{c: ("V", f"applied voltage {c} (V)") for c in CHANNELS},
+                     "alpha": ("rad", "commutation angle alpha (rad)"), "drive_hz": ("Hz", "drive frequency (Hz)")}
     simulated = True
     can_feedback = False
     PROFILE_SCHEMA = PROFILE_SCHEMA
