@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ilcrun.drivers.profile import load_profile, profile_from_text
 from ilcrun.errors import EnvironmentProblem, IlcrunError, RunFileError
-from ilcrun.runfile import FORMAT_ATTRS
+from ilcrun.runfile import FORMAT_ATTRS, NEXUS_ATTRS
 from ilcrun.runner import (Iteration, RunResult, Stopped, config_text, prepare, run_loop, run_meta,
                            show_progress)
 from ilcrun.store import SYNC_MODES, DiskFull, RunWriter
@@ -65,6 +65,15 @@ def _subscribers(writer, progress, extra) -> list:
     return subs + list(extra)
 
 
+def _units(prep, profile) -> dict:
+    """The units the writer gives the law's state entries and extra metrics (the law's ``units``)
+    and the driver's extra channels (the driver class's ``channel_units``)."""
+    from ilcrun.drivers import driver_class
+
+    return {"law_units": getattr(prep.law, "units", None),
+            "channel_units": getattr(driver_class(profile["driver"]), "channel_units", None)}
+
+
 def _disk_full(exc: DiskFull, writer: RunWriter) -> EnvironmentProblem:
     """A full disk met by ``writer``: one line that says what survived and how to go on."""
     return EnvironmentProblem(
@@ -111,7 +120,8 @@ def run_experiment(cfg: dict, out, *, force: bool = False, progress=None, sync: 
     profile, rig_text = load_profile(cfg["_rig_path"])
     prep = prepare(cfg, profile)
     meta = run_meta(cfg, prep)
-    writer = RunWriter.create(out, meta, config_text(cfg), rig_text, force=force, sync=sync_mode(sync, prep.info))
+    writer = RunWriter.create(out, meta, config_text(cfg), rig_text, force=force, sync=sync_mode(sync, prep.info),
+                              **_units(prep, profile))
     return _recorded(cfg, profile, prep, writer, meta, progress, subscribers, start=0, state=None, rows=[])
 
 
@@ -148,9 +158,9 @@ def resume_experiment(path, *, progress=None, sync: str = "auto", subscribers=()
         state = run.state(done[-1]) if done else None
     rows = [{k: v for k, v in r.items() if k not in ("outcome", "outcome_reason")} for r in rows]
     meta = {k: v for k, v in run.attrs.items() if not k.startswith("versions.")
-            and k not in (*FORMAT_ATTRS, "status", "iterations_completed")}
+            and k not in (*FORMAT_ATTRS, *NEXUS_ATTRS, "status", "iterations_completed")}
     meta["versions"] = {k[len("versions."):]: v for k, v in run.attrs.items() if k.startswith("versions.")}
-    writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows)
+    writer = RunWriter.reopen(path, meta, run.config_text, run.rig_text, rows, **_units(prep, profile))
     writer.sync = sync_mode(sync, prep.info)
     if outcome[0] != "running":
         # the run had reached its end (killed before the final index was written)

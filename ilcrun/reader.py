@@ -241,7 +241,8 @@ class Run:
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {msg}") from None
         if why:
             raise RunFileError(f"iteration {i} of {self.path} cannot be read: {p.name}: {why}")
-        metrics = {k: v for k, v in attrs.items() if k not in rf.FORMAT_ATTRS and k != rf.RUN_ID_ATTR}
+        metrics = {k: v for k, v in attrs.items()
+                   if k not in rf.FORMAT_ATTRS and k not in rf.NEXUS_ATTRS and k != rf.RUN_ID_ATTR}
         return metrics, out
 
     def _read_iteration(self, i: int) -> Iteration:

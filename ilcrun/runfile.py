@@ -5,26 +5,40 @@ find things in a run. Neither imports the other.
 Layout (``format = "ilcrun-run"``, ``format_version = 2``) - a run ``NAME.h5`` is a small
 index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.d/``::
 
-    NAME.h5                     the index
+    NAME.h5                     the index (NeXus: NXroot, default "entry")
       attrs: format, format_version, run_id, name, status, started_utc, updated_utc, ended_utc,
              stop_reason, seed, iterations_planned, iterations_completed, fs_hz, stroke_um,
              sensor_gain_v_per_um, sensor_units, law, rig_name, noise_floor_v,
-             noise_floor_um, noise_floor_pct, versions.* (ilcrun, numpy, scipy, h5py, python)
+             noise_floor_um, noise_floor_pct, versions.* (ilcrun, numpy, scipy, h5py, python),
+             NX_class, default
       config                    the resolved config, YAML text
       rig                       the rig profile, YAML text
       summary/                  one array per metric, one value per iteration (SUMMARY_KEYS,
-                                then the extra metrics of the law and the driver)
+                                then the extra metrics of the law and the driver); NXcollection
       iterations/00000 ...      external links to NAME.h5.d/00000.h5 (its group "/"): a
                                 convenience for plain h5py (ilcrun finds the files by name)
-    NAME.h5.d/00007.h5          iteration 7, everything in the file itself
-      t (s), r, r_um (um), u (V), u_ff (V), y, e      1-D float64, each with a "units" attribute
-                                (r, y, e in the rig's sensor units: V unless it says otherwise)
+      entry/                    NXentry, default "convergence": title, start_time, end_time,
+        convergence/            NXdata: rms_um (signal) against iteration, max_um beside it
+        config/                 NXnote: type, description, data (= /config)
+        instrument/             NXinstrument: name (the rig's), profile/ (NXnote, data = /rig)
+    NAME.h5.d/00007.h5          iteration 7, everything in the file itself (NXroot, default "entry")
+      t (s), r, r_um (um), u (V), u_ff (V), y, e      1-D float64, each with "units" and (but t)
+                                "long_name" (r, y, e in the rig's sensor units: V unless it says otherwise)
       attrs: format, format_version, run_id, iteration, the metrics (SUMMARY_KEYS but "iteration",
-             then the extra ones), outcome, outcome_reason
-      state/                    the learning law's state for the next iteration
-      channels/                 extra per-channel records of multi-channel drivers
+             then the extra ones), outcome, outcome_reason, NX_class, default
+      state/                    the learning law's state for the next iteration; NXcollection
+      channels/                 extra per-channel records of multi-channel drivers; NXcollection
+      entry/                    NXentry, default "data"
+        data/                   NXdata: e (signal) against t, y r u beside it (= /e, /t, /y, /r, /u)
     NAME.h5.d/lock              flock-ed by the process writing the run
     NAME.h5.d/.00007.h5.tmp     a file being written (renamed into place when complete)
+
+Every numeric dataset has a ``units`` attribute (:data:`DIMENSIONLESS` for counts, indices,
+ratios and flags) and a ``long_name`` where the units alone are ambiguous (DAC volts or sensor
+volts); the law's state entries and extra metrics take theirs from the law's ``units``, the
+driver's channels from its ``channel_units`` (:func:`declared_units`). The NeXus entry holds
+hard links to datasets of the same file (NeXus ``target`` attributes name their paths); no
+link in an iteration file leaves it.
 
 ``outcome`` / ``outcome_reason`` of an iteration file are the run's status after it
 (``running`` while the run goes on). ``run_id`` (random, set when the run is created, kept
@@ -86,7 +100,7 @@ INDEX_REAL_ATTRS = ("fs_hz", "stroke_um", "sensor_gain_v_per_um", "noise_floor_v
 #: the signals of an iteration and their units; r, y and e are in the rig's sensor units
 #: (the index's ``sensor_units`` where the rig names them)
 SIGNALS = ("t", "r", "r_um", "u", "u_ff", "y", "e")
-UNITS = {"t": "s", "r": "V", "r_um": "um", "u": "V", "u_ff": "V", "y": "V", "e": "V"}
+UNITS = {"t": "s", "r": "V", "r_um": "um", "u": "V", "u_ff": "V", "y": "V", "e": "V"}   # see signal_units
 SENSOR_SIGNALS = ("r", "y", "e")
 UNITS_ATTR = "units"
 STATE = "state"
@@ -94,6 +108,78 @@ CHANNELS = "channels"
 ITERATION_ATTR = "iteration"
 OUTCOME_ATTR = "outcome"
 OUTCOME_REASON_ATTR = "outcome_reason"
+LONG_NAME_ATTR = "long_name"
+
+# -- NeXus ----------------------------------------------------------------------------------------------
+# Both kinds of file are NeXus files (NXroot -> NXentry -> NXdata through ``default``), so that
+# NeXus viewers (h5web, silx, nexusformat) plot them by default. The entry's contents are hard
+# links to the datasets at their ilcrun paths (each with a NeXus ``target`` attribute naming that
+# path): the datasets stay where readers find them, and no link leaves its file.
+NX_CLASS_ATTR = "NX_class"
+DEFAULT_ATTR = "default"
+TARGET_ATTR = "target"
+#: root attributes that belong to NeXus, not to the run or to an iteration's metrics
+NEXUS_ATTRS = (NX_CLASS_ATTR, DEFAULT_ATTR)
+ENTRY = "entry"
+#: the index's default plot: entry/convergence, the RMS error per iteration
+CONVERGENCE = "convergence"
+CONVERGENCE_SIGNAL = "rms_um"
+CONVERGENCE_AXIS = "iteration"
+#: an iteration file's default plot: entry/data, the error against time, y, r and u beside it
+DATA = "data"
+DATA_SIGNAL = "e"
+DATA_AXIS = "t"
+DATA_AUXILIARY = ("y", "r", "u")
+#: the index's NXinstrument (the rig: its name and profile) and its NXnote of the resolved config
+INSTRUMENT = "instrument"
+PROFILE_NOTE = "profile"
+CONFIG_NOTE = "config"
+YAML_TYPE = "application/yaml"
+#: ``units`` of a number without a unit: a count, an index, a ratio or a flag (NeXus NX_DIMENSIONLESS)
+DIMENSIONLESS = ""
+#: the ``long_name`` of a law's state entry or metric whose unit neither the law declares nor its name says
+UNDECLARED = "{name} (unit not declared)"
+#: name endings that say a unit (the project's naming convention: ``fs_hz``, ``stroke_um``, ...)
+SUFFIX_UNITS = (("_um", "um"), ("_m", "m"), ("_hz", "Hz"), ("_s", "s"), ("_pct", "%"), ("_rad", "rad"),
+                ("_counts", "counts"))
+
+
+def signal_units(sensor_units: str = "V") -> dict:
+    """(units, long_name or None) of each of :data:`SIGNALS`; r, y and e in ``sensor_units``.
+
+    The long names tell the kinds of volts apart: ``u`` and ``u_ff`` are DAC commands, ``r``,
+    ``y`` and ``e`` the sensor's reading (volts, counts, ...)."""
+    s = sensor_units or "V"
+    return {"t": ("s", None), "r_um": ("um", None),
+            "u": ("V", "applied command u (DAC V)"), "u_ff": ("V", "feedforward u_ff (DAC V)"),
+            "r": (s, f"reference r (sensor {s})"), "y": (s, f"measured output y (sensor {s})"),
+            "e": (s, f"error e = r - y (sensor {s})")}
+
+
+def summary_units(sensor_units: str = "V") -> dict:
+    """(units, long_name) of each of :data:`SUMMARY_KEYS` (also an iteration file's metrics)."""
+    s = sensor_units or "V"
+    return {"iteration": (DIMENSIONLESS, "iteration"),
+            "rms_v": (s, f"RMS error (sensor {s})"), "max_v": (s, f"largest |error| (sensor {s})"),
+            "rms_um": ("um", "RMS error (um)"), "max_um": ("um", "largest |error| (um)"),
+            "rms_pct": ("%", "RMS error (% of stroke)"), "max_pct": ("%", "largest |error| (% of stroke)"),
+            "clipped": (DIMENSIONLESS, "samples changed by the rig's limits"),
+            "saturated": (DIMENSIONLESS, "samples at an amplifier or converter limit"),
+            "reference_id": (DIMENSIONLESS, "reference index")}
+
+
+def declared_units(name: str, declared: dict | None = None) -> tuple:
+    """(units, long_name or None) of a law's state entry, a driver's channel or an extra metric
+    ``name``: what ``declared`` (the law's or driver's table: name -> units or (units, long_name))
+    says, else the unit its name ends in (:data:`SUFFIX_UNITS`), else :data:`DIMENSIONLESS` with
+    the long name :data:`UNDECLARED`."""
+    v = (declared or {}).get(name)
+    if v is not None:
+        return (v, None) if isinstance(v, str) else (str(v[0]), None if v[1] is None else str(v[1]))
+    for end, unit in SUFFIX_UNITS:
+        if name.endswith(end):
+            return unit, None
+    return DIMENSIONLESS, UNDECLARED.format(name=name)
 
 
 def iteration_dir(path) -> Path:

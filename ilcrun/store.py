@@ -159,6 +159,30 @@ def _format_attrs(f):
     f.attrs["format_version"] = rf.FORMAT_VERSION
 
 
+def _nx_group(parent, name: str, nx_class: str, **attrs):
+    """A NeXus group ``name`` of class ``nx_class`` in ``parent``, with the attributes ``attrs``."""
+    g = parent.create_group(name, track_order=True)
+    g.attrs[rf.NX_CLASS_ATTR] = nx_class
+    for k, v in attrs.items():
+        g.attrs[k] = v
+    return g
+
+
+def _labelled(ds, units: str, long_name: str | None = None):
+    """Give the dataset ``ds`` its ``units`` (and ``long_name`` when there is one)."""
+    ds.attrs[rf.UNITS_ATTR] = units
+    if long_name:
+        ds.attrs[rf.LONG_NAME_ATTR] = long_name
+    return ds
+
+
+def _nx_link(group, name: str, ds, path: str):
+    """A hard link ``group/name`` to the dataset ``ds`` (at ``path`` in the same file), marked
+    the NeXus way (``target``: the dataset's own path)."""
+    ds.attrs[rf.TARGET_ATTR] = path
+    group[name] = ds
+
+
 def _versions() -> dict:
     import h5py
     import scipy
@@ -172,13 +196,18 @@ def _versions() -> dict:
 class RunWriter:
     """Writes one run: index + iteration files, each committed atomically."""
 
-    def __init__(self, path, meta: dict, config_text: str, rig_text: str, *, resume_rows=None):
+    def __init__(self, path, meta: dict, config_text: str, rig_text: str, *, resume_rows=None,
+                 law_units: dict | None = None, channel_units: dict | None = None):
         self.path = Path(path)
         self.dir = iteration_dir(self.path)
         self.meta = dict(meta)
         self.config_text = config_text
         self.rig_text = rig_text
         self.rows: list[dict] = list(resume_rows or [])
+        #: units of the law's state entries and extra metrics, and of the driver's extra channels:
+        #: name -> units or (units, long_name) (see :func:`ilcrun.runfile.declared_units`)
+        self.law_units = dict(law_units or {})
+        self.channel_units = dict(channel_units or {})
         self._lock_fh = None
         self._lock_id = None                  # (st_dev, st_ino) of the lock file this writer holds
         self.index_interval_s = INDEX_INTERVAL_S
@@ -189,13 +218,15 @@ class RunWriter:
 
     # -- creation ---------------------------------------------------------------------------------
     @classmethod
-    def create(cls, path, meta, config_text, rig_text, *, force=False, sync="iteration") -> "RunWriter":
+    def create(cls, path, meta, config_text, rig_text, *, force=False, sync="iteration", law_units=None,
+               channel_units=None) -> "RunWriter":
         """Start a run file; ``sync`` says when committed files are flushed to disk
         (:data:`SYNC_MODES`). Every commit is atomic whatever ``sync`` is: a killed process
         loses at most the iteration in flight. ``sync`` only decides what a power loss or an
         OS crash can take: with "iteration" nothing committed; with "end" an unfinished run's
         last iterations (the final index follows a flush of all the run's files); with
         "none" anything the OS had not yet written back (a few seconds' worth).
+        ``law_units``, ``channel_units``: see :attr:`law_units`, :attr:`channel_units`.
         """
         if sync not in SYNC_MODES:
             raise ValueError(f"sync must be one of {', '.join(SYNC_MODES)}, not {sync!r}")
@@ -223,7 +254,7 @@ class RunWriter:
             _remove_folder(tmp)
             raise EnvironmentProblem(f"output folder is not writable: {parent}")
         w = cls(path, {**meta, rf.RUN_ID_ATTR: rf.new_run_id(), "started_utc": _utc_now(), "versions": _versions()},
-                config_text, rig_text)
+                config_text, rig_text, law_units=law_units, channel_units=channel_units)
         w.sync = sync
         try:
             w._lock(tmp / rf.LOCK_NAME)
@@ -245,8 +276,9 @@ class RunWriter:
         return w
 
     @classmethod
-    def reopen(cls, path, meta, config_text, rig_text, rows) -> "RunWriter":
-        w = cls(path, meta, config_text, rig_text, resume_rows=rows)
+    def reopen(cls, path, meta, config_text, rig_text, rows, *, law_units=None, channel_units=None) -> "RunWriter":
+        w = cls(path, meta, config_text, rig_text, resume_rows=rows, law_units=law_units,
+                channel_units=channel_units)
         w._lock()
         for tmp in w.dir.glob(rf.TEMP_GLOB):
             try:
@@ -308,14 +340,14 @@ class RunWriter:
         """Commit iteration i: its file holds all of its arrays. ``outcome`` is (status, reason) of
         the run after it, without Ctrl-C: ``running`` when the run goes on, else the final status
         the run reached by itself."""
-        units = dict(rf.UNITS)
-        if self.meta.get("sensor_units"):
-            units.update(dict.fromkeys(rf.SENSOR_SIGNALS, self.meta["sensor_units"]))
-
+        units = rf.signal_units(self.meta.get("sensor_units") or "V")
         run_id = self.meta.get(rf.RUN_ID_ATTR)
+        law_units, channel_units = self.law_units, self.channel_units
 
         def fill(f):
             _format_attrs(f)
+            f.attrs[rf.NX_CLASS_ATTR] = "NXroot"
+            f.attrs[rf.DEFAULT_ATTR] = rf.ENTRY
             if run_id is not None:          # runs recorded before run_id existed resume without one
                 f.attrs[rf.RUN_ID_ATTR] = run_id
             f.attrs[rf.ITERATION_ATTR] = i
@@ -323,16 +355,29 @@ class RunWriter:
                 f.attrs[k] = v
             f.attrs[rf.OUTCOME_ATTR] = outcome[0]
             f.attrs[rf.OUTCOME_REASON_ATTR] = outcome[1]
+            signals = {}
             for k, v in arrays.items():
-                f.create_dataset(k, data=np.asarray(v, dtype=float)).attrs[rf.UNITS_ATTR] = units.get(k, "")
+                signals[k] = _labelled(f.create_dataset(k, data=np.asarray(v, dtype=float)),
+                                       *(units[k] if k in units else rf.declared_units(k)))
             if state is not None:
-                g = f.create_group(rf.STATE, track_order=True)
+                g = _nx_group(f, rf.STATE, "NXcollection")
                 for k, v in state.items():
-                    g.create_dataset(k, data=np.asarray(v))
+                    _labelled(g.create_dataset(k, data=np.asarray(v)), *rf.declared_units(k, law_units))
             if channels:
-                g = f.create_group(rf.CHANNELS, track_order=True)
+                g = _nx_group(f, rf.CHANNELS, "NXcollection")
                 for k, v in channels.items():
-                    g.create_dataset(k, data=np.asarray(v))
+                    _labelled(g.create_dataset(k, data=np.asarray(v)), *rf.declared_units(k, channel_units))
+            # the default plot: e against t, with y, r and u beside it
+            entry = _nx_group(f, rf.ENTRY, "NXentry", default=rf.DATA)
+            data = _nx_group(entry, rf.DATA, "NXdata")
+            if rf.DATA_SIGNAL in signals and rf.DATA_AXIS in signals:
+                data.attrs["signal"] = rf.DATA_SIGNAL
+                data.attrs["axes"] = rf.DATA_AXIS
+                data.attrs[f"{rf.DATA_AXIS}_indices"] = 0
+                aux = [k for k in rf.DATA_AUXILIARY if k in signals]
+                data.attrs["auxiliary_signals"] = aux
+                for k in (rf.DATA_SIGNAL, rf.DATA_AXIS, *aux):
+                    _nx_link(data, k, signals[k], f"/{k}")
 
         final = rf.iteration_path(self.path, i)
         self._write(final, fill, sync=self.sync == "iteration")
@@ -353,8 +398,12 @@ class RunWriter:
             self.meta["ended_utc"] = self.meta["updated_utc"]
         import h5py
 
+        units = rf.summary_units(self.meta.get("sensor_units") or "V")
+
         def fill(f):
             _format_attrs(f)
+            f.attrs[rf.NX_CLASS_ATTR] = "NXroot"
+            f.attrs[rf.DEFAULT_ATTR] = rf.ENTRY
             for k, v in self.meta.items():
                 if isinstance(v, dict):
                     for kk, vv in v.items():
@@ -364,16 +413,19 @@ class RunWriter:
             f.attrs["iterations_completed"] = len(self.rows)
             f[rf.CONFIG] = self.config_text
             f[rf.RIG] = self.rig_text
-            s = f.create_group(rf.SUMMARY, track_order=True)
+            s = _nx_group(f, rf.SUMMARY, "NXcollection")
             for k in rf.SUMMARY_KEYS:
                 dt = int if k in rf.INT_SUMMARY_KEYS else float
                 s[k] = np.array([r.get(k, 0) for r in self.rows], dtype=dt)
+                _labelled(s[k], *units[k])
             for k in extra_metric_keys(self.rows):
                 s[k] = np.array([r.get(k, np.nan) for r in self.rows], dtype=float)
+                _labelled(s[k], *rf.declared_units(k, self.law_units))
             g = f.create_group(rf.ITERATIONS, track_order=True)
             for r in self.rows:
                 name = rf.iteration_name(r["iteration"])
                 g[name] = h5py.ExternalLink(f"{self.dir.name}/{name}.h5", "/")
+            self._nexus_entry(f)
 
         # The iteration file's rename was made durable (folder flushed) before this rename, so
         # the index never links a file that a power loss could take away. A "running" index
@@ -388,6 +440,30 @@ class RunWriter:
         self._write(self.path, fill, sync_dir=not interim,
                     sync=self.sync == "iteration" or (final and self.sync == "end"))
         self._index_written = time.monotonic()
+
+    def _nexus_entry(self, f):
+        """The index's NXentry: the convergence curve as its default plot, the config as an NXnote,
+        the rig as an NXinstrument with its profile as an NXnote (hard links to the datasets)."""
+        entry = _nx_group(f, rf.ENTRY, "NXentry", default=rf.CONVERGENCE)
+        entry["title"] = str(self.meta.get("name", self.path.stem))
+        for field, key in (("start_time", "started_utc"), ("end_time", "ended_utc")):
+            if self.meta.get(key):
+                entry[field] = str(self.meta[key])
+        s = f[rf.SUMMARY]
+        conv = _nx_group(entry, rf.CONVERGENCE, "NXdata", signal=rf.CONVERGENCE_SIGNAL, axes=rf.CONVERGENCE_AXIS,
+                         auxiliary_signals=["max_um"], **{f"{rf.CONVERGENCE_AXIS}_indices": 0})
+        for k in (rf.CONVERGENCE_SIGNAL, rf.CONVERGENCE_AXIS, "max_um"):
+            _nx_link(conv, k, s[k], f"/{rf.SUMMARY}/{k}")
+        note = _nx_group(entry, rf.CONFIG_NOTE, "NXnote")
+        note["type"] = rf.YAML_TYPE
+        note["description"] = "the resolved config of the run"
+        _nx_link(note, "data", f[rf.CONFIG], f"/{rf.CONFIG}")
+        inst = _nx_group(entry, rf.INSTRUMENT, "NXinstrument")
+        inst["name"] = str(self.meta.get("rig_name", ""))
+        prof = _nx_group(inst, rf.PROFILE_NOTE, "NXnote")
+        prof["type"] = rf.YAML_TYPE
+        prof["description"] = "the rig profile"
+        _nx_link(prof, "data", f[rf.RIG], f"/{rf.RIG}")
 
     def _write(self, final: Path, fill, **kw):
         """:func:`_atomic_h5` into this writer's own run only (see :meth:`_check_own`)."""

@@ -102,16 +102,18 @@ def test_unwritable_output(tmp_path, cli):
 # -- every iteration file stands alone ----------------------------------------------------------------
 
 def _datasets(path) -> dict:
-    """Every dataset of an HDF5 file, read with plain h5py (no ilcrun), by path."""
+    """Every dataset of an HDF5 file, read with plain h5py (no ilcrun), by path: each path of a
+    dataset hard-linked in several places (the NeXus entry's), which ``visititems`` would visit once."""
     out = {}
     with h5py.File(path, "r") as f:
-        def visit(name, obj):
-            if isinstance(obj, h5py.Dataset):
-                out[name] = obj[()]
-        f.visititems(visit)
         links = []
-        f.visit_links(lambda name: links.append(name)
-                      if not isinstance(f.get(name, getlink=True), h5py.HardLink) else None)
+
+        def visit(name):
+            if not isinstance(f.get(name, getlink=True), h5py.HardLink):
+                links.append(name)
+            elif isinstance(f[name], h5py.Dataset):
+                out[name] = f[name][()]
+        f.visit_links(visit)
     assert not links, f"{path} has soft or external links: {links}"
     return out
 
