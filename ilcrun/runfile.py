@@ -37,8 +37,8 @@ Every numeric dataset has a ``units`` attribute (:data:`DIMENSIONLESS` for count
 ratios and flags) and a ``long_name`` where the units alone are ambiguous (DAC volts or sensor
 volts); the law's state entries and extra metrics take theirs from the law's ``units``, the
 driver's channels from its ``channel_units`` (:func:`declared_units`). The NeXus entry holds
-hard links to datasets of the same file (NeXus ``target`` attributes name their paths); no
-link in an iteration file leaves it.
+hard links to datasets of the same file (their NeXus ``target`` attributes name the entry's
+paths); no link in an iteration file leaves it.
 
 ``outcome`` / ``outcome_reason`` of an iteration file are the run's status after it
 (``running`` while the run goes on). ``run_id`` (random, set when the run is created, kept
@@ -112,9 +112,10 @@ LONG_NAME_ATTR = "long_name"
 
 # -- NeXus ----------------------------------------------------------------------------------------------
 # Both kinds of file are NeXus files (NXroot -> NXentry -> NXdata through ``default``), so that
-# NeXus viewers (h5web, silx, nexusformat) plot them by default. The entry's contents are hard
-# links to the datasets at their ilcrun paths (each with a NeXus ``target`` attribute naming that
-# path): the datasets stay where readers find them, and no link leaves its file.
+# NeXus viewers (h5web, silx, nexusformat) plot them by default. The entry's fields are hard
+# links to the datasets at their ilcrun paths (HDF5: one object, two paths; the NeXus ``target``
+# attribute names the entry's path, so NeXus readers show the field there): the datasets stay
+# where readers find them, and no link leaves its file.
 NX_CLASS_ATTR = "NX_class"
 DEFAULT_ATTR = "default"
 TARGET_ATTR = "target"

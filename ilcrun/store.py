@@ -176,10 +176,12 @@ def _labelled(ds, units: str, long_name: str | None = None):
     return ds
 
 
-def _nx_link(group, name: str, ds, path: str):
-    """A hard link ``group/name`` to the dataset ``ds`` (at ``path`` in the same file), marked
-    the NeXus way (``target``: the dataset's own path)."""
-    ds.attrs[rf.TARGET_ATTR] = path
+def _nx_link(group, name: str, ds, target: str):
+    """A hard link ``group/name`` (whose path in the file is ``target``) to the dataset ``ds`` of
+    the same file, marked the NeXus way: the dataset's ``target`` attribute names the entry's
+    path, so NeXus readers show the field in the entry, with its units and values, and the
+    dataset's ilcrun path as the link to it (for HDF5 both paths are the same object)."""
+    ds.attrs[rf.TARGET_ATTR] = target
     group[name] = ds
 
 
@@ -377,7 +379,7 @@ class RunWriter:
                 aux = [k for k in rf.DATA_AUXILIARY if k in signals]
                 data.attrs["auxiliary_signals"] = aux
                 for k in (rf.DATA_SIGNAL, rf.DATA_AXIS, *aux):
-                    _nx_link(data, k, signals[k], f"/{k}")
+                    _nx_link(data, k, signals[k], f"/{rf.ENTRY}/{rf.DATA}/{k}")
 
         final = rf.iteration_path(self.path, i)
         self._write(final, fill, sync=self.sync == "iteration")
@@ -453,17 +455,17 @@ class RunWriter:
         conv = _nx_group(entry, rf.CONVERGENCE, "NXdata", signal=rf.CONVERGENCE_SIGNAL, axes=rf.CONVERGENCE_AXIS,
                          auxiliary_signals=["max_um"], **{f"{rf.CONVERGENCE_AXIS}_indices": 0})
         for k in (rf.CONVERGENCE_SIGNAL, rf.CONVERGENCE_AXIS, "max_um"):
-            _nx_link(conv, k, s[k], f"/{rf.SUMMARY}/{k}")
+            _nx_link(conv, k, s[k], f"/{rf.ENTRY}/{rf.CONVERGENCE}/{k}")
         note = _nx_group(entry, rf.CONFIG_NOTE, "NXnote")
         note["type"] = rf.YAML_TYPE
         note["description"] = "the resolved config of the run"
-        _nx_link(note, "data", f[rf.CONFIG], f"/{rf.CONFIG}")
+        _nx_link(note, "data", f[rf.CONFIG], f"/{rf.ENTRY}/{rf.CONFIG_NOTE}/data")
         inst = _nx_group(entry, rf.INSTRUMENT, "NXinstrument")
         inst["name"] = str(self.meta.get("rig_name", ""))
         prof = _nx_group(inst, rf.PROFILE_NOTE, "NXnote")
         prof["type"] = rf.YAML_TYPE
         prof["description"] = "the rig profile"
-        _nx_link(prof, "data", f[rf.RIG], f"/{rf.RIG}")
+        _nx_link(prof, "data", f[rf.RIG], f"/{rf.ENTRY}/{rf.INSTRUMENT}/{rf.PROFILE_NOTE}/data")
 
     def _write(self, final: Path, fill, **kw):
         """:func:`_atomic_h5` into this writer's own run only (see :meth:`_check_own`)."""

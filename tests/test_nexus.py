@@ -53,6 +53,7 @@ def test_the_index_plots_the_convergence_curve_by_default(runs):
         assert axis.nxname == "iteration" and np.array_equal(axis.nxdata, np.arange(len(run.iterations)))
         assert axis.attrs["units"] == rf.DIMENSIONLESS and axis.attrs["long_name"] == "iteration"
         assert [s.nxname for s in data.nxauxiliary_signals] == ["max_um"], name
+        assert "@units = 'um'" in data.tree      # the fields are the entry's, not links out of it
 
 
 def test_an_iteration_file_plots_its_error_against_time_by_default(runs):
@@ -71,6 +72,7 @@ def test_an_iteration_file_plots_its_error_against_time_by_default(runs):
             assert list(aux) == ["y", "r", "u"]
             assert aux["y"].attrs["units"] == aux["r"].attrs["units"] == sensor[name]
             assert aux["u"].attrs["units"] == "V"
+            assert f"@units = '{sensor[name]}'" in data.tree and "@units = 's'" in data.tree
             assert np.array_equal(aux["y"].nxdata, it.y) and np.array_equal(aux["u"].nxdata, it.u)
 
 
