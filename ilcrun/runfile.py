@@ -14,7 +14,7 @@ index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.
       config                    the resolved config, YAML text
       rig                       the rig profile, YAML text
       summary/                  one array per metric, one value per iteration (SUMMARY_KEYS,
-                                then the extra metrics of the law and the driver); NXcollection
+                                then the extra metrics of the law and the driver)
       iterations/00000 ...      external links to NAME.h5.d/00000.h5 (its group "/"): a
                                 convenience for plain h5py (ilcrun finds the files by name)
       entry/                    NXentry, default "convergence": title, start_time, end_time,
@@ -26,8 +26,8 @@ index file plus one stand-alone HDF5 file per iteration in the folder ``NAME.h5.
                                 "long_name" (r, y, e in the rig's sensor units: V unless it says otherwise)
       attrs: format, format_version, run_id, iteration, the metrics (SUMMARY_KEYS but "iteration",
              then the extra ones), outcome, outcome_reason, NX_class, default
-      state/                    the learning law's state for the next iteration; NXcollection
-      channels/                 extra per-channel records of multi-channel drivers; NXcollection
+      state/                    the learning law's state for the next iteration
+      channels/                 extra per-channel records of multi-channel drivers
       entry/                    NXentry, default "data"
         data/                   NXdata: e (signal) against t, y r u beside it (= /e, /t, /y, /r, /u)
     NAME.h5.d/lock              flock-ed by the process writing the run

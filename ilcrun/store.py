@@ -362,11 +362,11 @@ class RunWriter:
                 signals[k] = _labelled(f.create_dataset(k, data=np.asarray(v, dtype=float)),
                                        *(units[k] if k in units else rf.declared_units(k)))
             if state is not None:
-                g = _nx_group(f, rf.STATE, "NXcollection")
+                g = f.create_group(rf.STATE, track_order=True)     # no NeXus class: NXroot holds entries only
                 for k, v in state.items():
                     _labelled(g.create_dataset(k, data=np.asarray(v)), *rf.declared_units(k, law_units))
             if channels:
-                g = _nx_group(f, rf.CHANNELS, "NXcollection")
+                g = f.create_group(rf.CHANNELS, track_order=True)
                 for k, v in channels.items():
                     _labelled(g.create_dataset(k, data=np.asarray(v)), *rf.declared_units(k, channel_units))
             # the default plot: e against t, with y, r and u beside it
@@ -415,7 +415,7 @@ class RunWriter:
             f.attrs["iterations_completed"] = len(self.rows)
             f[rf.CONFIG] = self.config_text
             f[rf.RIG] = self.rig_text
-            s = _nx_group(f, rf.SUMMARY, "NXcollection")
+            s = f.create_group(rf.SUMMARY, track_order=True)   # no NeXus class: NXroot holds entries only
             for k in rf.SUMMARY_KEYS:
                 dt = int if k in rf.INT_SUMMARY_KEYS else float
                 s[k] = np.array([r.get(k, 0) for r in self.rows], dtype=dt)

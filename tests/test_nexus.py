@@ -187,3 +187,17 @@ def test_the_built_in_laws_declare_the_units_of_their_state(tmp_path, config):
         for k, v in found.items():
             assert isinstance(v["attrs"].get("units"), str), (p, k)
             assert "not declared" not in v["attrs"].get("long_name", ""), (p, k)
+
+
+def test_nexusformat_finds_no_error_in_either_file(runs, capsys):
+    """nexusformat's base-class check (its warnings: the ilcrun attributes and datasets at the
+    root, which NeXus does not define)."""
+    for path in runs.values():
+        for p in (path, rf.iteration_path(path, 1)):
+            warnings, errors = nx.nxload(p).check(level="error")
+            assert errors == 0, (p, capsys.readouterr().out[-2000:])
+
+
+def test_the_signal_units_are_the_format_constants():
+    assert {k: u for k, (u, _) in rf.signal_units().items()} == rf.UNITS
+    assert set(rf.summary_units()) == set(rf.SUMMARY_KEYS)
