@@ -11,7 +11,7 @@ can do what the CLI does: ``ilcrun drivers`` is :func:`catalog`, ``ilcrun schema
 (:func:`analyze_wvd`, :func:`analyze_dwt`, :func:`analyze_errors_at`, :func:`analyze_compare`,
 :func:`analyze_sweep`), ``ilcrun design bsn`` / ``design q-filter`` are :func:`design_bsn` /
 :func:`design_q_filter`, ``ilcrun identify`` is :func:`identify_rig`, ``ilcrun sweep`` is
-:func:`run_sweep` and what it prints :func:`sweep_report`.
+:func:`run_sweep` and what it prints :func:`sweep_report`, ``ilcrun report`` is :func:`lab_report`.
 """
 
 __version__ = "0.1.0"
@@ -46,6 +46,7 @@ _LAZY = {
     "identify_rig": "ilcrun.design.report:identify_rig",
     "run_sweep": "ilcrun.sweep.execute:run_sweep",
     "sweep_report": "ilcrun.sweep.report:sweep_report",
+    "lab_report": "ilcrun.report_page:lab_report",
     "catalog": "ilcrun.config:catalog",
     "json_schema": "ilcrun.config:json_schema",
 }

@@ -30,6 +30,7 @@ COMMANDS = {
     "identify": ("ilcrun.cli.design:identify_cmd", "Identify a rig's model from one recorded excitation run."),
     "analyze": ("ilcrun.cli.analyze:analyze", "Convergence, WVD and DWT of errors; compare runs, sweep points."),
     "sweep": ("ilcrun.cli.sweep:sweep", "Run a sweep spec: one run per point, a summary table."),
+    "report": ("ilcrun.cli.report:report", "One self-contained HTML page of runs or sweep folders."),
 }
 
 
