@@ -215,3 +215,14 @@ def test_unwritable_page_is_exit_3_before_the_work(sweep_dir, tmp_path, cli):
     assert code == 3 and err.startswith("ilcrun: error: cannot write") and err.count("\n") == 1
     with pytest.raises(EnvironmentProblem, match="it is a folder"):
         lab_report(sweep_dir, tmp_path)
+
+
+def test_workers_give_the_same_page(runs, tmp_path):
+    from ilcrun import lab_report
+
+    def body(rep):
+        return re.sub(r"<p>Written [^<]*</p>", "", rep.html)
+
+    one = lab_report(runs["stepper"], None)
+    assert one.path is None
+    assert body(lab_report(runs["stepper"], tmp_path / "p.html", jobs=3)) == body(one)

@@ -10,7 +10,10 @@ import click
 @click.option("--out", "-o", type=click.Path(dir_okay=False), default="report.html", show_default=True,
               help="The HTML file to write.")
 @click.option("--title", help="Page title (default: the runs' names).")
-def report(runs, out, title):
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes for the WVD and DWT of the first, best and last iterations "
+                   "(3 do one iteration each); the page is the same.")
+def report(runs, out, title, jobs):
     """Write one self-contained HTML page of the runs RUN ... (run files or sweep folders).
 
     \b
@@ -28,7 +31,7 @@ def report(runs, out, title):
     """
     from ilcrun.report_page import lab_report
 
-    page = lab_report(list(runs), out, title=title)
+    page = lab_report(list(runs), out, title=title, jobs=jobs)
     for note in page.notes:
         click.echo(f"ilcrun: {note}", err=True)
     click.echo(f"wrote    {page.path} ({len(page.html) / 1e6:.1f} MB, {len(page.sections)} sections)")
