@@ -34,5 +34,7 @@ def report(runs, out, title, jobs):
     page = lab_report(list(runs), out, title=title, jobs=jobs)
     for note in page.notes:
         click.echo(f"ilcrun: {note}", err=True)
-    click.echo(f"wrote    {page.path} ({len(page.html) / 1e6:.1f} MB, {len(page.sections)} sections)")
+    click.echo(f"wrote    {page.path}")
+    click.echo(f"page     {page.html.count('<img ')} figures, {len(page.html) / 1e6:.1f} MB, "
+               f"{page.seconds:.1f} s")
     return 0
