@@ -392,19 +392,30 @@ def _design_html(page, run, conv) -> str:
                 page._n += 1
                 d.mkdir()
                 np.save(d / "profile.npy", np.asarray(prof, dtype=float))
-                rep = design_q_filter(rig=str(rig), order=int(ctl.get("q_order", 4)),
-                                      profile_from=str(d / "profile.npy"),
-                                      no_feedback=not ctl.get("rig_feedback", True), out_dir=d)
                 out.append(f"<h4>LTV Q-filter: sigma_max(Q_LTV (I - L S P)) &lt; 1, eq. (27) (Feng et al. 2017), "
                            f"on the bandwidth profile after iteration {int(conv['iteration'][-1])}</h4>"
-                           + _pre(_without_wrote(rep.text)))
-                out += [_img(p, "LTV Q-filter condition") for p in _pngs(rep.files)]
+                           "<p>Over the whole record, then without the first and last samples: at the record "
+                           "ends the zero-padded Q cannot cancel the high-frequency gain of the ZPETC, which "
+                           "can dominate the whole-record value (see ilcrun.design.ltv_condition).</p>")
+                trim = LTV_TRIM if np.size(prof) > 4 * LTV_TRIM else 0
+                for t in sorted({0, trim}):
+                    sub = d / f"trim{t}"
+                    rep = design_q_filter(rig=str(rig), order=int(ctl.get("q_order", 4)),
+                                          profile_from=str(d / "profile.npy"), trim=t,
+                                          no_feedback=not ctl.get("rig_feedback", True), out_dir=sub)
+                    out.append(_pre(("whole record" if t == 0 else f"{t} samples at each end left out") + "\n"
+                                    + _without_wrote(rep.text)))
+                    out += [_img(p, f"LTV Q-filter condition, trim {t}") for p in _pngs(rep.files)]
     except IlcrunError as exc:
         out.append(page.note(f"{run.name}: design check not made: {exc}"))
     if not checks:
         out.append(f"<p>No design check of this tool applies to the law {_e(law)} "
                    "(BSN design: scilc / cite with a bsn filter; Q-filter conditions: laws with a Q-filter).</p>")
     return "".join(out)
+
+
+#: samples left out at each record end in the second eq. (27) check of a wavelet LTV Q
+LTV_TRIM = 40
 
 
 def _without_wrote(text: str) -> str:

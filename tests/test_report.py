@@ -99,6 +99,7 @@ def runs(tmp_path_factory):
     return {
         "lee": _run(tmp_path_factory, "lee2008-scilc-bsn", "iterations=3"),
         "feng": _run(tmp_path_factory, "feng2017-c3", "iterations=3"),
+        "feng-ltv": _run(tmp_path_factory, "feng2017-c4", "iterations=1"),
         "stepper": _run(tmp_path_factory, "aarnoudse2019-walking-10s", "iterations=2", "drive.duration_s=0.5",
                         "drive.iterations_per_frequency=1"),
     }
@@ -107,6 +108,7 @@ def runs(tmp_path_factory):
 @pytest.mark.parametrize("which, checks", [
     ("lee", ["convergence bandwidth f_b(a)", "eq. (35)", "min f_b", "holds"]),
     ("feng", ["||Q (1 - L S P)||_inf", "eq. (5)", "LTI Q 120 Hz"]),
+    ("feng-ltv", ["sigma_max(Q_LTV (I - L S P))", "eq. (27)", "whole record", "40 samples at each end left out"]),
     ("stepper", ["No design check of this tool applies to the law alpha_basis"]),
 ])
 def test_one_run_has_every_section_and_embedded_figures(runs, tmp_path, which, checks):
@@ -126,7 +128,7 @@ def test_one_run_has_every_section_and_embedded_figures(runs, tmp_path, which, c
     assert [int(i.rsplit("-it", 1)[1]) for i in page.ids if "-it" in i] == shown
     images = decoded_images(page)
     per_iteration = 3                                    # WVD, DWT detail coefficients, DWT modulus maxima
-    design = {"lee": 2, "feng": 1, "stepper": 0}[which]
+    design = {"lee": 2, "feng": 1, "feng-ltv": 2, "stepper": 0}[which]
     assert len(images) == 1 + per_iteration * len(shown) + design
     for needle in checks:
         assert needle in text.replace("&lt;", "<").replace("&#x27;", "'"), needle
