@@ -512,7 +512,8 @@ def _pool(jobs, runs):
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     ctx = multiprocessing.get_context(method)
     if method == "forkserver":
-        ctx.set_forkserver_preload(["ilcrun.analysis.report", "ilcrun.analysis.plots", "ilcrun.analysis.run"])
+        ctx.set_forkserver_preload(["ilcrun.analysis.report", "ilcrun.analysis.run", "ilcrun.reader", "pywt",
+                                    "scipy.signal", "matplotlib.figure", "matplotlib.backends.backend_agg"])
     return ProcessPoolExecutor(max_workers=min(jobs, tasks), mp_context=ctx)
 
 
