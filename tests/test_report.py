@@ -225,6 +225,6 @@ def test_workers_give_the_same_page(runs, tmp_path):
     def body(rep):
         return re.sub(r"<p>Written [^<]*</p>", "", rep.html)
 
-    one = lab_report(runs["stepper"], None)
+    one = lab_report(runs["stepper"], None, jobs=1)
     assert one.path is None
     assert body(lab_report(runs["stepper"], tmp_path / "p.html", jobs=3)) == body(one)
