@@ -500,7 +500,7 @@ def _check_writable(path: Path) -> None:
 def _pool(jobs, runs):
     """Worker processes for the WVD and DWT of the runs' iterations, or None to compute them here."""
     tasks = sum(len(_picks(r)) for r in runs if len(r.iterations))
-    jobs = min(os.cpu_count() or 1, 3) if jobs is None else int(jobs)
+    jobs = int(jobs)
     if jobs < 1:
         raise IlcrunError(f"jobs must be at least 1, got {jobs}")
     if jobs == 1 or tasks < 2:
@@ -518,7 +518,7 @@ def _pool(jobs, runs):
 
 
 def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int = 256,
-               jobs: int | None = None) -> ReportPage:
+               jobs: int = 1) -> ReportPage:
     """One self-contained HTML page of runs and sweep folders (``ilcrun report``).
 
     Parameters
@@ -536,11 +536,10 @@ def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int
         Time slices of each time-frequency map (``max_times`` of :func:`ilcrun.analyze_wvd`):
         fewer than ``ilcrun analyze RUN wvd`` computes by default (1024), as many as a page
         figure shows; a record of fewer samples is analysed at every sample.
-    jobs : int, optional
+    jobs : int
         Worker processes for the WVD and DWT of the first, best and last iterations (they
-        take most of the time; 3 workers do one iteration each), started while this process
-        writes the other sections. Default: the CPUs, at most 3; 1 computes everything in
-        this process. The page is the same either way.
+        take most of the time; 3 workers do one iteration each); 1 (default) computes
+        everything in this process. The page is the same either way.
 
     Returns
     -------

@@ -10,9 +10,9 @@ import click
 @click.option("--out", "-o", type=click.Path(dir_okay=False), default="report.html", show_default=True,
               help="The HTML file to write.")
 @click.option("--title", help="Page title (default: the runs' names).")
-@click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes for the WVD and DWT of the first, best and last iterations "
-                   "(3 do one iteration each; default: the CPUs, at most 3; 1: none); the page is the same.")
+                   "(3 do one iteration each); the page is the same.")
 def report(runs, out, title, jobs):
     """Write one self-contained HTML page of the runs RUN ... (run files or sweep folders).
 
