@@ -272,50 +272,31 @@ def _picks(run) -> dict:
     return picks
 
 
-def _iteration_figures(run, k: int, wvd_times: int, fig_wvd, fig_dwt) -> list:
-    """The WVD and DWT of iteration ``k``: ``[(name, figure files, text, error), ...]``.
-
-    Module-level so that a worker process can run it on the run's path."""
+def _iteration_figures(page, run) -> dict:
+    """The WVD and DWT of the first, best and last iteration: ``{k: (labels, [(name, files, text, error), ...])}``."""
     from ilcrun.analysis.report import analyze_dwt, analyze_wvd
 
-    out = []
-    for name, call in (("wvd", lambda: analyze_wvd(run, k, max_times=wvd_times, figure=fig_wvd)),
-                       ("dwt", lambda: analyze_dwt(run, k, figure=fig_dwt))):
-        try:
-            rep = call()
-        except IlcrunError as exc:
-            out.append((name, [], "", str(exc)))
-            continue
-        out.append((name, [str(p) for p in rep.files], rep.text, None))
-    return out
-
-
-def _submit_iterations(page, run, pool) -> dict:
-    """Start the WVD and DWT of the first, best and last iteration: ``{k: (labels, future or result)}``."""
     out = {}
     for k, labels in _picks(run).items():
-        args = (page.wvd_times, page.fig(f"wvd-{k}"), page.fig(f"dwt-{k}"))
-        out[k] = (labels, pool.submit(_iteration_figures, str(run.path), k, *args) if pool is not None
-                  else _Later(_iteration_figures, run, k, *args))
+        figs = []
+        for name, call in (("wvd", lambda: analyze_wvd(run, k, max_times=page.wvd_times, figure=page.fig(f"wvd-{k}"))),
+                           ("dwt", lambda: analyze_dwt(run, k, figure=page.fig(f"dwt-{k}")))):
+            try:
+                rep = call()
+            except IlcrunError as exc:
+                figs.append((name, [], "", str(exc)))
+                continue
+            figs.append((name, [str(p) for p in rep.files], rep.text, None))
+        out[k] = (labels, figs)
     return out
 
 
-class _Later:
-    """The result of a call made when asked for (what a future gives without a worker)."""
-
-    def __init__(self, fn, *args):
-        self.fn, self.args = fn, args
-
-    def result(self):
-        return self.fn(*self.args)
-
-
-def _errors_html(page, run, started: dict, sid) -> str:
+def _errors_html(page, run, figures: dict, sid) -> str:
     out = []
-    for k, (labels, future) in started.items():
+    for k, (labels, figs) in figures.items():
         out.append(f'<div class="iteration" id="{_e(sid)}-it{k}">'
                    f"<h4>Iteration {k} ({' and '.join(labels)})</h4>")
-        for name, files, text, error in future.result():
+        for name, files, text, error in figs:
             if error:
                 out.append(page.note(f"{run.name} iteration {k}: no {name.upper()}: {error}"))
                 continue
@@ -423,10 +404,8 @@ def _without_wrote(text: str) -> str:
     return "\n".join(line for line in text.splitlines() if not line.startswith("wrote "))
 
 
-def _run_sections(page, run, k: int, pool=None):
+def _run_sections(page, run, k: int):
     sid = f"run{k}"
-    # the WVD and DWT take most of the time: started first, in workers when there are any
-    started = _submit_iterations(page, run, pool) if len(run.iterations) else {}
     page.body.append(f'<article id="{sid}" class="run"><h2>Run {_e(run.name)}</h2>')
     page.sections.append((sid, f"Run {run.name}"))
     page.section(f"{sid}-status", "status", SECTIONS["status"], _status_html(run))
@@ -438,7 +417,7 @@ def _run_sections(page, run, k: int, pool=None):
     if conv is not None:
         state = _state_html(page, run, conv)
         design = _design_html(page, run, conv)
-        page.section(f"{sid}-errors", "errors", SECTIONS["errors"], _errors_html(page, run, started, sid))
+        page.section(f"{sid}-errors", "errors", SECTIONS["errors"], _errors_html(page, run, _iteration_figures(page, run), sid))
         page.section(f"{sid}-state", "state", SECTIONS["state"], state)
         page.section(f"{sid}-design", "design", SECTIONS["design"], design)
     page.body.append("</article>")
@@ -497,28 +476,7 @@ def _check_writable(path: Path) -> None:
         raise EnvironmentProblem(f"cannot write {path}: " + ("it is a folder" if path.is_dir() else "permission denied"))
 
 
-def _pool(jobs, runs):
-    """Worker processes for the WVD and DWT of the runs' iterations, or None to compute them here."""
-    tasks = sum(len(_picks(r)) for r in runs if len(r.iterations))
-    jobs = int(jobs)
-    if jobs < 1:
-        raise IlcrunError(f"jobs must be at least 1, got {jobs}")
-    if jobs == 1 or tasks < 2:
-        return None
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # forkserver (not fork: this process may run BLAS threads), its server loading the analysis once
-    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    ctx = multiprocessing.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(["ilcrun.analysis.report", "ilcrun.analysis.run", "ilcrun.reader", "pywt",
-                                    "scipy.signal", "matplotlib.figure", "matplotlib.backends.backend_agg"])
-    return ProcessPoolExecutor(max_workers=min(jobs, tasks), mp_context=ctx)
-
-
-def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int = 256,
-               jobs: int = 1) -> ReportPage:
+def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int = 256) -> ReportPage:
     """One self-contained HTML page of runs and sweep folders (``ilcrun report``).
 
     Parameters
@@ -536,10 +494,6 @@ def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int
         Time slices of each time-frequency map (``max_times`` of :func:`ilcrun.analyze_wvd`):
         fewer than ``ilcrun analyze RUN wvd`` computes by default (1024), as many as a page
         figure shows; a record of fewer samples is analysed at every sample.
-    jobs : int
-        Worker processes for the WVD and DWT of the first, best and last iterations (they
-        take most of the time; 3 workers do one iteration each); 1 (default) computes
-        everything in this process. The page is the same either way.
 
     Returns
     -------
@@ -565,17 +519,12 @@ def lab_report(runs, out="report.html", title: str | None = None, wvd_times: int
     title = title or "ilcrun report: " + ", ".join(names)
     with tempfile.TemporaryDirectory(prefix="ilcrun-report-") as tmp:
         page = _Page(Path(tmp), int(wvd_times))
-        pool = _pool(jobs, opened)
-        try:
-            if len(opened) > 1:
-                _comparison_section(page, opened)
-            for k, d in enumerate(sweeps):
-                _sweep_section(page, d, k)
-            for k, run in enumerate(opened):
-                _run_sections(page, run, k, pool)
-        finally:
-            if pool is not None:
-                pool.shutdown(cancel_futures=True)
+        if len(opened) > 1:
+            _comparison_section(page, opened)
+        for k, d in enumerate(sweeps):
+            _sweep_section(page, d, k)
+        for k, run in enumerate(opened):
+            _run_sections(page, run, k)
     from ilcrun import __version__
 
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")

@@ -219,12 +219,12 @@ def test_unwritable_page_is_exit_3_before_the_work(sweep_dir, tmp_path, cli):
         lab_report(sweep_dir, tmp_path)
 
 
-def test_workers_give_the_same_page(runs, tmp_path):
+def test_the_same_run_gives_the_same_page(runs, tmp_path):
     from ilcrun import lab_report
 
     def body(rep):
         return re.sub(r"<p>Written [^<]*</p>", "", rep.html)
 
-    one = lab_report(runs["stepper"], None, jobs=1)
+    one = lab_report(runs["stepper"], None)
     assert one.path is None
-    assert body(lab_report(runs["stepper"], tmp_path / "p.html", jobs=3)) == body(one)
+    assert body(lab_report(runs["stepper"], tmp_path / "p.html")) == body(one)

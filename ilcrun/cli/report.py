@@ -10,10 +10,7 @@ import click
 @click.option("--out", "-o", type=click.Path(dir_okay=False), default="report.html", show_default=True,
               help="The HTML file to write.")
 @click.option("--title", help="Page title (default: the runs' names).")
-@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Worker processes for the WVD and DWT of the first, best and last iterations "
-                   "(3 do one iteration each); the page is the same.")
-def report(runs, out, title, jobs):
+def report(runs, out, title):
     """Write one self-contained HTML page of the runs RUN ... (run files or sweep folders).
 
     \b
@@ -31,7 +28,7 @@ def report(runs, out, title, jobs):
     """
     from ilcrun.report_page import lab_report
 
-    page = lab_report(list(runs), out, title=title, jobs=jobs)
+    page = lab_report(list(runs), out, title=title)
     for note in page.notes:
         click.echo(f"ilcrun: {note}", err=True)
     click.echo(f"wrote    {page.path}")
