@@ -349,9 +349,10 @@ def _design_html(page, run, conv) -> str:
                                 threshold_db=float(rep.data["threshold_db"]))
             out.append("<h4>BSN filter: convergence bandwidth f_b(a), cutoff f_c(a), eq. (35) "
                        "(Lee et al. 2008)</h4>" + _pre(_without_wrote(rep.text)))
-            out.append(_img(plot_convergence_bandwidth(design, d / "bsn-fb.png"),
-                            f"BSN B = {b}: convergence bandwidth f_b(a) (eq. 34)"))
-            out.append(_img(plot_cutoff(design, d / "bsn-fc.png"), f"BSN B = {b}: cutoff f_c(a)"))
+            plot_convergence_bandwidth(design, d / "bsn-fb.png")
+            plot_cutoff(design, d / "bsn-fc.png")
+            out.append(_img(d / "bsn-fb.png", f"BSN B = {b}: convergence bandwidth f_b(a) (eq. 34)"))
+            out.append(_img(d / "bsn-fc.png", f"BSN B = {b}: cutoff f_c(a)"))
         if ctl.get("q_cutoff_hz") is not None:
             checks += 1
             d = page.tmp / f"q-{page._n}"
