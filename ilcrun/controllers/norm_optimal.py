@@ -1,0 +1,647 @@
+"""Norm-optimal ILC for long trials in O(N n^2), with actuator constraints (Amann, Owens & Rogers 1996).
+
+Each iteration chooses the feedforward ``u_{k+1}`` that minimises
+
+    J(u_{k+1}) = ||e_{k+1}||_Q^2 + ||u_{k+1} - u_k||_R^2 + ||u_{k+1}||_S^2            (1)
+
+with the model's prediction of the next error
+
+    e_{k+1} = e_k - G (u_{k+1} - u_k),                                                 (2)
+
+``G`` the lifted (zero initial state) convolution matrix of the learning model ``S P``
+(:func:`process_model`) and ``Q, R, S`` diagonal (scalar or per-sample weights). The
+minimiser solves the normal equations ``(G^T Q G + R + S) u_{k+1} = G^T Q (e_k + G u_k) +
+R u_k`` (Amann, Owens & Rogers 1996, eq. 13 with the input weight ``S`` added), but no lifted
+matrix is formed: (1)-(2) is a finite-horizon linear-quadratic tracking problem on the model's
+state space ``x(t+1) = A x(t) + B u(t)``, ``y(t) = C x(t) + D u(t)``, ``x(0) = 0``, solved
+by the two-point boundary value problem of the paper's sec. 4 in its Riccati form
+(AOR 1996 eq. 25-29: a matrix gain ``K(t)`` from a backward Riccati recursion, a costate
+``xi(t)`` from a backward recursion driven by the error, and the input from a forward sweep
+``u(t) = -K(t) x(t) + k(t)``). The paper's derivation has ``D = 0``; here the stage cost
+
+    l(t) = sum_o w_o(t) (y_o(t) - C_o x(t) - D_o u(t))^2
+
+(one "output" per term of (1)) has cross terms ``x^T N u``, and the recursions are the
+standard ones of LQ control with cross weights (e.g. Bertsekas, *Dynamic Programming and
+Optimal Control*, vol. 1, sec. 4.1), with ``V_t(x) = x^T P_t x - 2 p_t^T x + c_t``:
+
+    H_t  = R_t + B^T P_{t+1} B,                 g_t = A^T P_{t+1} B + N_t,   K_t = g_t / H_t      (R1)
+    P_t  = Q_t + A^T P_{t+1} A - g_t g_t^T / H_t,                            P_N = 0              (R2)
+    k_t  = (l_{u,t} + B^T p_{t+1}) / H_t,       p_t = l_{x,t} + A^T p_{t+1} - g_t k_t,  p_N = 0  (R3)
+    u_t  = -K_t x_t + k_t,                      x_{t+1} = A x_t + B u_t,     x_0 = 0              (R4)
+
+(R1-R2) is AOR 1996 eq. 27 (the Riccati equation for ``K``), (R3) eq. 28 (the costate
+``xi``), (R4) eq. 29 (the input as state feedback plus feed-forward). O(N n^2) time, O(N n)
+memory (``K_t, g_t``: N x n each). The recursions are plain loops compiled by
+``numba.njit(cache=True)``: at N = 1e6 a Python loop over samples would take tens of seconds.
+
+Constraints (``lo <= u_{k+1} <= hi``, ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew``, from rest
+``u(-1) = 0``) are handled by ADMM (Boyd et al. 2011, sec. 5; the OSQP form of Stellato et
+al. 2020, eq. 17-19): the splitting ``z = M u``, ``M u = [u; Delta u]``, the u-step is the
+O(N) solve above with the extra quadratic term ``rho/2 ||M u - z + w||^2`` (the slew row
+through one extra state holding ``u(t-1)``), the z-step a clip. The gains of (R1-R2) do not
+change between ADMM iterations, so each iteration costs two O(N n^2) sweeps. After ADMM the
+active set is read off (Stellato et al. 2020, sec. 4 "solution polishing") and the problem
+with those constraints as equalities is solved exactly by the same recursions, with the
+input fixed (``u_t = F x_t + c``) at the active samples; the polished solution is taken
+when it is feasible and no worse.
+
+A basis ``u = Psi theta`` (Aarnoudse 2019 ch. 3, eq. 3.4 and 3.10) restricts (1) to the span
+of ``M`` functions: ``theta`` solves the ``M x M`` normal equations of eq. 3.23, formed with
+the same model operator ``G`` applied to the ``M`` basis columns (O(N n M)).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numba
+import numpy as np
+
+from ilcrun.config.schema import Field, Optional, Section
+from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
+from ilcrun.controllers.feng2017 import SPModel
+from ilcrun.errors import ConfigError
+
+_EPS = np.finfo(float).eps
+
+
+# --- the model ------------------------------------------------------------------------------
+
+def _tf_pair(tf, what: str):
+    if isinstance(tf, dict):
+        return np.asarray(tf["b"], float), np.asarray(tf["a"], float)
+    if hasattr(tf, "b") and hasattr(tf, "a"):          # a FeedbackLaw
+        return np.asarray(tf.b, float), np.asarray(tf.a, float)
+    b, a = tf
+    return np.asarray(b, float), np.asarray(a, float)
+
+
+def realise(b, a, fs_hz: float):
+    """A discrete state-space realisation of ``b(z^-1) / a(z^-1)`` (``scipy.signal.tf2ss`` of the
+    coefficients padded to one length, then ``scipy.linalg.matrix_balance`` on ``A``)."""
+    from scipy.linalg import matrix_balance
+    from scipy.signal import BadCoefficients, StateSpace, tf2ss
+
+    b = np.trim_zeros(np.asarray(b, float), "b")
+    a = np.trim_zeros(np.asarray(a, float), "b")
+    if a.size == 0 or a[0] == 0:
+        raise ValueError("the model's denominator must start with a non-zero a[0]")
+    L = max(a.size, b.size, 2)
+    b = np.pad(b, (0, L - b.size)) / a[0]
+    a = np.pad(a, (0, L - a.size)) / a[0]
+    with warnings.catch_warnings():     # a strictly proper model has b[0] = 0: not a badly conditioned one
+        warnings.simplefilter("ignore", BadCoefficients)
+        A, B, C, D = tf2ss(b, a)
+    _, (scale, perm) = matrix_balance(A, permute=False, separate=True)
+    A = A * (1.0 / scale)[:, None] * scale[None, :]           # T^-1 A T, T = diag(scale)
+    B = B / scale[:, None]
+    C = C * scale[None, :]
+    return StateSpace(A, B, C, D, dt=1.0 / float(fs_hz))
+
+
+def process_model(model: dict | None, feedback=None, fs_hz: float = 1.0):
+    """The learning model ``S P = P / (1 + C_fb P)`` (DAC V -> sensor V) as a discrete
+    ``scipy.signal.StateSpace`` (``dt = 1 / fs_hz``).
+
+    ``model``: a rig profile's ``model`` section (``plant: {b, a}``, in z^-1) or a plant
+    ``{b, a}`` directly (a law config's ``model``); ``feedback``: the fixed controller
+    ``C_fb`` closed around the plant, ``{b, a}``, ``(b, a)`` or a
+    :class:`~ilcrun.problem.FeedbackLaw` (None: open loop, ``S = 1``). ``S P`` is formed as in
+    :class:`ilcrun.controllers.feng2017.SPModel` (``b_P a_C / (a_P a_C + b_P b_C)``).
+    """
+    if not model:
+        raise ConfigError("norm-optimal ILC needs a model: the rig profile's 'model' section or the law's "
+                          "'model: {b: [...], a: [...]}'")
+    plant = model.get("plant", model)
+    pb, pa = _tf_pair(plant, "plant")
+    fb = None if feedback is None else _tf_pair(feedback, "feedback")
+    if fb is not None and not np.any(fb[0]):
+        fb = None
+    sp = SPModel(pb, pa, fb)
+    return realise(sp.spb, sp.spa, fs_hz)
+
+
+def _matrices(sys):
+    A = np.ascontiguousarray(np.atleast_2d(sys.A), float)
+    B = np.ascontiguousarray(np.asarray(sys.B, float).reshape(-1))
+    C = np.ascontiguousarray(np.asarray(sys.C, float).reshape(-1))
+    D = float(np.asarray(sys.D, float).reshape(-1)[0])
+    if A.size == 0:                                   # a static gain: one dummy state, C = 0
+        A, B, C = np.zeros((1, 1)), np.zeros(1), np.zeros(1)
+    return A, B, C, D
+
+
+def _is_companion(A) -> bool:
+    rest = np.array(A[1:], float)
+    if rest.size:
+        idx = np.arange(rest.shape[0])
+        rest[idx, idx] = 0.0
+    return not np.any(rest)
+
+
+def companion(sys):
+    """``sys`` in the (balanced) companion form of :func:`realise`: a dense first row of ``A`` and a
+    sub-diagonal (as is when it already has that shape; otherwise realised anew from its transfer
+    function, ``scipy.signal.ss2tf``). The lifted matrix ``G`` does not depend on the realisation."""
+    from scipy.signal import ss2tf
+
+    if _is_companion(np.atleast_2d(sys.A)):
+        return sys
+    A, B, C, D = _matrices(sys)
+    num, den = ss2tf(A, B[:, None], C[None, :], np.array([[D]]))
+    return realise(num[0], den, 1.0 / (sys.dt if sys.dt not in (None, True) else 1.0))
+
+
+@numba.njit(cache=True)
+def _simulate_kernel(A, B, C, D, u):
+    """``y = G u``: x(t+1) = A x(t) + B u(t), y(t) = C x(t) + D u(t), x(0) = 0."""
+    n = A.shape[0]
+    N = u.size
+    x = np.zeros(n)
+    xn = np.zeros(n)
+    y = np.empty(N)
+    for t in range(N):
+        acc = D * u[t]
+        for i in range(n):
+            acc += C[i] * x[i]
+        y[t] = acc
+        for i in range(n):
+            s = B[i] * u[t]
+            for j in range(n):
+                s += A[i, j] * x[j]
+            xn[i] = s
+        for i in range(n):
+            x[i] = xn[i]
+    return y
+
+
+@numba.njit(cache=True)
+def _adjoint_kernel(A, B, C, D, y):
+    """``G^T y``: the adjoint recursion backward in time, lambda(N) = 0."""
+    n = A.shape[0]
+    N = y.size
+    lam = np.zeros(n)
+    ln = np.zeros(n)
+    out = np.empty(N)
+    for t in range(N - 1, -1, -1):
+        acc = D * y[t]
+        for i in range(n):
+            acc += B[i] * lam[i]
+        out[t] = acc
+        for j in range(n):
+            s = C[j] * y[t]
+            for i in range(n):
+                s += A[i, j] * lam[i]
+            ln[j] = s
+        for j in range(n):
+            lam[j] = ln[j]
+    return out
+
+
+def lifted_apply(sys, u) -> np.ndarray:
+    """``G u``: the model's response from rest (the lifted matrix applied, O(N n^2))."""
+    A, B, C, D = _matrices(sys)
+    return _simulate_kernel(A, B, C, D, np.ascontiguousarray(u, float))
+
+
+def lifted_adjoint(sys, y) -> np.ndarray:
+    """``G^T y`` (O(N n^2), no lifted matrix)."""
+    A, B, C, D = _matrices(sys)
+    return _adjoint_kernel(A, B, C, D, np.ascontiguousarray(y, float))
+
+
+# --- the LQ kernels ---------------------------------------------------------------------------
+
+@numba.njit(cache=True)
+def _riccati_kernel(A, B, Co, Do, W, mode, Ffix):
+    """(R1)-(R2) backward. ``W``: N x p weights of the outputs ``Co x + Do u``; ``mode[t]`` 0: u(t)
+    free, m > 0: u(t) fixed to ``Ffix[m-1] x + c(t)``. Returns K (N x n; ``u = -K x + k``), g (N x n:
+    the costate coupling of (R3)) and H (N).
+
+    ``A`` is in companion form (:func:`companion`): a dense first row and a sub-diagonal, so each
+    product with it costs O(n^2) and a step O(n^2). (R2) is evaluated in Joseph form,
+    ``P_t = A_c^T P A_c + sum_o w_o L_o^T L_o`` with ``A_c = A - B K_t``, ``L_o = C_o - D_o K_t``: a
+    sum of positive semi-definite terms, equal to (R2) at the optimal ``K_t`` and better
+    conditioned than its difference ``- g g^T / H`` when the model has zeros near the unit circle
+    (``S P`` of a loop with an integrator has one at z = 1)."""
+    n = A.shape[0]
+    N = W.shape[0]
+    p = Co.shape[0]
+    K = np.empty((N, n))
+    G = np.empty((N, n))
+    H = np.empty(N)
+    r = A[0].copy()
+    d = np.zeros(n)                                  # d[i] = A[i, i-1]
+    for i in range(1, n):
+        d[i] = A[i, i - 1]
+    withc = np.zeros(p, np.bool_)
+    for o in range(p):
+        for i in range(n):
+            if Co[o, i] != 0.0:
+                withc[o] = True
+    P = np.zeros((n, n))
+    X = np.zeros((n, n))
+    PB = np.zeros(n)
+    F = np.zeros(n)
+    BX = np.zeros(n)
+    Nx = np.zeros(n)
+    L = np.zeros(n)
+    for t in range(N - 1, -1, -1):
+        Rv = 0.0
+        Rin = 0.0
+        for i in range(n):
+            Nx[i] = 0.0
+        for o in range(p):
+            w = W[t, o]
+            Rv += w * Do[o] * Do[o]
+            if withc[o]:
+                wd = w * Do[o]
+                for i in range(n):
+                    Nx[i] += wd * Co[o, i]
+            else:
+                Rin += w * Do[o] * Do[o]
+        for i in range(n):
+            PB[i] = 0.0
+        for j in range(n):                           # P B (P symmetric: rows)
+            bj = B[j]
+            if bj != 0.0:
+                for i in range(n):
+                    PB[i] += bj * P[j, i]
+        bpb = 0.0
+        for i in range(n):
+            bpb += B[i] * PB[i]
+        m = mode[t]
+        if m == 0:
+            h = Rv + bpb
+            for i in range(n):                       # g = A^T P B + N
+                s = Nx[i] + r[i] * PB[0]
+                if i + 1 < n:
+                    s += d[i + 1] * PB[i + 1]
+                G[t, i] = s
+                F[i] = -s / h
+                K[t, i] = s / h
+            H[t] = h
+        else:
+            for i in range(n):                       # g = N + F Rv + (A + B F^T)^T P B
+                F[i] = Ffix[m - 1, i]
+            for i in range(n):
+                s = Nx[i] + F[i] * Rv + F[i] * bpb + r[i] * PB[0]
+                if i + 1 < n:
+                    s += d[i + 1] * PB[i + 1]
+                G[t, i] = s
+                K[t, i] = -F[i]
+            H[t] = Rv
+        # X = P A_c = P A + (P B) F^T;  (P A)[i, j] = P[i, 0] r[j] + P[i, j+1] d[j+1]
+        for i in range(n):
+            p0 = P[i, 0]
+            pb = PB[i]
+            for j in range(n - 1):
+                X[i, j] = p0 * r[j] + P[i, j + 1] * d[j + 1] + pb * F[j]
+            X[i, n - 1] = p0 * r[n - 1] + pb * F[n - 1]
+        for j in range(n):
+            BX[j] = 0.0
+        for i in range(n):                           # B^T X
+            bi = B[i]
+            if bi != 0.0:
+                for j in range(n):
+                    BX[j] += bi * X[i, j]
+        # P_t = A_c^T X + sum_o w_o L_o^T L_o;  (A^T X)[i, j] = r[i] X[0, j] + d[i+1] X[i+1, j]
+        for i in range(n):
+            ri = r[i]
+            fi = F[i]
+            di = d[i + 1] if i + 1 < n else 0.0
+            rf = Rin * fi
+            for j in range(n):
+                P[i, j] = ri * X[0, j] + fi * BX[j] + rf * F[j]
+            if di != 0.0:
+                for j in range(n):
+                    P[i, j] += di * X[i + 1, j]
+        for o in range(p):
+            if withc[o] and W[t, o] != 0.0:
+                w = W[t, o]
+                for i in range(n):
+                    L[i] = Co[o, i] + Do[o] * F[i]
+                for i in range(n):
+                    wl = w * L[i]
+                    for j in range(n):
+                        P[i, j] += wl * L[j]
+        for i in range(n):                           # symmetric to rounding: keep it exactly so
+            for j in range(i + 1, n):
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
+    return K, G, H
+
+
+@numba.njit(cache=True)
+def _sweep_kernel(A, B, Co, Do, W, Y, K, G, H, mode, Ffix, c):
+    """(R3) backward for the feed-forward ``k_t``, then (R4) forward: the optimal input."""
+    n = A.shape[0]
+    N = W.shape[0]
+    p = Co.shape[0]
+    kff = np.empty(N)
+    pv = np.zeros(n)
+    pn = np.zeros(n)
+    for t in range(N - 1, -1, -1):
+        lu = 0.0
+        for o in range(p):
+            lu += W[t, o] * Y[t, o] * Do[o]
+        m = mode[t]
+        if m == 0:
+            s = lu
+            for i in range(n):
+                s += B[i] * pv[i]
+            k = s / H[t]
+            kff[t] = k
+            for j in range(n):
+                s = 0.0
+                for o in range(p):
+                    s += W[t, o] * Y[t, o] * Co[o, j]
+                for i in range(n):
+                    s += A[i, j] * pv[i]
+                pn[j] = s - G[t, j] * k
+        else:
+            F = Ffix[m - 1]
+            k = c[t]
+            kff[t] = k
+            # p_t = l_x + F^T l_u + (A + B F)^T p - g c
+            bp = 0.0
+            for i in range(n):
+                bp += B[i] * pv[i]
+            for j in range(n):
+                s = F[j] * (lu + bp)
+                for o in range(p):
+                    s += W[t, o] * Y[t, o] * Co[o, j]
+                for i in range(n):
+                    s += A[i, j] * pv[i]
+                pn[j] = s - G[t, j] * k
+        for j in range(n):
+            pv[j] = pn[j]
+    u = np.empty(N)
+    x = np.zeros(n)
+    xn = np.zeros(n)
+    for t in range(N):
+        v = kff[t]
+        for i in range(n):
+            v -= K[t, i] * x[i]
+        u[t] = v
+        for i in range(n):
+            s = B[i] * v
+            for j in range(n):
+                s += A[i, j] * x[j]
+            xn[i] = s
+        for i in range(n):
+            x[i] = xn[i]
+    return u
+
+
+@numba.njit(cache=True)
+def _sequential_clip_kernel(u, lo, hi, step, u0):
+    """The command within [lo, hi] and within ``step`` of the previous sample (from ``u0``),
+    sample by sample: what the rig's limiter would apply."""
+    out = np.empty(u.size)
+    prev = u0
+    for t in range(u.size):
+        v = min(max(u[t], lo), hi)
+        v = min(max(v, prev - step), prev + step)
+        out[t] = v
+        prev = v
+    return out
+
+
+def weights(w, N: int) -> np.ndarray:
+    """A weight as N per-sample values (a scalar broadcast, an array checked)."""
+    a = np.asarray(w, float)
+    if a.ndim == 0:
+        return np.full(N, float(a))
+    if a.shape != (N,):
+        raise ValueError(f"a per-sample weight needs {N} values, got shape {a.shape}")
+    return a
+
+
+class _LQ:
+    """The model (2) and the cost (1) as the LQ problem of (R1)-(R4): outputs ``[e; u; u; (Delta u)]``.
+
+    ``slew``: the state carries ``u(t-1)`` (one extra state), for the slew row of ADMM and the
+    polishing of slew-active samples.
+    """
+
+    def __init__(self, sys, N: int, slew: bool):
+        A, B, C, D = _matrices(companion(sys))
+        n = A.shape[0]
+        self.n, self.slew = n, slew
+        if slew:
+            A = np.block([[A, np.zeros((n, 1))], [np.zeros((1, n + 1))]])
+            B = np.concatenate([B, [1.0]])
+            C = np.concatenate([C, [0.0]])
+        na = A.shape[0]
+        rows = [C, np.zeros(na), np.zeros(na)]               # e-output, R-term, S-term
+        d = [D, 1.0, 1.0]
+        if slew:
+            rows += [np.zeros(na), -np.eye(na)[-1]]           # command-ADMM row, slew row u(t) - u(t-1)
+            d += [1.0, 1.0]
+        else:
+            rows += [np.zeros(na)]
+            d += [1.0]
+        self.A, self.B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        self.Co, self.Do = np.ascontiguousarray(np.array(rows)), np.array(d)
+        self.N = N
+        self.Ffix = np.zeros((2, na))
+        self.Ffix[1, -1] = 1.0 if slew else 0.0               # mode 2: u(t) = u(t-1) + c(t)
+
+    def gains(self, W, mode=None):
+        mode = np.zeros(self.N, np.int8) if mode is None else mode
+        return _riccati_kernel(self.A, self.B, self.Co, self.Do, np.ascontiguousarray(W), mode, self.Ffix), mode
+
+    def solve(self, W, Y, gains, c=None):
+        (K, G, H), mode = gains
+        c = np.zeros(self.N) if c is None else c
+        return _sweep_kernel(self.A, self.B, self.Co, self.Do, np.ascontiguousarray(W), np.ascontiguousarray(Y),
+                             K, G, H, mode, self.Ffix, c)
+
+
+def _targets(sys, e, u, q, r, s, N):
+    """Weights W and targets Y of the outputs e, R-term, S-term: the problem (1)-(2) in u_{k+1}."""
+    e_hat = np.asarray(e, float) + lifted_apply(sys, u)          # e_k + G u_k: (2) is e_hat - G u_{k+1}
+    return (np.stack([weights(q, N), weights(r, N), weights(s, N)], axis=1),
+            np.stack([e_hat, np.asarray(u, float), np.zeros(N)], axis=1))
+
+
+def norm_optimal_step(sys, e, u, *, q=1.0, r=1.0, s=0.0) -> np.ndarray:
+    """``u_{k+1}`` minimising (1) under the prediction (2): (R1)-(R4), O(N n^2) time, O(N n) memory.
+
+    ``sys``: the learning model (:func:`process_model`, ``D`` may be nonzero); ``e, u``: the last
+    error and feedforward (N samples); ``q, r, s``: the weights of ``e_{k+1}``, ``u_{k+1} - u_k``
+    and ``u_{k+1}``, scalars or N per-sample values (``r + s > 0`` where ``q = 0``).
+    """
+    e = np.asarray(e, float)
+    u = np.asarray(u, float)
+    N = e.size
+    if N == 0:
+        return np.zeros(0)
+    lq = _LQ(sys, N, slew=False)
+    W3, Y3 = _targets(sys, e, u, q, r, s, N)
+    W = np.concatenate([W3, np.zeros((N, 1))], axis=1)
+    Y = np.concatenate([Y3, np.zeros((N, 1))], axis=1)
+    return lq.solve(W, Y, lq.gains(W))
+
+
+def _cost(sys, e, u, u_next, q, r, s):
+    """J of (1) for ``u_next``."""
+    N = e.size
+    e_next = e - lifted_apply(sys, u_next - u)
+    return float(np.sum(weights(q, N) * e_next ** 2) + np.sum(weights(r, N) * (u_next - u) ** 2)
+                 + np.sum(weights(s, N) * u_next ** 2))
+
+
+def _peak_gain(sys) -> float:
+    """max |G(e^jw)| of the model on a grid of 4097 frequencies (for the ADMM step size)."""
+    from scipy.signal import ss2tf
+
+    A, B, C, D = _matrices(sys)
+    num, den = ss2tf(A, B[:, None], C[None, :], np.array([[D]]))
+    z = np.exp(1j * np.linspace(0, np.pi, 4097))
+    return float(np.max(np.abs(np.polyval(num[0], z) / np.polyval(den, z))))
+
+
+def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
+                     warm=None, eps=1e-11, max_iter=4000, rho=None, polish=True):
+    """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
+    ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
+    ADMM with the O(N) solve as its u-step, then polishing (module notes).
+
+    ``warm``: the previous call's ``info["warm"]`` (ADMM's z, w and rho), used when the record
+    has the same length. Returns ``(u_next, info)``: info has ``status`` ("unconstrained",
+    "solved", "solved_polished", "max_iter"), ``iterations``, ``time_s``, ``at_command_bound``
+    and ``at_slew_bound`` (samples of the result at a bound, within 1e-12 V), ``warm``
+    and ``primal_residual``/``dual_residual`` of the last ADMM iteration.
+    """
+    t0 = time.perf_counter()
+    e = np.asarray(e, float)
+    u = np.asarray(u, float)
+    N = e.size
+    lo, hi = (float(command_v[0]), float(command_v[1])) if command_v is not None else (-math.inf, math.inf)
+    step = math.inf if slew_v_per_sample is None else float(slew_v_per_sample)
+    if not lo <= hi or not step > 0:
+        raise ValueError(f"constraints: need lo <= hi and a positive slew step, got [{lo}, {hi}], {step}")
+    use_slew = math.isfinite(step)
+    info = {"status": "unconstrained", "iterations": 0, "primal_residual": 0.0, "dual_residual": 0.0}
+
+    def finish(u_next, status):
+        u_next = _sequential_clip_kernel(u_next, lo, hi, step, 0.0)
+        tol = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 1.0, abs(hi) if math.isfinite(hi) else 1.0)
+        info["status"] = status
+        info["at_command_bound"] = int(np.count_nonzero((u_next <= lo + tol) | (u_next >= hi - tol)))
+        du = np.diff(u_next, prepend=0.0)
+        info["at_slew_bound"] = int(np.count_nonzero(np.abs(du) >= step - tol)) if use_slew else 0
+        info["time_s"] = time.perf_counter() - t0
+        return u_next, info
+
+    u_free = norm_optimal_step(sys, e, u, q=q, r=r, s=s)
+    if N == 0 or (np.all((u_free >= lo) & (u_free <= hi))
+                  and (not use_slew or np.all(np.abs(np.diff(u_free, prepend=0.0)) <= step))):
+        info["warm"] = None
+        return finish(u_free, "unconstrained")
+
+    lq = _LQ(sys, N, slew=use_slew)
+    W3, Y3 = _targets(sys, e, u, q, r, s, N)
+    if rho is None:
+        wq, wr = weights(q, N), weights(r, N) + weights(s, N)
+        top = float(np.max(wq)) * _peak_gain(sys) ** 2 + float(np.max(wr))
+        low = max(float(np.min(wr)), 1e-6 * top)
+        rho = math.sqrt(top * low)
+    m = 2 if use_slew else 1
+    if warm is not None and np.shape(warm.get("z", ())) == (m, N):
+        z, w = np.array(warm["z"], float), np.array(warm["w"], float)
+        rho = float(warm.get("rho", rho))
+    else:
+        z = np.stack([np.clip(u_free, lo, hi)] + ([np.clip(np.diff(u_free, prepend=0.0), -step, step)]
+                                                  if use_slew else []))
+        w = np.zeros((m, N))
+    W = np.concatenate([W3, np.full((N, m), rho / 2)], axis=1)
+    gains = lq.gains(W)
+
+    def Mu(x):
+        return np.stack([x] + ([np.diff(x, prepend=0.0)] if use_slew else []))
+
+    def clip(v):
+        out = v.copy()
+        np.clip(out[0], lo, hi, out=out[0])
+        if use_slew:
+            np.clip(out[1], -step, step, out=out[1])
+        return out
+
+    alpha = 1.6                                     # over-relaxation (Boyd et al. 2011, sec. 3.4.3)
+    scale = max(1.0, float(np.max(np.abs(u_free))))
+    status = "max_iter"
+    it = 0
+    x = u_free
+    rescaled = 0
+    for it in range(1, int(max_iter) + 1):
+        Y = np.concatenate([Y3, (z - w).T], axis=1)
+        x = lq.solve(W, Y, gains)
+        mx = Mu(x)
+        mx_rel = alpha * mx + (1 - alpha) * z
+        z_old = z
+        z = clip(mx_rel + w)
+        w = w + mx_rel - z
+        r_p = float(np.max(np.abs(mx - z)))
+        r_d = rho * float(np.max(np.abs(z - z_old)))
+        if r_p <= eps * scale and r_d <= eps * scale * rho:
+            status = "solved"
+            break
+        # residual balancing, a few times early on (each costs one Riccati pass)
+        if rescaled < 6 and it % 50 == 0 and r_p > 0 and r_d > 0:
+            ratio = math.sqrt((r_p / scale) / (r_d / (rho * scale)))
+            if ratio > 5 or ratio < 0.2:
+                rho_new = rho * min(max(ratio, 1e-3), 1e3)
+                w = w * (rho / rho_new)
+                rho = rho_new
+                W[:, 3:] = rho / 2
+                gains = lq.gains(W)
+                rescaled += 1
+    info.update(iterations=it, primal_residual=r_p, dual_residual=r_d, rho=rho)
+    info["warm"] = {"z": z, "w": w, "rho": rho}
+    u_best = z[0].copy() if not use_slew else x
+    if polish:
+        u_pol = _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew)
+        if u_pol is not None:
+            tol = 1e-9 * scale
+            du = np.diff(u_pol, prepend=0.0)
+            feasible = np.all((u_pol >= lo - tol) & (u_pol <= hi + tol)) and (not use_slew or
+                                                                            np.all(np.abs(du) <= step + tol))
+            if feasible and _cost(sys, e, u, u_pol, q, r, s) <= _cost(sys, e, u, _sequential_clip_kernel(
+                    u_best, lo, hi, step, 0.0), q, r, s) * (1 + 1e-9) + 1e-300:
+                return finish(u_pol, "solved_polished")
+    return finish(u_best, status)
+
+
+def _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew):
+    """The problem with ADMM's active constraints as equalities, solved exactly by (R1)-(R4) with the
+    input fixed at the active samples (Stellato et al. 2020, sec. 4)."""
+    N = lq.N
+    y = rho * w                                             # unscaled duals
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(z[0]))))
+    lower = (z[0] - lo < -y[0]) | (np.abs(z[0] - lo) <= tol) & (y[0] < 0)
+    upper = (hi - z[0] < y[0]) | (np.abs(hi - z[0]) <= tol) & (y[0] > 0)
+    mode = np.zeros(N, np.int8)
+    c = np.zeros(N)
+    mode[lower] = 1
+    c[lower] = lo
+    mode[upper] = 1
+    c[upper] = hi
+    if use_slew:
+        s_lo = ((z[1] + step < -y[1]) | (np.abs(z[1] + step) <= tol) & (y[1] < 0)) & (mode == 0)
+        s_hi = ((step - z[1] < y[1]) | (np.abs(step - z[1]) <= tol) & (y[1] > 0)) & (mode == 0)
+        mode[s_lo] = 2
+        c[s_lo] = -step
+        mode[s_hi] = 2
+        c[s_hi] = step
+    if not np.any(mode):
+        return None
+    W = np.concatenate([W3, np.zeros((N, 2 if use_slew else 1))], axis=1)
+    Y = np.concatenate([Y3, np.zeros((N, 2 if use_slew else 1))], axis=1)
+    return lq.solve(W, Y, lq.gains(W, mode), c)
