@@ -45,13 +45,29 @@ QF_FIELDS = {
 }
 
 
+#: JSON fields of ``ilcrun design norm-optimal`` (printed by --json, written to DIR/norm-optimal.json).
+NORM_OPTIMAL_FIELDS = {
+    "model": "plant model used: source, name, fs_hz, b, a (z^-1, DAC V -> sensor V)",
+    "feedback": "C_fb as {b, a} (z^-1), or null: the learning model is S P = P / (1 + C_fb P)",
+    "learning_model": "S P as {b, a} (z^-1), its order and delay (leading zero Markov parameters)",
+    "fs_hz, n_samples, band_hz": "sample rate, trial length N of the lifted rate, band of the minima (Hz)",
+    "f_hz, g_mag": "frequency grid of the curves (Hz) and |S P| on it",
+    "designs": "one entry per --r: q, r, s; rate (||L||, lifted, on samples delay..N-1), e0_norm, converged, "
+               "applications (O(N) updates used), n_samples, delay, linear_part_only (s > 0: rate of the linear "
+               "part, the error tends to a nonzero limit); factor_max, radius_min, phase_margin_min_deg, "
+               "gain_margin_min ({value, f_hz} over band_hz; null value = unbounded); curves: factor, radius, "
+               "phase_margin_deg, gain_margin, limit_fraction over f_hz",
+    "files": "json: this file; plots: the PNG files written",
+}
+
+
 def _fields_help(fields: dict) -> str:
     return "\b\nJSON fields:\n" + "\n".join(f"  {k}: {v}" for k, v in fields.items())
 
 
 @click.group()
 def design():
-    """Size learning filters before an experiment (Lee 2008 BSN, Feng 2017 Q-filter)."""
+    """Size learning filters before an experiment (Lee 2008 BSN, Feng 2017 Q-filter, norm-optimal ILC weights)."""
 
 
 @design.command("bsn", epilog=_fields_help(BSN_FIELDS))
@@ -147,6 +163,69 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
                           no_feedback=no_feedback, ltv=ltv, locations=locations, samples=samples,
                           smooth_hz=smooth_hz, profile_from=profile_from, trim=trim, max_iter=max_iter,
                           out_dir=out_dir, no_plots=no_plots)
+    click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
+    return 0
+
+
+@design.command("norm-optimal", epilog=_fields_help(NORM_OPTIMAL_FIELDS))
+@click.option("--rig", metavar="PROFILE", help="Rig profile: model section (else nominal chain) and feedback section.")
+@click.option("--model", "model_path", type=click.Path(dir_okay=False), metavar="MODEL.yaml",
+              help="Model YAML; its optional 'feedback' entry is C_fb.")
+@click.option("--q", "q", type=float, default=1.0, show_default=True, metavar="Q",
+              help="Weight of the next error, ||e_(k+1)||_Q^2 (scalar, > 0).")
+@click.option("--r", "r", cls=MultiValue, type=float, required=True, metavar="R [R ...]",
+              help="Weight(s) of the input change, ||u_(k+1) - u_k||_R^2 (> 0): one design each, "
+                   "e.g. --r 1e-4 1e-3 1e-2. Only r/q matters; smaller learns faster.")
+@click.option("--s", "s", type=float, default=0.0, show_default=True, metavar="S",
+              help="Weight of the input, ||u_(k+1)||_S^2 (>= 0): robustness for a nonzero limit error.")
+@click.option("--samples", type=click.IntRange(4, 10_000_000), metavar="N",
+              help="Trial length of the lifted rate [default: one second of samples].")
+@click.option("--band-hz", nargs=2, type=float, metavar="LO HI",
+              help="Band of the reported minima and maxima, Hz [default: 0 to Nyquist].")
+@click.option("--max-iter", type=click.IntRange(1, 100000), default=2000, show_default=True,
+              help="Restart cap of the Lanczos iteration for ||L||.")
+@click.option("--out", "out_dir", default="design", show_default=True, type=click.Path(file_okay=False),
+              help="Folder for norm-optimal.json and the margin plot.")
+@click.option("--no-plots", is_flag=True, help="Write only the JSON.")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON instead of the summary.")
+def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, out_dir, no_plots, as_json):
+    """Predicted convergence rate and robustness margins of norm-optimal ILC (Amann, Owens & Rogers 1996).
+
+    The law 'norm_optimal' minimises ||e_(k+1)||_Q^2 + ||u_(k+1) - u_k||_R^2 +
+    ||u_(k+1)||_S^2 each iteration on the learning model G = S P (the rig's model
+    and fixed feedback). For each --r this reports:
+
+    \b
+    ||L||      the rate of the lifted error norm on the model: on an exact model
+               ||e_(k+1) - e_inf|| <= ||L|| ||e_k - e_inf|| for every error, with
+               L = r (q G G^T + r + s)^-1, found by Lanczos (a Krylov power
+               iteration) on the O(N) update of the law, no N x N matrix. s = 0:
+               e_inf = 0 and ||L|| < 1 is monotonic convergence. s > 0: the
+               error tends to a nonzero limit and ||L|| (<= r/(r + s)) is the
+               rate of the linear part. A model with a zero near the unit circle
+               (an integrator in C_fb makes S P zero at DC) gives ||L|| near 1.
+    max r/m    long trial: the largest share of the error at a frequency of
+               --band-hz left after one iteration, r / (q |G|^2 + r + s).
+    margins    long trial, true model G (1 + Delta): the update stays monotone
+               for |Delta| < 1 + s / (q |G|^2) of any phase (1 when s = 0), for a
+               phase error below the phase margin (>= 60 deg) and for a true gain
+               up to the gain margin (>= 2x the model's); minima over --band-hz.
+
+    Choosing the weights: smaller r/q learns faster (max r/m falls) but pushes the
+    phase margin toward 60 deg and the gain margin toward 2x; s > 0 widens all
+    margins where |G| is small, at the price of a nonzero limit error there.
+    The derivation is in ilcrun/design/norm_optimal.py. The margin plot
+    (factor, phase margin, |Delta| radius and gain margin vs Hz) and
+    norm-optimal.json go to --out.
+
+    \b
+    Example (the Feng 2017 axis under C_fb, reference band up to 300 Hz):
+      ilcrun design norm-optimal --rig feng2017-p561-pci6289 --r 1e-4 1e-3 --band-hz 5 300
+    """
+    from ilcrun.design.norm_optimal import design_norm_optimal
+
+    rep = design_norm_optimal(rig, model_path, q=q, r=r, s=s, samples=samples, band_hz=band_hz, max_iter=max_iter,
+                              out_dir=out_dir, no_plots=no_plots)
     click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 

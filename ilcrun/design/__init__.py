@@ -11,6 +11,10 @@
 * The commands ``ilcrun design bsn`` / ``design q-filter`` / ``identify`` as functions:
   :func:`design_bsn`, :func:`design_q_filter`, :func:`identify_rig` (the JSON they give, the
   summary they print, the files they write).
+* Norm-optimal ILC (Amann, Owens & Rogers 1996): :func:`norm_optimal_design` (the lifted
+  rate ``||L||`` by Lanczos on the law's O(N) update, the long-trial robustness margins
+  against a multiplicative model error) and :func:`design_norm_optimal` (``ilcrun design
+  norm-optimal``), in :mod:`ilcrun.design.norm_optimal`.
 * Plots live in :mod:`ilcrun.design.plots` (matplotlib is imported only there, lazily).
 """
 
@@ -20,6 +24,7 @@ from ilcrun.design.qfilter import (FENG2017_FEEDBACK, FENG2017_FS_HZ, FENG2017_P
                                    QFilterCondition, ltv_condition, qfilter_condition, zero_phase_butter_response)
 from ilcrun.design.identify import IdentifyResult, fit_arx, identify, refine_oe
 from ilcrun.design.model import PlantModel, load_model, nominal_model, plant_model, save_model
+from ilcrun.design.norm_optimal import NormOptimalDesign, design_norm_optimal, norm_optimal_design
 from ilcrun.design.report import DesignReport, design_bsn, design_model, design_q_filter, identify_rig
 
 __all__ = [
@@ -52,4 +57,7 @@ __all__ = [
     "design_bsn",
     "design_q_filter",
     "identify_rig",
+    "NormOptimalDesign",
+    "norm_optimal_design",
+    "design_norm_optimal",
 ]

@@ -10,6 +10,8 @@
 * :func:`plot_qfilter_condition` - ``|Q(1 - L S P)|`` vs frequency (Feng 2017 eq. 5).
 * :func:`plot_ltv_condition` - the bandwidth profile ``Omega(k)`` (eq. 20) and the power
   iteration of ``sigma_max(Q_LTV (I - L S P))`` (eq. 27).
+* :func:`plot_norm_optimal_margins` - norm-optimal ILC's long-trial factor per frequency and
+  its margins against a multiplicative model error (:mod:`ilcrun.design.norm_optimal`).
 
 Each takes a result of :func:`~ilcrun.design.bsn_design` or
 :func:`~ilcrun.design.qfilter_condition` / :func:`~ilcrun.design.ltv_condition`, writes
@@ -165,4 +167,39 @@ def plot_ltv_condition(profile_hz, cond, fs_hz: float, path):
     ax_h.legend(fontsize=8)
     for ax in (ax_p, ax_h):
         ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path):
+    """Long-trial factor ``r/(q|G|^2 + r + s)``, phase margin and |Delta| / gain margins vs frequency in Hz,
+    one curve per weight set of :func:`~ilcrun.design.norm_optimal.norm_optimal_design`."""
+    plt = _plt()
+    fig, (ax_f, ax_p, ax_m) = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for k, d in enumerate(designs):
+        f = d.f_hz
+        keep = f > 0
+        label = f"q = {d.q:g}, r = {d.r:g}, s = {d.s:g} (||L|| = {d.lifted.rate:.4g})"
+        c = f"C{k}"
+        ax_f.semilogx(f[keep], d.margins["factor"][keep], color=c, lw=1.5, label=label)
+        ax_p.semilogx(f[keep], d.margins["phase_margin_deg"][keep], color=c, lw=1.5, label=label)
+        ax_m.loglog(f[keep], d.margins["radius"][keep], color=c, lw=1.5, label=f"|Delta| radius, r = {d.r:g}")
+        ax_m.loglog(f[keep], d.margins["gain_margin"][keep], color=c, lw=1, ls="--",
+                    label=f"gain margin, r = {d.r:g}")
+    lo, hi = designs[0].band_hz
+    for ax in (ax_f, ax_p, ax_m):
+        if lo > 0 or hi < fs_hz / 2:
+            ax.axvspan(max(lo, designs[0].f_hz[1]), hi, color="k", alpha=0.06)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    ax_f.axhline(1.0, ls="--", color="k", lw=1)
+    ax_f.set_ylim(0, 1.05)
+    ax_f.set_ylabel("error left per iteration (-)")
+    ax_f.set_title(f"Norm-optimal ILC on the model, long trial (fs = {fs_hz:g} Hz, N = {n_samples})")
+    ax_p.axhline(60.0, ls=":", color="k", lw=1)
+    ax_p.set_ylim(0, 185)
+    ax_p.set_ylabel("phase margin (deg)")
+    ax_m.axhline(1.0, ls=":", color="k", lw=1)
+    ax_m.set_ylim(0.5, 1e4)
+    ax_m.set_ylabel("largest |Delta|, true/model gain (-)")
+    ax_m.set_xlabel("frequency (Hz)")
     return _save(fig, path)
