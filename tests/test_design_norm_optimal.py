@@ -221,6 +221,24 @@ def test_design_norm_optimal_feng_axis_under_feedback(tmp_path, cli):
     assert x["factor_max"]["value"] < 0.5 and 5 <= x["factor_max"]["f_hz"] <= 300
 
 
+def test_against_chain_finds_the_unmodelled_mode_of_the_feng_axis(tmp_path, cli):
+    # the simulated axis has a lightly damped mode at 924 Hz that eq. (28) lacks (|Delta| ~ 17 there)
+    base = ["design", "norm-optimal", "--rig", "feng2017-p561-pci6289", "--samples", "300", "--out", tmp_path,
+            "--no-plots", "--against-chain"]
+    code, out, err = cli(*base, "--r", "1e-4", "--json")
+    assert code == 0, err
+    c = json.loads(out)["designs"][0]["chain"]
+    assert not c["monotone"] and c["factor_max"] > 5 and 900 < c["f_hz"] < 950 and c["delta_abs"] > 10
+    assert len(c["curves"]["factor"]) == len(json.loads(out)["f_hz"])
+    # s widens the radius to 1 + s/(q |G|^2) where |G| is small: the same update is monotone on the chain
+    code, out, err = cli(*base, "--r", "1e-4", "--s", "1e-2")
+    assert code == 0, err
+    assert "monotone" in out and "DIVERGES" not in out
+    code, _, err = cli("design", "norm-optimal", "--model", tmp_path / "none.yaml", "--r", "1e-3", "--against-chain",
+                       "--out", tmp_path)
+    one_line_error(code, err)
+
+
 def test_design_norm_optimal_bad_input(tmp_path, cli):
     base = ["design", "norm-optimal", "--out", tmp_path, "--no-plots"]
     for extra, word in ((["--rig", "lee2008-12bit"], "--r"),

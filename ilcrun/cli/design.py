@@ -56,7 +56,8 @@ NORM_OPTIMAL_FIELDS = {
                "applications (O(N) updates used), n_samples, delay, linear_part_only (s > 0: rate of the linear "
                "part, the error tends to a nonzero limit); factor_max, radius_min, phase_margin_min_deg, "
                "gain_margin_min ({value, f_hz} over band_hz; null value = unbounded); curves: factor, radius, "
-               "phase_margin_deg, gain_margin, limit_fraction over f_hz",
+               "phase_margin_deg, gain_margin, limit_fraction over f_hz; with --against-chain, chain: "
+               "factor_max, f_hz, delta_abs, monotone, curves {factor, delta_abs}",
     "files": "json: this file; plots: the PNG files written",
 }
 
@@ -184,11 +185,14 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
               help="Band of the reported minima and maxima, Hz [default: 0 to Nyquist].")
 @click.option("--max-iter", type=click.IntRange(1, 100000), default=2000, show_default=True,
               help="Restart cap of the Lanczos iteration for ||L||.")
+@click.option("--against-chain", is_flag=True,
+              help="With --rig: run each design (long trial) on the rig's simulated chain instead of its model "
+                   "and report the worst |lambda| (> 1: diverges there).")
 @click.option("--out", "out_dir", default="design", show_default=True, type=click.Path(file_okay=False),
               help="Folder for norm-optimal.json and the margin plot.")
 @click.option("--no-plots", is_flag=True, help="Write only the JSON.")
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON instead of the summary.")
-def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, out_dir, no_plots, as_json):
+def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, against_chain, out_dir, no_plots, as_json):
     """Predicted convergence rate and robustness margins of norm-optimal ILC (Amann, Owens & Rogers 1996).
 
     The law 'norm_optimal' minimises ||e_(k+1)||_Q^2 + ||u_(k+1) - u_k||_R^2 +
@@ -211,6 +215,9 @@ def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, out_dir, 
                phase error below the phase margin (>= 60 deg) and for a true gain
                up to the gain margin (>= 2x the model's); minima over --band-hz.
 
+    --against-chain runs each design on the rig's simulated chain (the true
+    axis, small-signal) and reports the worst per-frequency factor |lambda|.
+
     Choosing the weights: smaller r/q learns faster (max r/m falls) but pushes the
     phase margin toward 60 deg and the gain margin toward 2x; s > 0 widens all
     margins where |G| is small, at the price of a nonzero limit error there.
@@ -225,7 +232,7 @@ def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, out_dir, 
     from ilcrun.design.norm_optimal import design_norm_optimal
 
     rep = design_norm_optimal(rig, model_path, q=q, r=r, s=s, samples=samples, band_hz=band_hz, max_iter=max_iter,
-                              out_dir=out_dir, no_plots=no_plots)
+                              against_chain=against_chain, out_dir=out_dir, no_plots=no_plots)
     click.echo(json.dumps(rep.data, indent=1) if as_json else rep.text)
     return 0
 

@@ -94,7 +94,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["design_norm_optimal", "NormOptimalDesign", "LiftedRate", "learning_model_tf", "relative_degree", "lifted_rate",
+__all__ = ["design_norm_optimal", "NormOptimalDesign", "LiftedRate", "model_error_factor", "learning_model_tf", "relative_degree", "lifted_rate",
            "frequency_margins", "norm_optimal_design"]
 
 
@@ -210,6 +210,21 @@ def frequency_margins(g_resp, q: float, r: float, s: float = 0.0) -> dict:
             "limit_fraction": limit}
 
 
+def model_error_factor(g_model, g_true, q: float, r: float, s: float = 0.0):
+    """``|lambda(w)|`` of the long-trial update designed on ``g_model`` running on ``g_true``.
+
+    ``Delta = g_true / g_model - 1`` and ``lambda = r/m - (g/m) Delta`` (module docstring):
+    below 1 at every frequency, the update on the true system converges monotonically.
+    Returns ``(abs_lambda, delta)``.
+    """
+    gm = np.asarray(g_model, dtype=complex)
+    g = q * np.abs(gm) ** 2
+    m = g + r + s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = np.where(gm != 0, np.asarray(g_true, dtype=complex) / gm - 1.0, 0.0)
+    return np.abs(r / m - g / m * delta), delta
+
+
 def _band_min(f_hz, values, band):
     keep = (f_hz >= band[0]) & (f_hz <= band[1])
     k = np.flatnonzero(keep)[int(np.argmin(values[keep]))]
@@ -304,8 +319,8 @@ def norm_optimal_design(sys, fs_hz: float, n_samples: int, q: float, r: float, s
 
 
 def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: float = 0.0, samples=None,
-                        band_hz=None, tol: float = 1e-6, max_iter: int = 2000, out_dir="design",
-                        no_plots: bool = False):
+                        band_hz=None, tol: float = 1e-6, max_iter: int = 2000, against_chain: bool = False,
+                        out_dir="design", no_plots: bool = False):
     """``ilcrun design norm-optimal``: the predicted rate and the margins of norm-optimal ILC, per weight set.
 
     For each ``r`` (with the one ``q`` and ``s``): ``||L||`` of the model-exact error update
@@ -329,6 +344,12 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
         Band of the minima and maxima (default 0 ... fs/2).
     tol, max_iter
         ARPACK's tolerance and restart cap of :func:`lifted_rate`.
+    against_chain : bool
+        With ``rig``: also run each design, in the long-trial view, on the rig's simulated
+        chain (its nominal small-signal model, :func:`ilcrun.design.nominal_model`, under
+        the same C_fb) instead of the model: ``Delta = chain / model - 1`` and the factor
+        ``|lambda(w)|`` of :func:`model_error_factor`, its maximum over all frequencies
+        (``chain`` in each design's JSON). Hysteresis, limits and noise are left out.
     out_dir : path
         Folder of ``norm-optimal.json`` and ``norm-optimal-margins.png``.
     no_plots : bool
@@ -364,6 +385,27 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
     if n - d < 3:
         raise ConfigError(f"--samples {n} leaves fewer than 3 samples after the model's delay of {d}")
     designs = [norm_optimal_design(sys, fs, n, q, x, s, band_hz=band_hz, tol=tol, max_iter=max_iter) for x in rs]
+    chain = None
+    if against_chain:
+        from ilcrun.design._tf import tf_response
+        from ilcrun.design.model import nominal_model
+        from ilcrun.drivers.profile import load_profile
+
+        if not rig:
+            raise ConfigError("--against-chain needs --rig PROFILE (a simulated rig's chain to compare the model with)")
+        ctrl = process_model({"b": list(nominal_model(load_profile(rig)[0])[0]),
+                              "a": list(nominal_model(load_profile(rig)[0])[1])},
+                             None if fb is None else (fb[0], fb[1]), fs)
+        f_hz = designs[0].f_hz
+        g_true = tf_response(learning_model_tf(ctrl), f_hz / fs)
+        g_model = tf_response(learning_model_tf(sys), f_hz / fs)
+        chain = []
+        for x in designs:
+            lam, delta = model_error_factor(g_model, g_true, q, x.r, s)
+            k = int(np.argmax(lam))
+            chain.append({"factor_max": float(lam[k]), "f_hz": float(f_hz[k]), "delta_abs": float(abs(delta[k])),
+                          "monotone": bool(lam[k] < 1), "curves": {"factor": lam.tolist(),
+                                                                    "delta_abs": np.abs(delta).tolist()}})
     out = _out_dir(out_dir)
     plots = []
     if not no_plots:
@@ -380,13 +422,15 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
             "fs_hz": fs, "n_samples": n, "band_hz": list(first.band_hz),
             "f_hz": first.f_hz.tolist(), "g_mag": first.g_mag.tolist(),
             "designs": [x.to_dict() for x in designs], "files": {"json": str(json_path), "plots": plots}}
+    for k, c in enumerate(chain or []):
+        data["designs"][k]["chain"] = c
     _write_json(json_path, data)
     band = first.band_hz
     lines = [f"model    {m.source}, fs = {fs:g} Hz; C_fb: {'none' if fb is None else 'order ' + str(len(fb[1]) - 1)}; "
              f"learning model S P of order {data['learning_model']['order']}, delay {d} sample{'s' * (d != 1)}",
              f"trial    N = {n} samples ({n / fs:g} s); margins over {band[0]:g} ... {band[1]:g} Hz",
              f"{'q':>8} {'r':>9} {'s':>9} {'||L||':>9} {'max r/m':>8} {'|Delta| <':>10} "
-             f"{'phase margin':>20}  {'gain margin':>24}"]
+             f"{'phase margin':>22}  {'gain margin':>26}"]
 
     def at(pair, fmt, unit=""):
         v, f = pair
@@ -397,8 +441,12 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
         gm_txt = (f"{gm:.3f}x ({20 * np.log10(gm):.2f} dB) at {x.gain_margin_min[1]:.4g} Hz"
                   if np.isfinite(gm) else "unbounded")
         lines.append(f"{x.q:>8g} {x.r:>9g} {x.s:>9g} {x.lifted.rate:>9.6f} {x.factor_max[0]:>8.4f} "
-                     f"{x.radius_min[0]:>10.3f} {at(x.phase_margin_min_deg, '.1f', ' deg'):>20}  {gm_txt:>24}"
+                     f"{x.radius_min[0]:>10.3f} {at(x.phase_margin_min_deg, '.1f', ' deg'):>22}  {gm_txt:>26}"
                      + ("" if x.lifted.converged else "  (Lanczos not converged: ||L|| is a lower bound)"))
+    for x, c in zip(designs, chain or []):
+        lines.append(f"chain    r = {x.r:g} on the rig's simulated chain: |lambda| up to {c['factor_max']:.4g} at "
+                     f"{c['f_hz']:.4g} Hz (|Delta| = {c['delta_abs']:.3g} there): "
+                     + ("monotone" if c["monotone"] else "DIVERGES there"))
     lines.append(f"||L||    lifted rate of the model-exact error, ||e_(k+1) - e_inf|| <= ||L|| ||e_k - e_inf|| on "
                  f"samples {d}..{n - 1} (Lanczos on the O(N) update, {designs[-1].lifted.applications} applications "
                  f"for the last)")
