@@ -507,17 +507,51 @@ def _peak_gain(sys) -> float:
     return float(np.max(np.abs(np.polyval(num[0], z) / np.polyval(den, z))))
 
 
+@numba.njit(cache=True)
+def _kkt_kernel(g, mode, side):
+    """The sign violations of the multipliers of a polished active set (Stellato et al. 2020,
+    sec. 4), per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
+    solved backward from ``mu_N = 0``; at an upper bound (``side`` +1) the multiplier must be
+    >= 0, at a lower one (-1) <= 0, and where no bound is active ``g_t + (D^T mu)_t`` must vanish."""
+    N = g.size
+    mu = 0.0
+    viol = np.zeros(N)
+    for t in range(N - 1, -1, -1):
+        rho = mu - g[t]
+        m = mode[t]
+        if m == 1:                               # a command bound: lambda_t = rho, mu_t = 0
+            viol[t] = -rho * side[t]
+            mu = 0.0
+        elif m == 2:                             # a slew bound: mu_t = rho
+            viol[t] = -rho * side[t]
+            mu = rho
+        else:
+            viol[t] = abs(rho)
+            mu = 0.0
+    return viol
+
+
+def _gradient(sys, e_hat, u, u_next, q, r, s, N):
+    """Half the gradient of (1) at ``u_next``: ``-G^T Q (e_hat - G u_next) + R (u_next - u) + S u_next``."""
+    res = e_hat - lifted_apply(sys, u_next)
+    return -lifted_adjoint(sys, weights(q, N) * res) + weights(r, N) * (u_next - u) + weights(s, N) * u_next
+
+
 def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
-                     warm=None, eps=1e-11, max_iter=4000, rho=None, polish=True):
+                     warm=None, max_iter=500, rho=None, check_every=10):
     """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
     ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
-    ADMM with the O(N) solve as its u-step, then polishing (module notes).
+    ADMM with the O(N) solve as its u-step; every ``check_every`` iterations the active set ADMM
+    has found is polished (solved exactly as equalities by the same recursions) and accepted
+    when the polished input is feasible and its multipliers have the right signs: then it is
+    the exact minimiser (the KKT conditions hold), to rounding.
 
     ``warm``: the previous call's ``info["warm"]`` (ADMM's z, w and rho), used when the record
-    has the same length. Returns ``(u_next, info)``: info has ``status`` ("unconstrained",
-    "solved", "solved_polished", "max_iter"), ``iterations``, ``time_s``, ``at_command_bound``
-    and ``at_slew_bound`` (samples of the result at a bound, within 1e-12 V), ``warm``
-    and ``primal_residual``/``dual_residual`` of the last ADMM iteration.
+    has the same length. Returns ``(u_next, info)``: info has ``status`` ("unconstrained": the
+    free minimiser is feasible; "solved": polished and KKT-checked; "max_iter": ADMM's last
+    iterate, projected on the constraints), ``iterations``, ``time_s``, ``at_command_bound``
+    and ``at_slew_bound`` (samples of the result at a bound), ``kkt_violation`` (the worst sign
+    or stationarity violation of the accepted solution, relative) and ``warm``.
     """
     t0 = time.perf_counter()
     e = np.asarray(e, float)
@@ -528,26 +562,29 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
     if not lo <= hi or not step > 0:
         raise ValueError(f"constraints: need lo <= hi and a positive slew step, got [{lo}, {hi}], {step}")
     use_slew = math.isfinite(step)
-    info = {"status": "unconstrained", "iterations": 0, "primal_residual": 0.0, "dual_residual": 0.0}
+    info = {"status": "unconstrained", "iterations": 0, "kkt_violation": 0.0, "warm": None}
 
     def finish(u_next, status):
         u_next = _sequential_clip_kernel(u_next, lo, hi, step, 0.0)
-        tol = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 1.0, abs(hi) if math.isfinite(hi) else 1.0)
         info["status"] = status
-        info["at_command_bound"] = int(np.count_nonzero((u_next <= lo + tol) | (u_next >= hi - tol)))
+        info["at_command_bound"] = int(np.count_nonzero((u_next == lo) | (u_next == hi)))
         du = np.diff(u_next, prepend=0.0)
+        tol = 1e-12 * step if use_slew else 0.0
         info["at_slew_bound"] = int(np.count_nonzero(np.abs(du) >= step - tol)) if use_slew else 0
         info["time_s"] = time.perf_counter() - t0
         return u_next, info
 
+    def feasible(x, tol=0.0):
+        return bool(np.all((x >= lo - tol) & (x <= hi + tol))
+                    and (not use_slew or np.all(np.abs(np.diff(x, prepend=0.0)) <= step + tol)))
+
     u_free = norm_optimal_step(sys, e, u, q=q, r=r, s=s)
-    if N == 0 or (np.all((u_free >= lo) & (u_free <= hi))
-                  and (not use_slew or np.all(np.abs(np.diff(u_free, prepend=0.0)) <= step))):
-        info["warm"] = None
+    if N == 0 or feasible(u_free):
         return finish(u_free, "unconstrained")
 
     lq = _LQ(sys, N, slew=use_slew)
     W3, Y3 = _targets(sys, e, u, q, r, s, N)
+    e_hat = Y3[:, 0]
     if rho is None:
         wq, wr = weights(q, N), weights(r, N) + weights(s, N)
         top = float(np.max(wq)) * _peak_gain(sys) ** 2 + float(np.max(wr))
@@ -562,86 +599,116 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
                                                   if use_slew else []))
         w = np.zeros((m, N))
     W = np.concatenate([W3, np.full((N, m), rho / 2)], axis=1)
+    Y = np.concatenate([Y3, np.zeros((N, m))], axis=1)
     gains = lq.gains(W)
+    W0 = np.concatenate([W3, np.zeros((N, m))], axis=1)
+    Y0 = np.concatenate([Y3, np.zeros((N, m))], axis=1)
+    scale_g = None
 
-    def Mu(x):
-        return np.stack([x] + ([np.diff(x, prepend=0.0)] if use_slew else []))
-
-    def clip(v):
-        out = v.copy()
-        np.clip(out[0], lo, hi, out=out[0])
-        if use_slew:
-            np.clip(out[1], -step, step, out=out[1])
-        return out
+    def polished():
+        """The active set of ADMM's iterate, refined a few rounds as a primal-dual active-set method
+        (violated constraints added, those with wrong-sign multipliers dropped), each round an
+        exact solve; (x, worst relative KKT violation) or (None, inf)."""
+        nonlocal scale_g
+        mode, side, c = _active_set(z, w, rho, lo, hi, step, use_slew)
+        if scale_g is None:
+            g0 = _gradient(sys, e_hat, u, np.zeros(N), q, r, s, N)
+            scale_g = max(float(np.max(np.abs(g0))), 1e-300)
+        tol_x = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 0.0, abs(hi) if math.isfinite(hi) else 0.0)
+        for _ in range(8):
+            if not np.any(mode):
+                return None, math.inf
+            x = lq.solve(W0, Y0, lq.gains(W0, mode), c)
+            added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
+            if added:
+                continue
+            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, side) / scale_g
+            worst = float(np.max(viol))
+            if worst <= 1e-9:
+                return x, worst
+            wrong = (mode != 0) & (viol > 1e-9)
+            if not np.any(wrong):
+                return None, worst
+            mode[wrong] = 0
+        return None, math.inf
 
     alpha = 1.6                                     # over-relaxation (Boyd et al. 2011, sec. 3.4.3)
-    scale = max(1.0, float(np.max(np.abs(u_free))))
-    status = "max_iter"
-    it = 0
     x = u_free
     rescaled = 0
+    it = 0
     for it in range(1, int(max_iter) + 1):
-        Y = np.concatenate([Y3, (z - w).T], axis=1)
+        Y[:, 3] = z[0] - w[0]
+        if use_slew:
+            Y[:, 4] = z[1] - w[1]
         x = lq.solve(W, Y, gains)
-        mx = Mu(x)
+        mx = np.stack([x] + ([np.diff(x, prepend=0.0)] if use_slew else []))
         mx_rel = alpha * mx + (1 - alpha) * z
         z_old = z
-        z = clip(mx_rel + w)
+        z = mx_rel + w
+        np.clip(z[0], lo, hi, out=z[0])
+        if use_slew:
+            np.clip(z[1], -step, step, out=z[1])
         w = w + mx_rel - z
-        r_p = float(np.max(np.abs(mx - z)))
-        r_d = rho * float(np.max(np.abs(z - z_old)))
-        if r_p <= eps * scale and r_d <= eps * scale * rho:
-            status = "solved"
-            break
+        if it % check_every == 0:
+            x_pol, viol = polished()
+            if x_pol is not None and viol <= 1e-9:
+                info.update(iterations=it, kkt_violation=viol, rho=rho, warm={"z": z, "w": w, "rho": rho})
+                return finish(x_pol, "solved")
         # residual balancing, a few times early on (each costs one Riccati pass)
-        if rescaled < 6 and it % 50 == 0 and r_p > 0 and r_d > 0:
-            ratio = math.sqrt((r_p / scale) / (r_d / (rho * scale)))
-            if ratio > 5 or ratio < 0.2:
-                rho_new = rho * min(max(ratio, 1e-3), 1e3)
-                w = w * (rho / rho_new)
-                rho = rho_new
-                W[:, 3:] = rho / 2
-                gains = lq.gains(W)
-                rescaled += 1
-    info.update(iterations=it, primal_residual=r_p, dual_residual=r_d, rho=rho)
-    info["warm"] = {"z": z, "w": w, "rho": rho}
-    u_best = z[0].copy() if not use_slew else x
-    if polish:
-        u_pol = _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew)
-        if u_pol is not None:
-            tol = 1e-9 * scale
-            du = np.diff(u_pol, prepend=0.0)
-            feasible = np.all((u_pol >= lo - tol) & (u_pol <= hi + tol)) and (not use_slew or
-                                                                            np.all(np.abs(du) <= step + tol))
-            if feasible and _cost(sys, e, u, u_pol, q, r, s) <= _cost(sys, e, u, _sequential_clip_kernel(
-                    u_best, lo, hi, step, 0.0), q, r, s) * (1 + 1e-9) + 1e-300:
-                return finish(u_pol, "solved_polished")
-    return finish(u_best, status)
+        if rescaled < 6 and it % 50 == 0:
+            r_p = float(np.max(np.abs(mx - z)))
+            r_d = rho * float(np.max(np.abs(z - z_old)))
+            if r_p > 0 and r_d > 0:
+                ratio = math.sqrt(r_p / (r_d / rho))
+                if ratio > 5 or ratio < 0.2:
+                    rho_new = rho * min(max(ratio, 1e-3), 1e3)
+                    w = w * (rho / rho_new)
+                    rho = rho_new
+                    W[:, 3:] = rho / 2
+                    gains = lq.gains(W)
+                    rescaled += 1
+    info.update(iterations=it, kkt_violation=math.nan, rho=rho, warm={"z": z, "w": w, "rho": rho})
+    return finish(z[0] if not use_slew else x, "max_iter")
 
 
-def _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew):
-    """The problem with ADMM's active constraints as equalities, solved exactly by (R1)-(R4) with the
-    input fixed at the active samples (Stellato et al. 2020, sec. 4)."""
-    N = lq.N
-    y = rho * w                                             # unscaled duals
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(z[0]))))
-    lower = (z[0] - lo < -y[0]) | (np.abs(z[0] - lo) <= tol) & (y[0] < 0)
-    upper = (hi - z[0] < y[0]) | (np.abs(hi - z[0]) <= tol) & (y[0] > 0)
+def _active_set(z, w, rho, lo, hi, step, use_slew):
+    """The constraints ADMM's iterate holds active (OSQP's rule, Stellato et al. 2020, sec. 4:
+    lower if ``z - l < -y``, upper if ``u - z < y``, ``y = rho w``), as the recursions' modes: 1
+    u(t) fixed at a command bound, 2 u(t) - u(t-1) fixed at the slew step; ``side`` -1 lower, +1
+    upper; ``c`` the value."""
+    N = z.shape[1]
+    y = rho * w
     mode = np.zeros(N, np.int8)
+    side = np.zeros(N)
     c = np.zeros(N)
-    mode[lower] = 1
-    c[lower] = lo
-    mode[upper] = 1
-    c[upper] = hi
+    lower = z[0] - lo < -y[0]
+    upper = (hi - z[0] < y[0]) & ~lower
+    mode[lower | upper] = 1
+    side[lower], side[upper] = -1.0, 1.0
+    c[lower], c[upper] = lo, hi
     if use_slew:
-        s_lo = ((z[1] + step < -y[1]) | (np.abs(z[1] + step) <= tol) & (y[1] < 0)) & (mode == 0)
-        s_hi = ((step - z[1] < y[1]) | (np.abs(step - z[1]) <= tol) & (y[1] > 0)) & (mode == 0)
-        mode[s_lo] = 2
-        c[s_lo] = -step
-        mode[s_hi] = 2
-        c[s_hi] = step
-    if not np.any(mode):
-        return None
-    W = np.concatenate([W3, np.zeros((N, 2 if use_slew else 1))], axis=1)
-    Y = np.concatenate([Y3, np.zeros((N, 2 if use_slew else 1))], axis=1)
-    return lq.solve(W, Y, lq.gains(W, mode), c)
+        s_lo = (z[1] + step < -y[1]) & (mode == 0)
+        s_hi = (step - z[1] < y[1]) & (mode == 0) & ~s_lo
+        mode[s_lo | s_hi] = 2
+        side[s_lo], side[s_hi] = -1.0, 1.0
+        c[s_lo], c[s_hi] = -step, step
+    return mode, side, c
+
+
+def _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol):
+    """Add the constraints ``x`` violates to the active set (in place); how many were added."""
+    free = mode == 0
+    below, above = free & (x < lo - tol), free & (x > hi + tol)
+    mode[below | above] = 1
+    side[below], side[above] = -1.0, 1.0
+    c[below], c[above] = lo, hi
+    n = int(np.count_nonzero(below | above))
+    if use_slew:
+        du = np.diff(x, prepend=0.0)
+        free = mode == 0
+        s_lo, s_hi = free & (du < -step - tol), free & (du > step + tol)
+        mode[s_lo | s_hi] = 2
+        side[s_lo], side[s_hi] = -1.0, 1.0
+        c[s_lo], c[s_hi] = -step, step
+        n += int(np.count_nonzero(s_lo | s_hi))
+    return n
