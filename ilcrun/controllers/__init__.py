@@ -23,6 +23,7 @@ BUILTIN_LAWS = {
     "static": "ilcrun.controllers.feng2017:StaticFeedforward",
     "alpha_grid": "ilcrun.controllers.alpha_grid:AlphaGridILC",
     "alpha_basis": "ilcrun.controllers.alpha_basis:AlphaBasisILC",
+    "norm_optimal": "ilcrun.controllers.norm_optimal:NormOptimal",
 }
 
 

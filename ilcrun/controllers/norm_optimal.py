@@ -712,3 +712,233 @@ def _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol):
         c[s_lo], c[s_hi] = -step, step
         n += int(np.count_nonzero(s_lo | s_hi))
     return n
+
+
+# --- the law ------------------------------------------------------------------------------------
+
+#: solver status in the law's state and metrics (state holds numbers only)
+STATUS_CODES = {"unconstrained": 0.0, "solved": 1.0, "max_iter": 2.0, "basis": 3.0}
+
+
+def weight_profile(spec, t_s, key: str = "q") -> np.ndarray | float:
+    """A weight of the law config as per-sample values on the instants ``t_s``.
+
+    ``spec``: a number (the same weight at every sample), or a list of ``[t_s, value]`` pairs,
+    the first at t = 0, times increasing: the weight is ``value`` from its ``t_s`` until the
+    next pair's (piecewise constant).
+    """
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        return float(spec)
+    where = ("controller", key)
+    msg = (f"controller.{key}: expected a number or a list of [t_s, value] pairs (the first at t_s = 0, "
+           f"times increasing, values >= 0)")
+    if not isinstance(spec, list) or not spec:
+        raise ConfigError(msg, key=where)
+    try:
+        pts = np.array([[float(a), float(b)] for a, b in spec])
+    except (TypeError, ValueError):
+        raise ConfigError(msg, key=where) from None
+    if (pts[0, 0] != 0 or np.any(np.diff(pts[:, 0]) <= 0) or np.any(pts[:, 1] < 0)
+            or not np.all(np.isfinite(pts))):
+        raise ConfigError(msg, key=where)
+    idx = np.searchsorted(pts[:, 0], np.asarray(t_s, float) - np.asarray(t_s, float)[:1], side="right") - 1
+    return pts[np.clip(idx, 0, None), 1]
+
+
+def _check_weight(spec, key):
+    weight_profile(spec, np.zeros(1), key)
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool) and not (math.isfinite(spec) and spec >= 0):
+        raise ConfigError(f"controller.{key}: a weight must be a finite number >= 0, got {spec}", key=("controller", key))
+
+
+_WEIGHT_DOC = ("a number, or [[t_s, value], ...]: piecewise constant, value from t_s (the first at 0) to the "
+               "next pair's t_s")
+
+
+class NormOptimal(LearningLaw):
+    """Norm-optimal ILC (Amann, Owens & Rogers 1996): each update minimises (1) under (2), in O(N n^2).
+
+    The model is ``S P`` of the rig (profile ``model``: plant and the fixed ``C_fb`` closed
+    around it) or of ``model`` in the config (a plant ``{b, a}``, DAC V -> sensor V in z^-1;
+    the rig's declared ``feedback`` closed around it). The constraints bound the feedforward the
+    law sends: on a rig without in-trial feedback that is the command itself, so the driver's
+    limiter never clips it; under a feedback law they bound ``u_ff`` only.
+    """
+
+    name = "norm_optimal"
+    CONFIG = Section({
+        "rig_feedback": Field("bool", True, "run under the rig's fixed C_fb (profile 'feedback'); false: open loop "
+                              "and S = 1 in the model"),
+        "q": Field("any", 1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
+        "r": Field("any", 0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
+        "s": Field("any", 0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
+        "model": Optional(Section({
+            "b": Field("floats", doc="numerator of P(z) in z^-1 (DAC V -> sensor V)", min_length=1, max_length=64),
+            "a": Field("floats", doc="denominator of P(z) in z^-1, a[0] != 0", min_length=1, max_length=64),
+        }), doc="the plant P(z) the law learns with; null: the rig profile's model.plant"),
+        "constraints": Section({
+            "enabled": Field("bool", True, "false: the unconstrained update (1) whatever the limits"),
+            "command_v": Field("floats", None, "[lo, hi] of the feedforward in V; null: the rig's "
+                               "limits.command_v", nullable=True, length=2),
+            "slew_v_per_s": Field("float", None, "largest rate of change of the feedforward in V/s; null: the "
+                                  "rig's limits.slew_v_per_s", nullable=True, min=0, exclusive_min=True, max=1e12),
+        }, doc="bounds the constrained update keeps (ADMM with the O(N) solve, polished to the exact minimiser)"),
+        "basis": Optional(Section({
+            "kind": Field("str", "inverse_quadratic", "basis of ilcrun.bases on the trial mapped to [0, 2 pi]",
+                          choices=("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic",
+                                   "fourier", "polynomial")),
+            "n_functions": Field("int", 30, "number of basis functions (fourier: odd)", min=1, max=1000),
+            "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True, max=1e6),
+        }), doc="restrict u = Psi theta to a basis (Aarnoudse 2019 ch. 3); null: every sample free"),
+        "max_admm_iterations": Field("int", 500, "ADMM iterations of a constrained update before it gives up "
+                                     "(status max_iter: the last iterate, projected on the bounds)",
+                                     min=10, max=100000),
+    }, doc="norm-optimal ILC, O(N n^2), with actuator constraints (Amann, Owens & Rogers 1996)")
+
+    def __init__(self, sys, fs_hz: float, q=1.0, r=0.01, s=0.0, rig_feedback: bool = True,
+                 command_v=None, slew_step_v=None, basis=None, max_admm_iterations: int = 500):
+        self.sys = sys
+        self.fs_hz = float(fs_hz)
+        self.q, self.r, self.s = q, r, s
+        self.rig_feedback = bool(rig_feedback)
+        self.command_v = None if command_v is None else (float(command_v[0]), float(command_v[1]))
+        self.slew_step_v = None if slew_step_v is None or not math.isfinite(slew_step_v) else float(slew_step_v)
+        if self.command_v == (-math.inf, math.inf):
+            self.command_v = None
+        self.basis = basis
+        self.max_admm_iterations = int(max_admm_iterations)
+
+    @property
+    def constrained(self) -> bool:
+        return self.command_v is not None or self.slew_step_v is not None
+
+    @classmethod
+    def from_config(cls, cfg, problem):
+        for k in ("q", "r", "s"):
+            _check_weight(cfg[k], k)
+        use_fb = cfg["rig_feedback"] and problem.feedback is not None and not problem.feedback.is_zero
+        pm = problem.model or {}
+        plant = cfg["model"] if cfg["model"] is not None else pm.get("plant")
+        if plant is None:
+            raise ConfigError(f"controller.model: rig '{problem.rig_name}' has no 'model' section: give the plant "
+                              f"as model: {{b: [...], a: [...]}} (z^-1, DAC V -> sensor V)", key=("controller", "model"))
+        fb = (pm.get("feedback") or problem.feedback) if use_fb else None
+        try:
+            sys = process_model({"plant": plant}, fb, problem.fs_hz)
+        except ValueError as exc:
+            raise ConfigError(f"controller.model: {exc}", key=("controller", "model")) from None
+        con = cfg["constraints"]
+        command_v = slew = None
+        if con["enabled"]:
+            command_v = tuple(con["command_v"]) if con["command_v"] is not None else tuple(problem.info.command_range_v)
+            if not command_v[0] <= command_v[1]:
+                raise ConfigError(f"controller.constraints.command_v: [{command_v[0]:g}, {command_v[1]:g}] is not "
+                                  f"an interval (lo <= hi)", key=("controller", "constraints", "command_v"))
+            slew = (con["slew_v_per_s"] / problem.fs_hz if con["slew_v_per_s"] is not None
+                    else problem.info.slew_step_v)
+            if command_v == (-math.inf, math.inf):
+                command_v = None
+        basis = None
+        if cfg["basis"] is not None:
+            from ilcrun.bases import make_basis
+
+            b = cfg["basis"]
+            try:
+                basis = make_basis(b["kind"], b["n_functions"], b["eta"])
+            except ValueError as exc:
+                raise ConfigError(f"controller.basis: {exc}", key=("controller", "basis")) from None
+        law = cls(sys, problem.fs_hz, cfg["q"], cfg["r"], cfg["s"], cfg["rig_feedback"], command_v, slew, basis,
+                  cfg["max_admm_iterations"])
+        if basis is not None and law.constrained:
+            raise ConfigError("controller.basis: the basis-restricted update has no constraints; set "
+                              "controller.constraints.enabled: false (the rig has limits "
+                              f"{problem.info.command_range_v} V)", key=("controller", "basis"))
+        return law
+
+    def preflight(self, tasks):
+        """Refuse a basis of more functions than a record has samples."""
+        if self.basis is None:
+            return
+        for task in tasks:
+            if self.basis.n_basis > task.n:
+                raise ConfigError(f"controller.basis.n_functions: {self.basis.n_basis} functions for the {task.n}-"
+                                  f"sample record of iteration {task.iteration}", key=("controller", "basis"))
+
+    def _weights(self, task: Task):
+        return tuple(weight_profile(w, task.t_s, k) for w, k in ((self.q, "q"), (self.r, "r"), (self.s, "s")))
+
+    def _psi(self, task: Task) -> np.ndarray:
+        """The basis on the record: ``psi(2 pi n / N)`` (the trial mapped to [0, 2 pi])."""
+        return self.basis(2 * np.pi * np.arange(task.n) / task.n)
+
+    def start(self, task: Task) -> dict:
+        st = {"u_ff": np.zeros(task.n), "admm_z": np.zeros((0, 0)), "admm_w": np.zeros((0, 0)),
+              "admm_rho": math.nan, "solver_status": math.nan, "solver_iterations": 0.0, "solver_time_s": 0.0,
+              "at_command_bound": 0.0, "at_slew_bound": 0.0, "kkt_violation": 0.0, "predicted_cost": math.nan}
+        if self.basis is not None:
+            st["theta"] = np.zeros(self.basis.n_basis)
+        return st
+
+    def update(self, state, task: Task, record: Record, next_task: Task) -> dict:
+        e = np.asarray(record.e, float)
+        u = np.asarray(record.u_ff, float)
+        q, r, s = self._weights(task)
+        t0 = time.perf_counter()
+        out = {}
+        if self.basis is not None:
+            theta, u_next = self._basis_step(e, u, q, r, s, task)
+            info = {"status": "basis", "iterations": 0, "at_command_bound": 0, "at_slew_bound": 0,
+                    "kkt_violation": 0.0, "warm": None}
+            out["theta"] = theta
+        elif self.constrained:
+            warm = None
+            if np.isfinite(state.get("admm_rho", math.nan)):
+                warm = {"z": np.asarray(state["admm_z"]), "w": np.asarray(state["admm_w"]),
+                        "rho": float(state["admm_rho"])}
+            u_next, info = constrained_step(self.sys, e, u, q=q, r=r, s=s,
+                                            command_v=self.command_v or (-math.inf, math.inf),
+                                            slew_v_per_sample=self.slew_step_v, warm=warm,
+                                            max_iter=self.max_admm_iterations)
+        else:
+            u_next = norm_optimal_step(self.sys, e, u, q=q, r=r, s=s)
+            info = {"status": "unconstrained", "iterations": 0, "at_command_bound": 0, "at_slew_bound": 0,
+                    "kkt_violation": 0.0, "warm": None}
+        dt = time.perf_counter() - t0
+        warm = info.get("warm")
+        out.update({
+            "u_ff": fit_length(u_next, next_task.n),
+            "admm_z": np.asarray(warm["z"]) if warm else np.zeros((0, 0)),
+            "admm_w": np.asarray(warm["w"]) if warm else np.zeros((0, 0)),
+            "admm_rho": float(warm["rho"]) if warm else math.nan,
+            "solver_status": STATUS_CODES[info["status"]],
+            "solver_iterations": float(info["iterations"]),
+            "solver_time_s": float(dt),
+            "at_command_bound": float(info["at_command_bound"]),
+            "at_slew_bound": float(info["at_slew_bound"]),
+            "kkt_violation": float(info["kkt_violation"]),
+            "predicted_cost": _cost(self.sys, e, u, u_next, q, r, s),
+        })
+        return out
+
+    def _basis_step(self, e, u, q, r, s, task):
+        """theta of Aarnoudse 2019 eq. 3.23 in lifted form: ``(GPsi)^T Q GPsi + Psi^T (R + S) Psi``
+        against ``(GPsi)^T Q (e_k + G u_k) + Psi^T R u_k``, the columns ``G psi_j`` by the model's
+        O(N n^2) response (:func:`lifted_apply`)."""
+        N = e.size
+        psi = self._psi(task)
+        gpsi = np.column_stack([lifted_apply(self.sys, psi[:, j]) for j in range(psi.shape[1])])
+        qw, rw, sw = weights(q, N), weights(r, N), weights(s, N)
+        e_hat = e + lifted_apply(self.sys, u)
+        A = gpsi.T @ (qw[:, None] * gpsi) + psi.T @ ((rw + sw)[:, None] * psi)
+        b = gpsi.T @ (qw * e_hat) + psi.T @ (rw * u)
+        theta = np.linalg.lstsq(A, b, rcond=None)[0] if np.linalg.matrix_rank(A) < A.shape[0] else \
+            np.linalg.solve(A, b)
+        return theta, psi @ theta
+
+    def extra_metrics(self, state):
+        """Per iteration: the solver's status code (:data:`STATUS_CODES`), ADMM iterations, wall time
+        (the one host-dependent number a run records), samples at the command and slew bounds, the
+        KKT violation of the accepted solution and the model-predicted cost J of (1)."""
+        return {k: float(state[k]) for k in ("solver_status", "solver_iterations", "solver_time_s",
+                                             "at_command_bound", "at_slew_bound", "kkt_violation",
+                                             "predicted_cost")}
