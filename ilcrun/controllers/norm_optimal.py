@@ -507,17 +507,51 @@ def _peak_gain(sys) -> float:
     return float(np.max(np.abs(np.polyval(num[0], z) / np.polyval(den, z))))
 
 
+@numba.njit(cache=True)
+def _kkt_kernel(g, mode, side):
+    """The sign violations of the multipliers of a polished active set (Stellato et al. 2020,
+    sec. 4), per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
+    solved backward from ``mu_N = 0``; at an upper bound (``side`` +1) the multiplier must be
+    >= 0, at a lower one (-1) <= 0, and where no bound is active ``g_t + (D^T mu)_t`` must vanish."""
+    N = g.size
+    mu = 0.0
+    viol = np.zeros(N)
+    for t in range(N - 1, -1, -1):
+        rho = mu - g[t]
+        m = mode[t]
+        if m == 1:                               # a command bound: lambda_t = rho, mu_t = 0
+            viol[t] = -rho * side[t]
+            mu = 0.0
+        elif m == 2:                             # a slew bound: mu_t = rho
+            viol[t] = -rho * side[t]
+            mu = rho
+        else:
+            viol[t] = abs(rho)
+            mu = 0.0
+    return viol
+
+
+def _gradient(sys, e_hat, u, u_next, q, r, s, N):
+    """Half the gradient of (1) at ``u_next``: ``-G^T Q (e_hat - G u_next) + R (u_next - u) + S u_next``."""
+    res = e_hat - lifted_apply(sys, u_next)
+    return -lifted_adjoint(sys, weights(q, N) * res) + weights(r, N) * (u_next - u) + weights(s, N) * u_next
+
+
 def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
-                     warm=None, eps=1e-11, max_iter=4000, rho=None, polish=True):
+                     warm=None, max_iter=500, rho=None, check_every=10):
     """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
     ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
-    ADMM with the O(N) solve as its u-step, then polishing (module notes).
+    ADMM with the O(N) solve as its u-step; every ``check_every`` iterations the active set ADMM
+    has found is polished (solved exactly as equalities by the same recursions) and accepted
+    when the polished input is feasible and its multipliers have the right signs: then it is
+    the exact minimiser (the KKT conditions hold), to rounding.
 
     ``warm``: the previous call's ``info["warm"]`` (ADMM's z, w and rho), used when the record
-    has the same length. Returns ``(u_next, info)``: info has ``status`` ("unconstrained",
-    "solved", "solved_polished", "max_iter"), ``iterations``, ``time_s``, ``at_command_bound``
-    and ``at_slew_bound`` (samples of the result at a bound, within 1e-12 V), ``warm``
-    and ``primal_residual``/``dual_residual`` of the last ADMM iteration.
+    has the same length. Returns ``(u_next, info)``: info has ``status`` ("unconstrained": the
+    free minimiser is feasible; "solved": polished and KKT-checked; "max_iter": ADMM's last
+    iterate, projected on the constraints), ``iterations``, ``time_s``, ``at_command_bound``
+    and ``at_slew_bound`` (samples of the result at a bound), ``kkt_violation`` (the worst sign
+    or stationarity violation of the accepted solution, relative) and ``warm``.
     """
     t0 = time.perf_counter()
     e = np.asarray(e, float)
@@ -528,26 +562,29 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
     if not lo <= hi or not step > 0:
         raise ValueError(f"constraints: need lo <= hi and a positive slew step, got [{lo}, {hi}], {step}")
     use_slew = math.isfinite(step)
-    info = {"status": "unconstrained", "iterations": 0, "primal_residual": 0.0, "dual_residual": 0.0}
+    info = {"status": "unconstrained", "iterations": 0, "kkt_violation": 0.0, "warm": None}
 
     def finish(u_next, status):
         u_next = _sequential_clip_kernel(u_next, lo, hi, step, 0.0)
-        tol = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 1.0, abs(hi) if math.isfinite(hi) else 1.0)
         info["status"] = status
-        info["at_command_bound"] = int(np.count_nonzero((u_next <= lo + tol) | (u_next >= hi - tol)))
+        info["at_command_bound"] = int(np.count_nonzero((u_next == lo) | (u_next == hi)))
         du = np.diff(u_next, prepend=0.0)
+        tol = 1e-12 * step if use_slew else 0.0
         info["at_slew_bound"] = int(np.count_nonzero(np.abs(du) >= step - tol)) if use_slew else 0
         info["time_s"] = time.perf_counter() - t0
         return u_next, info
 
+    def feasible(x, tol=0.0):
+        return bool(np.all((x >= lo - tol) & (x <= hi + tol))
+                    and (not use_slew or np.all(np.abs(np.diff(x, prepend=0.0)) <= step + tol)))
+
     u_free = norm_optimal_step(sys, e, u, q=q, r=r, s=s)
-    if N == 0 or (np.all((u_free >= lo) & (u_free <= hi))
-                  and (not use_slew or np.all(np.abs(np.diff(u_free, prepend=0.0)) <= step))):
-        info["warm"] = None
+    if N == 0 or feasible(u_free):
         return finish(u_free, "unconstrained")
 
     lq = _LQ(sys, N, slew=use_slew)
     W3, Y3 = _targets(sys, e, u, q, r, s, N)
+    e_hat = Y3[:, 0]
     if rho is None:
         wq, wr = weights(q, N), weights(r, N) + weights(s, N)
         top = float(np.max(wq)) * _peak_gain(sys) ** 2 + float(np.max(wr))
@@ -562,86 +599,346 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
                                                   if use_slew else []))
         w = np.zeros((m, N))
     W = np.concatenate([W3, np.full((N, m), rho / 2)], axis=1)
+    Y = np.concatenate([Y3, np.zeros((N, m))], axis=1)
     gains = lq.gains(W)
+    W0 = np.concatenate([W3, np.zeros((N, m))], axis=1)
+    Y0 = np.concatenate([Y3, np.zeros((N, m))], axis=1)
+    scale_g = None
 
-    def Mu(x):
-        return np.stack([x] + ([np.diff(x, prepend=0.0)] if use_slew else []))
-
-    def clip(v):
-        out = v.copy()
-        np.clip(out[0], lo, hi, out=out[0])
-        if use_slew:
-            np.clip(out[1], -step, step, out=out[1])
-        return out
+    def polished():
+        """The active set of ADMM's iterate, refined a few rounds as a primal-dual active-set method
+        (violated constraints added, those with wrong-sign multipliers dropped), each round an
+        exact solve; (x, worst relative KKT violation) or (None, inf)."""
+        nonlocal scale_g
+        mode, side, c = _active_set(z, w, rho, lo, hi, step, use_slew)
+        if scale_g is None:
+            g0 = _gradient(sys, e_hat, u, np.zeros(N), q, r, s, N)
+            scale_g = max(float(np.max(np.abs(g0))), 1e-300)
+        tol_x = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 0.0, abs(hi) if math.isfinite(hi) else 0.0)
+        for _ in range(8):
+            if not np.any(mode):
+                return None, math.inf
+            x = lq.solve(W0, Y0, lq.gains(W0, mode), c)
+            added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
+            if added:
+                continue
+            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, side) / scale_g
+            worst = float(np.max(viol))
+            if worst <= 1e-9:
+                return x, worst
+            wrong = (mode != 0) & (viol > 1e-9)
+            if not np.any(wrong):
+                return None, worst
+            mode[wrong] = 0
+        return None, math.inf
 
     alpha = 1.6                                     # over-relaxation (Boyd et al. 2011, sec. 3.4.3)
-    scale = max(1.0, float(np.max(np.abs(u_free))))
-    status = "max_iter"
-    it = 0
     x = u_free
     rescaled = 0
+    it = 0
     for it in range(1, int(max_iter) + 1):
-        Y = np.concatenate([Y3, (z - w).T], axis=1)
+        Y[:, 3] = z[0] - w[0]
+        if use_slew:
+            Y[:, 4] = z[1] - w[1]
         x = lq.solve(W, Y, gains)
-        mx = Mu(x)
+        mx = np.stack([x] + ([np.diff(x, prepend=0.0)] if use_slew else []))
         mx_rel = alpha * mx + (1 - alpha) * z
         z_old = z
-        z = clip(mx_rel + w)
+        z = mx_rel + w
+        np.clip(z[0], lo, hi, out=z[0])
+        if use_slew:
+            np.clip(z[1], -step, step, out=z[1])
         w = w + mx_rel - z
-        r_p = float(np.max(np.abs(mx - z)))
-        r_d = rho * float(np.max(np.abs(z - z_old)))
-        if r_p <= eps * scale and r_d <= eps * scale * rho:
-            status = "solved"
-            break
+        if it % check_every == 0:
+            x_pol, viol = polished()
+            if x_pol is not None and viol <= 1e-9:
+                info.update(iterations=it, kkt_violation=viol, rho=rho, warm={"z": z, "w": w, "rho": rho})
+                return finish(x_pol, "solved")
         # residual balancing, a few times early on (each costs one Riccati pass)
-        if rescaled < 6 and it % 50 == 0 and r_p > 0 and r_d > 0:
-            ratio = math.sqrt((r_p / scale) / (r_d / (rho * scale)))
-            if ratio > 5 or ratio < 0.2:
-                rho_new = rho * min(max(ratio, 1e-3), 1e3)
-                w = w * (rho / rho_new)
-                rho = rho_new
-                W[:, 3:] = rho / 2
-                gains = lq.gains(W)
-                rescaled += 1
-    info.update(iterations=it, primal_residual=r_p, dual_residual=r_d, rho=rho)
-    info["warm"] = {"z": z, "w": w, "rho": rho}
-    u_best = z[0].copy() if not use_slew else x
-    if polish:
-        u_pol = _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew)
-        if u_pol is not None:
-            tol = 1e-9 * scale
-            du = np.diff(u_pol, prepend=0.0)
-            feasible = np.all((u_pol >= lo - tol) & (u_pol <= hi + tol)) and (not use_slew or
-                                                                            np.all(np.abs(du) <= step + tol))
-            if feasible and _cost(sys, e, u, u_pol, q, r, s) <= _cost(sys, e, u, _sequential_clip_kernel(
-                    u_best, lo, hi, step, 0.0), q, r, s) * (1 + 1e-9) + 1e-300:
-                return finish(u_pol, "solved_polished")
-    return finish(u_best, status)
+        if rescaled < 6 and it % 50 == 0:
+            r_p = float(np.max(np.abs(mx - z)))
+            r_d = rho * float(np.max(np.abs(z - z_old)))
+            if r_p > 0 and r_d > 0:
+                ratio = math.sqrt(r_p / (r_d / rho))
+                if ratio > 5 or ratio < 0.2:
+                    rho_new = rho * min(max(ratio, 1e-3), 1e3)
+                    w = w * (rho / rho_new)
+                    rho = rho_new
+                    W[:, 3:] = rho / 2
+                    gains = lq.gains(W)
+                    rescaled += 1
+    info.update(iterations=it, kkt_violation=math.nan, rho=rho, warm={"z": z, "w": w, "rho": rho})
+    return finish(z[0] if not use_slew else x, "max_iter")
 
 
-def _polish(lq, W3, Y3, z, w, rho, lo, hi, step, use_slew):
-    """The problem with ADMM's active constraints as equalities, solved exactly by (R1)-(R4) with the
-    input fixed at the active samples (Stellato et al. 2020, sec. 4)."""
-    N = lq.N
-    y = rho * w                                             # unscaled duals
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(z[0]))))
-    lower = (z[0] - lo < -y[0]) | (np.abs(z[0] - lo) <= tol) & (y[0] < 0)
-    upper = (hi - z[0] < y[0]) | (np.abs(hi - z[0]) <= tol) & (y[0] > 0)
+def _active_set(z, w, rho, lo, hi, step, use_slew):
+    """The constraints ADMM's iterate holds active (OSQP's rule, Stellato et al. 2020, sec. 4:
+    lower if ``z - l < -y``, upper if ``u - z < y``, ``y = rho w``), as the recursions' modes: 1
+    u(t) fixed at a command bound, 2 u(t) - u(t-1) fixed at the slew step; ``side`` -1 lower, +1
+    upper; ``c`` the value."""
+    N = z.shape[1]
+    y = rho * w
     mode = np.zeros(N, np.int8)
+    side = np.zeros(N)
     c = np.zeros(N)
-    mode[lower] = 1
-    c[lower] = lo
-    mode[upper] = 1
-    c[upper] = hi
+    lower = z[0] - lo < -y[0]
+    upper = (hi - z[0] < y[0]) & ~lower
+    mode[lower | upper] = 1
+    side[lower], side[upper] = -1.0, 1.0
+    c[lower], c[upper] = lo, hi
     if use_slew:
-        s_lo = ((z[1] + step < -y[1]) | (np.abs(z[1] + step) <= tol) & (y[1] < 0)) & (mode == 0)
-        s_hi = ((step - z[1] < y[1]) | (np.abs(step - z[1]) <= tol) & (y[1] > 0)) & (mode == 0)
-        mode[s_lo] = 2
-        c[s_lo] = -step
-        mode[s_hi] = 2
-        c[s_hi] = step
-    if not np.any(mode):
-        return None
-    W = np.concatenate([W3, np.zeros((N, 2 if use_slew else 1))], axis=1)
-    Y = np.concatenate([Y3, np.zeros((N, 2 if use_slew else 1))], axis=1)
-    return lq.solve(W, Y, lq.gains(W, mode), c)
+        s_lo = (z[1] + step < -y[1]) & (mode == 0)
+        s_hi = (step - z[1] < y[1]) & (mode == 0) & ~s_lo
+        mode[s_lo | s_hi] = 2
+        side[s_lo], side[s_hi] = -1.0, 1.0
+        c[s_lo], c[s_hi] = -step, step
+    return mode, side, c
+
+
+def _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol):
+    """Add the constraints ``x`` violates to the active set (in place); how many were added."""
+    free = mode == 0
+    below, above = free & (x < lo - tol), free & (x > hi + tol)
+    mode[below | above] = 1
+    side[below], side[above] = -1.0, 1.0
+    c[below], c[above] = lo, hi
+    n = int(np.count_nonzero(below | above))
+    if use_slew:
+        du = np.diff(x, prepend=0.0)
+        free = mode == 0
+        s_lo, s_hi = free & (du < -step - tol), free & (du > step + tol)
+        mode[s_lo | s_hi] = 2
+        side[s_lo], side[s_hi] = -1.0, 1.0
+        c[s_lo], c[s_hi] = -step, step
+        n += int(np.count_nonzero(s_lo | s_hi))
+    return n
+
+
+# --- the law ------------------------------------------------------------------------------------
+
+#: solver status in the law's state and metrics (state holds numbers only)
+STATUS_CODES = {"unconstrained": 0.0, "solved": 1.0, "max_iter": 2.0, "basis": 3.0}
+
+
+def weight_profile(spec, t_s, key: str = "q") -> np.ndarray | float:
+    """A weight of the law config as per-sample values on the instants ``t_s``.
+
+    ``spec``: a number (the same weight at every sample), or a list of ``[t_s, value]`` pairs,
+    the first at t = 0, times increasing: the weight is ``value`` from its ``t_s`` until the
+    next pair's (piecewise constant).
+    """
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        return float(spec)
+    where = ("controller", key)
+    msg = (f"controller.{key}: expected a number or a list of [t_s, value] pairs (the first at t_s = 0, "
+           f"times increasing, values >= 0)")
+    if not isinstance(spec, list) or not spec:
+        raise ConfigError(msg, key=where)
+    try:
+        pts = np.array([[float(a), float(b)] for a, b in spec])
+    except (TypeError, ValueError):
+        raise ConfigError(msg, key=where) from None
+    if (pts[0, 0] != 0 or np.any(np.diff(pts[:, 0]) <= 0) or np.any(pts[:, 1] < 0)
+            or not np.all(np.isfinite(pts))):
+        raise ConfigError(msg, key=where)
+    idx = np.searchsorted(pts[:, 0], np.asarray(t_s, float) - np.asarray(t_s, float)[:1], side="right") - 1
+    return pts[np.clip(idx, 0, None), 1]
+
+
+def _check_weight(spec, key):
+    weight_profile(spec, np.zeros(1), key)
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool) and not (math.isfinite(spec) and spec >= 0):
+        raise ConfigError(f"controller.{key}: a weight must be a finite number >= 0, got {spec}", key=("controller", key))
+
+
+_WEIGHT_DOC = ("a number, or [[t_s, value], ...]: piecewise constant, value from t_s (the first at 0) to the "
+               "next pair's t_s")
+
+
+class NormOptimal(LearningLaw):
+    """Norm-optimal ILC (Amann, Owens & Rogers 1996): each update minimises (1) under (2), in O(N n^2).
+
+    The model is ``S P`` of the rig (profile ``model``: plant and the fixed ``C_fb`` closed
+    around it) or of ``model`` in the config (a plant ``{b, a}``, DAC V -> sensor V in z^-1;
+    the rig's declared ``feedback`` closed around it). The constraints bound the feedforward the
+    law sends: on a rig without in-trial feedback that is the command itself, so the driver's
+    limiter never clips it; under a feedback law they bound ``u_ff`` only.
+    """
+
+    name = "norm_optimal"
+    CONFIG = Section({
+        "rig_feedback": Field("bool", True, "run under the rig's fixed C_fb (profile 'feedback'); false: open loop "
+                              "and S = 1 in the model"),
+        "q": Field("any", 1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
+        "r": Field("any", 0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
+        "s": Field("any", 0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
+        "model": Optional(Section({
+            "b": Field("floats", doc="numerator of P(z) in z^-1 (DAC V -> sensor V)", min_length=1, max_length=64),
+            "a": Field("floats", doc="denominator of P(z) in z^-1, a[0] != 0", min_length=1, max_length=64),
+        }), doc="the plant P(z) the law learns with; null: the rig profile's model.plant"),
+        "constraints": Section({
+            "enabled": Field("bool", True, "false: the unconstrained update (1) whatever the limits"),
+            "command_v": Field("floats", None, "[lo, hi] of the feedforward in V; null: the rig's "
+                               "limits.command_v", nullable=True, length=2),
+            "slew_v_per_s": Field("float", None, "largest rate of change of the feedforward in V/s; null: the "
+                                  "rig's limits.slew_v_per_s", nullable=True, min=0, exclusive_min=True, max=1e12),
+        }, doc="bounds the constrained update keeps (ADMM with the O(N) solve, polished to the exact minimiser)"),
+        "basis": Optional(Section({
+            "kind": Field("str", "inverse_quadratic", "basis of ilcrun.bases on the trial mapped to [0, 2 pi]",
+                          choices=("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic",
+                                   "fourier", "polynomial")),
+            "n_functions": Field("int", 30, "number of basis functions (fourier: odd)", min=1, max=1000),
+            "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True, max=1e6),
+        }), doc="restrict u = Psi theta to a basis (Aarnoudse 2019 ch. 3); null: every sample free"),
+        "max_admm_iterations": Field("int", 500, "ADMM iterations of a constrained update before it gives up "
+                                     "(status max_iter: the last iterate, projected on the bounds)",
+                                     min=10, max=100000),
+    }, doc="norm-optimal ILC, O(N n^2), with actuator constraints (Amann, Owens & Rogers 1996)")
+
+    def __init__(self, sys, fs_hz: float, q=1.0, r=0.01, s=0.0, rig_feedback: bool = True,
+                 command_v=None, slew_step_v=None, basis=None, max_admm_iterations: int = 500):
+        self.sys = sys
+        self.fs_hz = float(fs_hz)
+        self.q, self.r, self.s = q, r, s
+        self.rig_feedback = bool(rig_feedback)
+        self.command_v = None if command_v is None else (float(command_v[0]), float(command_v[1]))
+        self.slew_step_v = None if slew_step_v is None or not math.isfinite(slew_step_v) else float(slew_step_v)
+        if self.command_v == (-math.inf, math.inf):
+            self.command_v = None
+        self.basis = basis
+        self.max_admm_iterations = int(max_admm_iterations)
+
+    @property
+    def constrained(self) -> bool:
+        return self.command_v is not None or self.slew_step_v is not None
+
+    @classmethod
+    def from_config(cls, cfg, problem):
+        for k in ("q", "r", "s"):
+            _check_weight(cfg[k], k)
+        use_fb = cfg["rig_feedback"] and problem.feedback is not None and not problem.feedback.is_zero
+        pm = problem.model or {}
+        plant = cfg["model"] if cfg["model"] is not None else pm.get("plant")
+        if plant is None:
+            raise ConfigError(f"controller.model: rig '{problem.rig_name}' has no 'model' section: give the plant "
+                              f"as model: {{b: [...], a: [...]}} (z^-1, DAC V -> sensor V)", key=("controller", "model"))
+        fb = (pm.get("feedback") or problem.feedback) if use_fb else None
+        try:
+            sys = process_model({"plant": plant}, fb, problem.fs_hz)
+        except ValueError as exc:
+            raise ConfigError(f"controller.model: {exc}", key=("controller", "model")) from None
+        con = cfg["constraints"]
+        command_v = slew = None
+        if con["enabled"]:
+            command_v = tuple(con["command_v"]) if con["command_v"] is not None else tuple(problem.info.command_range_v)
+            if not command_v[0] <= command_v[1]:
+                raise ConfigError(f"controller.constraints.command_v: [{command_v[0]:g}, {command_v[1]:g}] is not "
+                                  f"an interval (lo <= hi)", key=("controller", "constraints", "command_v"))
+            slew = (con["slew_v_per_s"] / problem.fs_hz if con["slew_v_per_s"] is not None
+                    else problem.info.slew_step_v)
+            if command_v == (-math.inf, math.inf):
+                command_v = None
+        basis = None
+        if cfg["basis"] is not None:
+            from ilcrun.bases import make_basis
+
+            b = cfg["basis"]
+            try:
+                basis = make_basis(b["kind"], b["n_functions"], b["eta"])
+            except ValueError as exc:
+                raise ConfigError(f"controller.basis: {exc}", key=("controller", "basis")) from None
+        law = cls(sys, problem.fs_hz, cfg["q"], cfg["r"], cfg["s"], cfg["rig_feedback"], command_v, slew, basis,
+                  cfg["max_admm_iterations"])
+        if basis is not None and law.constrained:
+            raise ConfigError("controller.basis: the basis-restricted update has no constraints; set "
+                              "controller.constraints.enabled: false (the rig has limits "
+                              f"{problem.info.command_range_v} V)", key=("controller", "basis"))
+        return law
+
+    def preflight(self, tasks):
+        """Refuse a basis of more functions than a record has samples."""
+        if self.basis is None:
+            return
+        for task in tasks:
+            if self.basis.n_basis > task.n:
+                raise ConfigError(f"controller.basis.n_functions: {self.basis.n_basis} functions for the {task.n}-"
+                                  f"sample record of iteration {task.iteration}", key=("controller", "basis"))
+
+    def _weights(self, task: Task):
+        return tuple(weight_profile(w, task.t_s, k) for w, k in ((self.q, "q"), (self.r, "r"), (self.s, "s")))
+
+    def _psi(self, task: Task) -> np.ndarray:
+        """The basis on the record: ``psi(2 pi n / N)`` (the trial mapped to [0, 2 pi])."""
+        return self.basis(2 * np.pi * np.arange(task.n) / task.n)
+
+    def start(self, task: Task) -> dict:
+        st = {"u_ff": np.zeros(task.n), "admm_z": np.zeros((0, 0)), "admm_w": np.zeros((0, 0)),
+              "admm_rho": math.nan, "solver_status": math.nan, "solver_iterations": 0.0, "solver_time_s": 0.0,
+              "at_command_bound": 0.0, "at_slew_bound": 0.0, "kkt_violation": 0.0, "predicted_cost": math.nan}
+        if self.basis is not None:
+            st["theta"] = np.zeros(self.basis.n_basis)
+        return st
+
+    def update(self, state, task: Task, record: Record, next_task: Task) -> dict:
+        e = np.asarray(record.e, float)
+        u = np.asarray(record.u_ff, float)
+        q, r, s = self._weights(task)
+        t0 = time.perf_counter()
+        out = {}
+        if self.basis is not None:
+            theta, u_next = self._basis_step(e, u, q, r, s, task)
+            info = {"status": "basis", "iterations": 0, "at_command_bound": 0, "at_slew_bound": 0,
+                    "kkt_violation": 0.0, "warm": None}
+            out["theta"] = theta
+        elif self.constrained:
+            warm = None
+            if np.isfinite(state.get("admm_rho", math.nan)):
+                warm = {"z": np.asarray(state["admm_z"]), "w": np.asarray(state["admm_w"]),
+                        "rho": float(state["admm_rho"])}
+            u_next, info = constrained_step(self.sys, e, u, q=q, r=r, s=s,
+                                            command_v=self.command_v or (-math.inf, math.inf),
+                                            slew_v_per_sample=self.slew_step_v, warm=warm,
+                                            max_iter=self.max_admm_iterations)
+        else:
+            u_next = norm_optimal_step(self.sys, e, u, q=q, r=r, s=s)
+            info = {"status": "unconstrained", "iterations": 0, "at_command_bound": 0, "at_slew_bound": 0,
+                    "kkt_violation": 0.0, "warm": None}
+        dt = time.perf_counter() - t0
+        warm = info.get("warm")
+        out.update({
+            "u_ff": fit_length(u_next, next_task.n),
+            "admm_z": np.asarray(warm["z"]) if warm else np.zeros((0, 0)),
+            "admm_w": np.asarray(warm["w"]) if warm else np.zeros((0, 0)),
+            "admm_rho": float(warm["rho"]) if warm else math.nan,
+            "solver_status": STATUS_CODES[info["status"]],
+            "solver_iterations": float(info["iterations"]),
+            "solver_time_s": float(dt),
+            "at_command_bound": float(info["at_command_bound"]),
+            "at_slew_bound": float(info["at_slew_bound"]),
+            "kkt_violation": float(info["kkt_violation"]),
+            "predicted_cost": _cost(self.sys, e, u, u_next, q, r, s),
+        })
+        return out
+
+    def _basis_step(self, e, u, q, r, s, task):
+        """theta of Aarnoudse 2019 eq. 3.23 in lifted form: ``(GPsi)^T Q GPsi + Psi^T (R + S) Psi``
+        against ``(GPsi)^T Q (e_k + G u_k) + Psi^T R u_k``, the columns ``G psi_j`` by the model's
+        O(N n^2) response (:func:`lifted_apply`)."""
+        N = e.size
+        psi = self._psi(task)
+        gpsi = np.column_stack([lifted_apply(self.sys, psi[:, j]) for j in range(psi.shape[1])])
+        qw, rw, sw = weights(q, N), weights(r, N), weights(s, N)
+        e_hat = e + lifted_apply(self.sys, u)
+        A = gpsi.T @ (qw[:, None] * gpsi) + psi.T @ ((rw + sw)[:, None] * psi)
+        b = gpsi.T @ (qw * e_hat) + psi.T @ (rw * u)
+        theta = np.linalg.lstsq(A, b, rcond=None)[0] if np.linalg.matrix_rank(A) < A.shape[0] else \
+            np.linalg.solve(A, b)
+        return theta, psi @ theta
+
+    def extra_metrics(self, state):
+        """Per iteration: the solver's status code (:data:`STATUS_CODES`), ADMM iterations, wall time
+        (the one host-dependent number a run records), samples at the command and slew bounds, the
+        KKT violation of the accepted solution and the model-predicted cost J of (1)."""
+        return {k: float(state[k]) for k in ("solver_status", "solver_iterations", "solver_time_s",
+                                             "at_command_bound", "at_slew_bound", "kkt_violation",
+                                             "predicted_cost")}
