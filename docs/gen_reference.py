@@ -105,6 +105,9 @@ def _rows(node: dict, prefix: str, when: str = "") -> list[tuple[str, ...]]:
             continue
         rows.append((f"`{path}`", _type(sub), _default(sub, name in required), _bounds(sub),
                      sub.get("description", ""), when))
+        optional = [a for a in sub.get("anyOf", ()) if "properties" in a]
+        if len(optional) == 1:                           # a section that may be null: its keys too
+            rows += _rows(optional[0], f"{path}.", when)
         items = sub.get("items")
         if isinstance(items, dict) and "properties" in items:
             rows += _rows(items, f"{path}[].", when)
