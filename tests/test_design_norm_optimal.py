@@ -250,3 +250,41 @@ def test_design_norm_optimal_bad_input(tmp_path, cli):
         code, _, err = cli(*base, *extra)
         one_line_error(code, err)
         assert word in err, (extra, err)
+
+
+def test_on_a_model_exact_noise_free_rig_the_error_falls_at_no_less_than_the_predicted_rate(tmp_path, cli):
+    """End to end: the law on a simulated rig whose chain is exactly its model (32-bit converters,
+    no noise, no limits in reach): ||e_(k+1)|| <= ||L|| ||e_k|| on the samples after the delay, every
+    iteration, with ||L|| from the design command."""
+    import h5py
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "drivers" / "lee2008-12bit.yaml").read_text())
+    raw.update(name="lee-model-exact", dac={"bits": 32, "range_v": [-50.0, 50.0]},
+               adc={"bits": 32, "range_v": [-50.0, 50.0]}, limits={"command_v": [-50.0, 50.0], "slew_v_per_s": None})
+    raw["amplifier"]["limits_v"] = [-1500.0, 1500.0]
+    raw["sensor"]["noise_v_rms"] = 0.0
+    raw["stroke_um"] = [-1000.0, 1000.0]
+    rig = tmp_path / "rig.yaml"
+    rig.write_text(yaml.safe_dump(raw))
+    cfg = yaml.safe_load((ROOT / "configs" / "norm-optimal-lee2008-constrained.yaml").read_text())
+    cfg.update(rig=str(rig), iterations=8, trajectory={"kind": "sine", "frequency_hz": 10.0, "stroke_um": 20.0,
+                                                       "offset_um": 0.0, "cycles": 2})
+    cfg["controller"]["constraints"] = {"enabled": False}
+    cfg["controller"]["r"] = 0.01
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    code, _, err = cli("experiment", tmp_path / "c.yaml", "--out", tmp_path / "r.h5", "-q")
+    assert code == 0, err
+    code, out, err = cli("design", "norm-optimal", "--rig", rig, "--r", "0.01", "--samples", "200", "--json",
+                         "--out", tmp_path, "--no-plots")
+    assert code == 0, err
+    rate = json.loads(out)["designs"][0]["rate"]
+    norms = []
+    for k in range(9):
+        with h5py.File(tmp_path / "r.h5.d" / f"{k:05d}.h5", "r") as f:
+            norms.append(np.linalg.norm(f["e"][1:]))
+    ratios = np.array(norms[1:]) / np.array(norms[:-1])
+    assert np.all(ratios <= rate * (1 + 1e-6)), (ratios, rate)
+    # measured: 0.136 at the first iteration, rising to 0.878 at the eighth as the slowest
+    # directions (near Nyquist, where |Gp| is least) are all that is left; ||L|| = 0.990
+    assert ratios[-1] > 0.5 * rate
