@@ -10,7 +10,10 @@ with ``G`` the lifted (N x N, lower-triangular Toeplitz) learning model ``S P`` 
 (:func:`~ilcrun.controllers.norm_optimal.process_model`). Here the weights are scalars
 ``q, r > 0, s >= 0``; the stationarity condition is
 
-    (q G^T G + r + s) u_{k+1} = q G^T (e_k + G u_k) + r u_k,             (AOR96, eq. 11-12 form)
+    (q G^T G + r + s) u_{k+1} = q G^T (e_k + G u_k) + r u_k
+
+(Amann, Owens & Rogers 1996, eq. 13 with the input weight S added, as
+:mod:`ilcrun.controllers.norm_optimal` solves it).
 
 The predicted rate (lifted, on the model)
 -----------------------------------------
@@ -21,8 +24,10 @@ its linear part, which sets how fast ``e_k`` approaches its limit ``e_inf``, is
 
 where ``u(e)`` is one update from ``u_k = 0`` (``norm_optimal_step(sys, e, 0)``). Both follow
 from the stationarity condition: ``u(e) = q (q G^T G + r + s)^-1 G^T e`` gives
-``E0 = (r + s) (q G G^T + r + s)^-1``, and ``e_{k+1} - e_inf = G (q G^T G + r + s)^-1 r
-G^-1 (e_k - e_inf) = L (e_k - e_inf)`` (``G`` commutes through its singular vectors).
+``E0 = (r + s) (q G G^T + r + s)^-1``, and ``u_{k+1} - u_inf = (q G^T G + r + s)^-1 r
+(u_k - u_inf)`` with ``e_k - e_inf = -G (u_k - u_inf)``: with the SVD ``G = U Sigma V^T``
+(rows the input reaches, full row rank) both give ``e_{k+1} - e_inf = U diag(r / (r + s +
+q sigma_i^2)) U^T (e_k - e_inf) = L (e_k - e_inf)``.
 ``L`` is symmetric, with eigenvalues ``r / (r + s + q sigma_i^2)`` (``sigma_i`` the singular
 values of ``G``), so
 
@@ -393,9 +398,8 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
 
         if not rig:
             raise ConfigError("--against-chain needs --rig PROFILE (a simulated rig's chain to compare the model with)")
-        ctrl = process_model({"b": list(nominal_model(load_profile(rig)[0])[0]),
-                              "a": list(nominal_model(load_profile(rig)[0])[1])},
-                             None if fb is None else (fb[0], fb[1]), fs)
+        cb, ca = nominal_model(load_profile(rig)[0])
+        ctrl = process_model({"b": list(cb), "a": list(ca)}, None if fb is None else (fb[0], fb[1]), fs)
         f_hz = designs[0].f_hz
         g_true = tf_response(learning_model_tf(ctrl), f_hz / fs)
         g_model = tf_response(learning_model_tf(sys), f_hz / fs)
