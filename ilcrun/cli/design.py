@@ -176,7 +176,7 @@ def q_filter(rig, model_path, order, cutoff_hz, learning, no_feedback, ltv, loca
               help="Weight of the next error, ||e_(k+1)||_Q^2 (scalar, > 0).")
 @click.option("--r", "r", cls=MultiValue, type=float, required=True, metavar="R [R ...]",
               help="Weight(s) of the input change, ||u_(k+1) - u_k||_R^2 (> 0): one design each, "
-                   "e.g. --r 1e-4 1e-3 1e-2. Only r/q matters; smaller learns faster.")
+                   "e.g. --r 1e-4 1e-3 1e-2. Only r/q and s/q matter; smaller r learns faster.")
 @click.option("--s", "s", type=float, default=0.0, show_default=True, metavar="S",
               help="Weight of the input, ||u_(k+1)||_S^2 (>= 0): robustness for a nonzero limit error.")
 @click.option("--samples", type=click.IntRange(4, 10_000_000), metavar="N",
@@ -226,8 +226,10 @@ def norm_optimal(rig, model_path, q, r, s, samples, band_hz, max_iter, against_c
     norm-optimal.json go to --out.
 
     \b
-    Example (the Feng 2017 axis under C_fb, reference band up to 300 Hz):
-      ilcrun design norm-optimal --rig feng2017-p561-pci6289 --r 1e-4 1e-3 --band-hz 5 300
+    Example (the Feng 2017 axis under C_fb, reference band up to 300 Hz; s = 0.01
+    keeps its unmodelled 924 Hz mode inside the margin):
+      ilcrun design norm-optimal --rig feng2017-p561-pci6289 --r 1e-4 1e-3 --s 1e-2 \\
+          --band-hz 5 300 --against-chain
     """
     from ilcrun.design.norm_optimal import design_norm_optimal
 
