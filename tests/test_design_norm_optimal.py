@@ -231,9 +231,10 @@ def test_against_chain_finds_the_unmodelled_mode_of_the_feng_axis(tmp_path, cli)
     assert not c["monotone"] and c["factor_max"] > 5 and 900 < c["f_hz"] < 950 and c["delta_abs"] > 10
     assert len(c["curves"]["factor"]) == len(json.loads(out)["f_hz"])
     # s widens the radius to 1 + s/(q |G|^2) where |G| is small: the same update is monotone on the chain
-    code, out, err = cli(*base, "--r", "1e-4", "--s", "1e-2")
+    code, out, err = cli(*[a for a in base if a != "--no-plots"], "--r", "1e-4", "--s", "1e-2")
     assert code == 0, err
     assert "monotone" in out and "DIVERGES" not in out
+    assert (tmp_path / "norm-optimal-margins.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     code, _, err = cli("design", "norm-optimal", "--model", tmp_path / "none.yaml", "--r", "1e-3", "--against-chain",
                        "--out", tmp_path)
     one_line_error(code, err)

@@ -170,11 +170,16 @@ def plot_ltv_condition(profile_hz, cond, fs_hz: float, path):
     return _save(fig, path)
 
 
-def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path):
+def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path, chain=None):
     """Long-trial factor ``r/(q|G|^2 + r + s)``, phase margin and |Delta| / gain margins vs frequency in Hz,
-    one curve per weight set of :func:`~ilcrun.design.norm_optimal.norm_optimal_design`."""
+    one curve per weight set of :func:`~ilcrun.design.norm_optimal.norm_optimal_design`; with ``chain``
+    (one ``|lambda|`` array per design, on the rig's simulated chain) the factor there too, dotted."""
     plt = _plt()
     fig, (ax_f, ax_p, ax_m) = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for k, lam in enumerate(chain or []):
+        f = designs[k].f_hz
+        ax_f.semilogx(f[f > 0], np.minimum(np.asarray(lam)[f > 0], 1.05), color=f"C{k}", lw=1, ls=":",
+                      label=f"on the rig's chain, r = {designs[k].r:g} (max {np.max(lam):.3g})")
     for k, d in enumerate(designs):
         f = d.f_hz
         keep = f > 0
