@@ -508,26 +508,32 @@ def _peak_gain(sys) -> float:
 
 
 @numba.njit(cache=True)
-def _kkt_kernel(g, mode, side):
+def _kkt_kernel(g, mode, cside, sside):
     """The sign violations of the multipliers of a polished active set (Stellato et al. 2020,
     sec. 4), per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
-    solved backward from ``mu_N = 0``; at an upper bound (``side`` +1) the multiplier must be
-    >= 0, at a lower one (-1) <= 0, and where no bound is active ``g_t + (D^T mu)_t`` must vanish."""
+    solved backward from ``mu_N = 0``, so ``lambda_t + mu_t = mu_{t+1} - g_t``. ``cside``/``sside``:
+    where the solution is at a command / slew bound (+1 upper, -1 lower, 0 not); a multiplier may be
+    non-zero only there and must push away from its bound. Where both bounds are tight the sum goes
+    to the one of the fixed mode when its sign allows, else to the other."""
     N = g.size
     mu = 0.0
     viol = np.zeros(N)
     for t in range(N - 1, -1, -1):
         rho = mu - g[t]
         m = mode[t]
-        if m == 1:                               # a command bound: lambda_t = rho, mu_t = 0
-            viol[t] = -rho * side[t]
-            mu = 0.0
-        elif m == 2:                             # a slew bound: mu_t = rho
-            viol[t] = -rho * side[t]
-            mu = rho
-        else:
+        first, second = (cside[t], sside[t]) if m == 1 else (sside[t], cside[t])
+        if m == 0:
             viol[t] = abs(rho)
             mu = 0.0
+        elif rho * first >= 0 or second == 0:
+            viol[t] = max(-rho * first, 0.0)
+            mu = rho if m == 2 else 0.0
+        elif rho * second >= 0:                  # the other tight bound takes it
+            viol[t] = 0.0
+            mu = rho if m == 1 else 0.0
+        else:
+            viol[t] = -rho * first
+            mu = rho if m == 2 else 0.0
     return viol
 
 
@@ -538,7 +544,7 @@ def _gradient(sys, e_hat, u, u_next, q, r, s, N):
 
 
 def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
-                     warm=None, max_iter=500, rho=None, check_every=10):
+                     warm=None, max_iter=500, rho=None, check_every=10, refine_rounds=40):
     """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
     ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
     ADMM with the O(N) solve as its u-step; every ``check_every`` iterations the active set ADMM
@@ -615,14 +621,22 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
             g0 = _gradient(sys, e_hat, u, np.zeros(N), q, r, s, N)
             scale_g = max(float(np.max(np.abs(g0))), 1e-300)
         tol_x = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 0.0, abs(hi) if math.isfinite(hi) else 0.0)
-        for _ in range(8):
+        for _ in range(refine_rounds):
             if not np.any(mode):
                 return None, math.inf
             x = lq.solve(W0, Y0, lq.gains(W0, mode), c)
             added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
             if added:
                 continue
-            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, side) / scale_g
+            cside = np.where(np.abs(x - hi) <= tol_x, 1.0, np.where(np.abs(x - lo) <= tol_x, -1.0, 0.0))
+            cside[mode == 1] = side[mode == 1]
+            if use_slew:
+                du = np.diff(x, prepend=0.0)
+                sside = np.where(np.abs(du - step) <= tol_x, 1.0, np.where(np.abs(du + step) <= tol_x, -1.0, 0.0))
+                sside[mode == 2] = side[mode == 2]
+            else:
+                sside = np.zeros(N)
+            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, cside, sside) / scale_g
             worst = float(np.max(viol))
             if worst <= 1e-9:
                 return x, worst
