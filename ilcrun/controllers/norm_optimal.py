@@ -744,6 +744,8 @@ def weight_profile(spec, t_s, key: str = "q") -> np.ndarray | float:
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         return float(spec)
     where = ("controller", key)
+    if isinstance(spec, list) and not all(isinstance(p, list) and len(p) == 2 for p in spec):
+        spec = None
     msg = (f"controller.{key}: expected a number or a list of [t_s, value] pairs (the first at t_s = 0, "
            f"times increasing, values >= 0)")
     if not isinstance(spec, list) or not spec:
@@ -765,6 +767,26 @@ def _check_weight(spec, key):
         raise ConfigError(f"controller.{key}: a weight must be a finite number >= 0, got {spec}", key=("controller", key))
 
 
+class _Weight(Field):
+    """A weight: a number >= 0 or a list of ``[t_s, value]`` pairs (:func:`weight_profile`)."""
+
+    def __init__(self, default, doc):
+        super().__init__("any", default, doc)
+
+    def validate(self, v, path, ctx):
+        try:
+            _check_weight(v, path[-1])
+        except ConfigError as exc:
+            raise ctx.error(path, str(exc).split(": ", 1)[-1]) from None
+        return float(v) if isinstance(v, (int, float)) else [[float(a), float(b)] for a, b in v]
+
+    def json_schema(self):
+        return {"anyOf": [{"type": "number", "minimum": 0},
+                          {"type": "array", "items": {"type": "array", "items": {"type": "number"},
+                                                      "minItems": 2, "maxItems": 2}}],
+                "default": self.default, "description": self.doc}
+
+
 _WEIGHT_DOC = ("a number, or [[t_s, value], ...]: piecewise constant, value from t_s (the first at 0) to the "
                "next pair's t_s")
 
@@ -783,9 +805,9 @@ class NormOptimal(LearningLaw):
     CONFIG = Section({
         "rig_feedback": Field("bool", True, "run under the rig's fixed C_fb (profile 'feedback'); false: open loop "
                               "and S = 1 in the model"),
-        "q": Field("any", 1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
-        "r": Field("any", 0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
-        "s": Field("any", 0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
+        "q": _Weight(1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
+        "r": _Weight(0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
+        "s": _Weight(0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
         "model": Optional(Section({
             "b": Field("floats", doc="numerator of P(z) in z^-1 (DAC V -> sensor V)", min_length=1, max_length=64),
             "a": Field("floats", doc="denominator of P(z) in z^-1, a[0] != 0", min_length=1, max_length=64),
