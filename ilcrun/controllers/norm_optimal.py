@@ -60,7 +60,7 @@ import warnings
 import numba
 import numpy as np
 
-from ilcrun.config.schema import Field, Optional, Section
+from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.controllers.feng2017 import SPModel
 from ilcrun.errors import ConfigError
@@ -808,10 +808,12 @@ class NormOptimal(LearningLaw):
         "q": _Weight(1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
         "r": _Weight(0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
         "s": _Weight(0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
-        "model": Optional(Section({
-            "b": Field("floats", doc="numerator of P(z) in z^-1 (DAC V -> sensor V)", min_length=1, max_length=64),
-            "a": Field("floats", doc="denominator of P(z) in z^-1, a[0] != 0", min_length=1, max_length=64),
-        }), doc="the plant P(z) the law learns with; null: the rig profile's model.plant"),
+        "model": Section({
+            "b": Field("floats", None, "numerator of the plant P(z) in z^-1 (DAC V -> sensor V); null: the rig "
+                       "profile's model.plant", nullable=True, min_length=1, max_length=64),
+            "a": Field("floats", None, "denominator of P(z) in z^-1, a[0] != 0 (with b)", nullable=True,
+                       min_length=1, max_length=64),
+        }, doc="the plant the law learns with (the rig's C_fb is closed around it)"),
         "constraints": Section({
             "enabled": Field("bool", True, "false: the unconstrained update (1) whatever the limits"),
             "command_v": Field("floats", None, "[lo, hi] of the feedforward in V; null: the rig's "
@@ -819,13 +821,14 @@ class NormOptimal(LearningLaw):
             "slew_v_per_s": Field("float", None, "largest rate of change of the feedforward in V/s; null: the "
                                   "rig's limits.slew_v_per_s", nullable=True, min=0, exclusive_min=True, max=1e12),
         }, doc="bounds the constrained update keeps (ADMM with the O(N) solve, polished to the exact minimiser)"),
-        "basis": Optional(Section({
-            "kind": Field("str", "inverse_quadratic", "basis of ilcrun.bases on the trial mapped to [0, 2 pi]",
+        "basis": Section({
+            "kind": Field("str", None, "restrict u = Psi theta to this basis of ilcrun.bases, on the trial mapped to "
+                          "[0, 2 pi] (Aarnoudse 2019 ch. 3); null: every sample free", nullable=True,
                           choices=("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic",
                                    "fourier", "polynomial")),
             "n_functions": Field("int", 30, "number of basis functions (fourier: odd)", min=1, max=1000),
             "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True, max=1e6),
-        }), doc="restrict u = Psi theta to a basis (Aarnoudse 2019 ch. 3); null: every sample free"),
+        }, doc="the basis-restricted update"),
         "max_admm_iterations": Field("int", 500, "ADMM iterations of a constrained update before it gives up "
                                      "(status max_iter: the last iterate, projected on the bounds)",
                                      min=10, max=100000),
@@ -854,7 +857,11 @@ class NormOptimal(LearningLaw):
             _check_weight(cfg[k], k)
         use_fb = cfg["rig_feedback"] and problem.feedback is not None and not problem.feedback.is_zero
         pm = problem.model or {}
-        plant = cfg["model"] if cfg["model"] is not None else pm.get("plant")
+        mb, ma = cfg["model"]["b"], cfg["model"]["a"]
+        if (mb is None) != (ma is None):
+            raise ConfigError("controller.model: give both b and a of the plant (or neither: the rig's model)",
+                              key=("controller", "model"))
+        plant = {"b": mb, "a": ma} if mb is not None else pm.get("plant")
         if plant is None:
             raise ConfigError(f"controller.model: rig '{problem.rig_name}' has no 'model' section: give the plant "
                               f"as model: {{b: [...], a: [...]}} (z^-1, DAC V -> sensor V)", key=("controller", "model"))
@@ -875,7 +882,7 @@ class NormOptimal(LearningLaw):
             if command_v == (-math.inf, math.inf):
                 command_v = None
         basis = None
-        if cfg["basis"] is not None:
+        if cfg["basis"]["kind"] is not None:
             from ilcrun.bases import make_basis
 
             b = cfg["basis"]
