@@ -60,7 +60,7 @@ import warnings
 import numba
 import numpy as np
 
-from ilcrun.config.schema import Field, Optional, Section
+from ilcrun.config.schema import Field, Section
 from ilcrun.controllers.base import LearningLaw, Record, Task, fit_length
 from ilcrun.controllers.feng2017 import SPModel
 from ilcrun.errors import ConfigError
@@ -508,26 +508,32 @@ def _peak_gain(sys) -> float:
 
 
 @numba.njit(cache=True)
-def _kkt_kernel(g, mode, side):
+def _kkt_kernel(g, mode, cside, sside):
     """The sign violations of the multipliers of a polished active set (Stellato et al. 2020,
     sec. 4), per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
-    solved backward from ``mu_N = 0``; at an upper bound (``side`` +1) the multiplier must be
-    >= 0, at a lower one (-1) <= 0, and where no bound is active ``g_t + (D^T mu)_t`` must vanish."""
+    solved backward from ``mu_N = 0``, so ``lambda_t + mu_t = mu_{t+1} - g_t``. ``cside``/``sside``:
+    where the solution is at a command / slew bound (+1 upper, -1 lower, 0 not); a multiplier may be
+    non-zero only there and must push away from its bound. Where both bounds are tight the sum goes
+    to the one of the fixed mode when its sign allows, else to the other."""
     N = g.size
     mu = 0.0
     viol = np.zeros(N)
     for t in range(N - 1, -1, -1):
         rho = mu - g[t]
         m = mode[t]
-        if m == 1:                               # a command bound: lambda_t = rho, mu_t = 0
-            viol[t] = -rho * side[t]
-            mu = 0.0
-        elif m == 2:                             # a slew bound: mu_t = rho
-            viol[t] = -rho * side[t]
-            mu = rho
-        else:
+        first, second = (cside[t], sside[t]) if m == 1 else (sside[t], cside[t])
+        if m == 0:
             viol[t] = abs(rho)
             mu = 0.0
+        elif rho * first >= 0 or second == 0:
+            viol[t] = max(-rho * first, 0.0)
+            mu = rho if m == 2 else 0.0
+        elif rho * second >= 0:                  # the other tight bound takes it
+            viol[t] = 0.0
+            mu = rho if m == 1 else 0.0
+        else:
+            viol[t] = -rho * first
+            mu = rho if m == 2 else 0.0
     return viol
 
 
@@ -538,7 +544,7 @@ def _gradient(sys, e_hat, u, u_next, q, r, s, N):
 
 
 def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
-                     warm=None, max_iter=500, rho=None, check_every=10):
+                     warm=None, max_iter=500, rho=None, check_every=10, refine_rounds=40):
     """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
     ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
     ADMM with the O(N) solve as its u-step; every ``check_every`` iterations the active set ADMM
@@ -615,14 +621,22 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
             g0 = _gradient(sys, e_hat, u, np.zeros(N), q, r, s, N)
             scale_g = max(float(np.max(np.abs(g0))), 1e-300)
         tol_x = 1e-12 * max(1.0, abs(lo) if math.isfinite(lo) else 0.0, abs(hi) if math.isfinite(hi) else 0.0)
-        for _ in range(8):
+        for _ in range(refine_rounds):
             if not np.any(mode):
                 return None, math.inf
             x = lq.solve(W0, Y0, lq.gains(W0, mode), c)
             added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
             if added:
                 continue
-            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, side) / scale_g
+            cside = np.where(np.abs(x - hi) <= tol_x, 1.0, np.where(np.abs(x - lo) <= tol_x, -1.0, 0.0))
+            cside[mode == 1] = side[mode == 1]
+            if use_slew:
+                du = np.diff(x, prepend=0.0)
+                sside = np.where(np.abs(du - step) <= tol_x, 1.0, np.where(np.abs(du + step) <= tol_x, -1.0, 0.0))
+                sside[mode == 2] = side[mode == 2]
+            else:
+                sside = np.zeros(N)
+            viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, cside, sside) / scale_g
             worst = float(np.max(viol))
             if worst <= 1e-9:
                 return x, worst
@@ -730,6 +744,8 @@ def weight_profile(spec, t_s, key: str = "q") -> np.ndarray | float:
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         return float(spec)
     where = ("controller", key)
+    if isinstance(spec, list) and not all(isinstance(p, list) and len(p) == 2 for p in spec):
+        spec = None
     msg = (f"controller.{key}: expected a number or a list of [t_s, value] pairs (the first at t_s = 0, "
            f"times increasing, values >= 0)")
     if not isinstance(spec, list) or not spec:
@@ -751,6 +767,26 @@ def _check_weight(spec, key):
         raise ConfigError(f"controller.{key}: a weight must be a finite number >= 0, got {spec}", key=("controller", key))
 
 
+class _Weight(Field):
+    """A weight: a number >= 0 or a list of ``[t_s, value]`` pairs (:func:`weight_profile`)."""
+
+    def __init__(self, default, doc):
+        super().__init__("any", default, doc)
+
+    def validate(self, v, path, ctx):
+        try:
+            _check_weight(v, path[-1])
+        except ConfigError as exc:
+            raise ctx.error(path, str(exc).split(": ", 1)[-1]) from None
+        return float(v) if isinstance(v, (int, float)) else [[float(a), float(b)] for a, b in v]
+
+    def json_schema(self):
+        return {"anyOf": [{"type": "number", "minimum": 0},
+                          {"type": "array", "items": {"type": "array", "items": {"type": "number"},
+                                                      "minItems": 2, "maxItems": 2}}],
+                "default": self.default, "description": self.doc}
+
+
 _WEIGHT_DOC = ("a number, or [[t_s, value], ...]: piecewise constant, value from t_s (the first at 0) to the "
                "next pair's t_s")
 
@@ -769,13 +805,15 @@ class NormOptimal(LearningLaw):
     CONFIG = Section({
         "rig_feedback": Field("bool", True, "run under the rig's fixed C_fb (profile 'feedback'); false: open loop "
                               "and S = 1 in the model"),
-        "q": Field("any", 1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
-        "r": Field("any", 0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
-        "s": Field("any", 0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
-        "model": Optional(Section({
-            "b": Field("floats", doc="numerator of P(z) in z^-1 (DAC V -> sensor V)", min_length=1, max_length=64),
-            "a": Field("floats", doc="denominator of P(z) in z^-1, a[0] != 0", min_length=1, max_length=64),
-        }), doc="the plant P(z) the law learns with; null: the rig profile's model.plant"),
+        "q": _Weight(1.0, "weight Q of the predicted error e_{k+1} (per sensor V^2): " + _WEIGHT_DOC),
+        "r": _Weight(0.01, "weight R of the input change u_{k+1} - u_k (per DAC V^2): " + _WEIGHT_DOC),
+        "s": _Weight(0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
+        "model": Section({
+            "b": Field("floats", None, "numerator of the plant P(z) in z^-1 (DAC V -> sensor V); null: the rig "
+                       "profile's model.plant", nullable=True, min_length=1, max_length=64),
+            "a": Field("floats", None, "denominator of P(z) in z^-1, a[0] != 0 (with b)", nullable=True,
+                       min_length=1, max_length=64),
+        }, doc="the plant the law learns with (the rig's C_fb is closed around it)"),
         "constraints": Section({
             "enabled": Field("bool", True, "false: the unconstrained update (1) whatever the limits"),
             "command_v": Field("floats", None, "[lo, hi] of the feedforward in V; null: the rig's "
@@ -783,13 +821,14 @@ class NormOptimal(LearningLaw):
             "slew_v_per_s": Field("float", None, "largest rate of change of the feedforward in V/s; null: the "
                                   "rig's limits.slew_v_per_s", nullable=True, min=0, exclusive_min=True, max=1e12),
         }, doc="bounds the constrained update keeps (ADMM with the O(N) solve, polished to the exact minimiser)"),
-        "basis": Optional(Section({
-            "kind": Field("str", "inverse_quadratic", "basis of ilcrun.bases on the trial mapped to [0, 2 pi]",
+        "basis": Section({
+            "kind": Field("str", None, "restrict u = Psi theta to this basis of ilcrun.bases, on the trial mapped to "
+                          "[0, 2 pi] (Aarnoudse 2019 ch. 3); null: every sample free", nullable=True,
                           choices=("gaussian", "multiquadric", "inverse_multiquadric", "inverse_quadratic",
                                    "fourier", "polynomial")),
             "n_functions": Field("int", 30, "number of basis functions (fourier: odd)", min=1, max=1000),
             "eta": Field("float", 1.0, "shape factor of radial bases in 1/rad", min=0, exclusive_min=True, max=1e6),
-        }), doc="restrict u = Psi theta to a basis (Aarnoudse 2019 ch. 3); null: every sample free"),
+        }, doc="the basis-restricted update"),
         "max_admm_iterations": Field("int", 500, "ADMM iterations of a constrained update before it gives up "
                                      "(status max_iter: the last iterate, projected on the bounds)",
                                      min=10, max=100000),
@@ -818,7 +857,11 @@ class NormOptimal(LearningLaw):
             _check_weight(cfg[k], k)
         use_fb = cfg["rig_feedback"] and problem.feedback is not None and not problem.feedback.is_zero
         pm = problem.model or {}
-        plant = cfg["model"] if cfg["model"] is not None else pm.get("plant")
+        mb, ma = cfg["model"]["b"], cfg["model"]["a"]
+        if (mb is None) != (ma is None):
+            raise ConfigError("controller.model: give both b and a of the plant (or neither: the rig's model)",
+                              key=("controller", "model"))
+        plant = {"b": mb, "a": ma} if mb is not None else pm.get("plant")
         if plant is None:
             raise ConfigError(f"controller.model: rig '{problem.rig_name}' has no 'model' section: give the plant "
                               f"as model: {{b: [...], a: [...]}} (z^-1, DAC V -> sensor V)", key=("controller", "model"))
@@ -839,7 +882,7 @@ class NormOptimal(LearningLaw):
             if command_v == (-math.inf, math.inf):
                 command_v = None
         basis = None
-        if cfg["basis"] is not None:
+        if cfg["basis"]["kind"] is not None:
             from ilcrun.bases import make_basis
 
             b = cfg["basis"]
