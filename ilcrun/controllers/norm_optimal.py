@@ -625,9 +625,6 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
             if not np.any(mode):
                 return None, math.inf
             x = lq.solve(W0, Y0, lq.gains(W0, mode), c)
-            added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
-            if added:
-                continue
             cside = np.where(np.abs(x - hi) <= tol_x, 1.0, np.where(np.abs(x - lo) <= tol_x, -1.0, 0.0))
             cside[mode == 1] = side[mode == 1]
             if use_slew:
@@ -637,12 +634,13 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
             else:
                 sside = np.zeros(N)
             viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, cside, sside) / scale_g
-            worst = float(np.max(viol))
-            if worst <= 1e-9:
-                return x, worst
             wrong = (mode != 0) & (viol > 1e-9)
-            if not np.any(wrong):
-                return None, worst
+            # both at once, as the primal-dual active-set method does: violated bounds in, bounds
+            # whose multipliers have the wrong sign out
+            added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
+            if not added and not np.any(wrong):
+                worst = float(np.max(viol))
+                return (x, worst) if worst <= 1e-9 else (None, worst)
             mode[wrong] = 0
         return None, math.inf
 
