@@ -11,13 +11,14 @@ with the model's prediction of the next error
 ``G`` the lifted (zero initial state) convolution matrix of the learning model ``S P``
 (:func:`process_model`) and ``Q, R, S`` diagonal (scalar or per-sample weights). The
 minimiser solves the normal equations ``(G^T Q G + R + S) u_{k+1} = G^T Q (e_k + G u_k) +
-R u_k`` (Amann, Owens & Rogers 1996, eq. 13 with the input weight ``S`` added), but no lifted
+R u_k`` (the lifted norm-optimal update of Amann, Owens & Rogers 1996 with the input weight ``S``
+added), but no lifted
 matrix is formed: (1)-(2) is a finite-horizon linear-quadratic tracking problem on the model's
 state space ``x(t+1) = A x(t) + B u(t)``, ``y(t) = C x(t) + D u(t)``, ``x(0) = 0``, solved
-by the two-point boundary value problem of the paper's sec. 4 in its Riccati form
-(AOR 1996 eq. 25-29: a matrix gain ``K(t)`` from a backward Riccati recursion, a costate
-``xi(t)`` from a backward recursion driven by the error, and the input from a forward sweep
-``u(t) = -K(t) x(t) + k(t)``). The paper's derivation has ``D = 0``; here the stage cost
+by the two-point boundary value problem of the paper in its Riccati form (a matrix gain
+``K(t)`` from a backward Riccati recursion, a costate ``xi(t)`` from a backward recursion
+driven by the error, and the input from a forward sweep ``u(t) = -K(t) x(t) + k(t)``).
+The equation numbers (1), (2), (R1)-(R4) are this module's. The paper's derivation has ``D = 0``; here the stage cost
 
     l(t) = sum_o w_o(t) (y_o(t) - C_o x(t) - D_o u(t))^2
 
@@ -30,21 +31,24 @@ Optimal Control*, vol. 1, sec. 4.1), with ``V_t(x) = x^T P_t x - 2 p_t^T x + c_t
     k_t  = (l_{u,t} + B^T p_{t+1}) / H_t,       p_t = l_{x,t} + A^T p_{t+1} - g_t k_t,  p_N = 0  (R3)
     u_t  = -K_t x_t + k_t,                      x_{t+1} = A x_t + B u_t,     x_0 = 0              (R4)
 
-(R1-R2) is AOR 1996 eq. 27 (the Riccati equation for ``K``), (R3) eq. 28 (the costate
-``xi``), (R4) eq. 29 (the input as state feedback plus feed-forward). O(N n^2) time, O(N n)
+(R1-R2) is the paper's Riccati equation for the gain ``K``, (R3) its costate ``xi``, (R4) the
+input as state feedback plus feed-forward. O(N n^2) time, O(N n)
 memory (``K_t, g_t``: N x n each). The recursions are plain loops compiled by
 ``numba.njit(cache=True)``: at N = 1e6 a Python loop over samples would take tens of seconds.
+One step of iterative refinement follows (the same sweeps on the residual): for models with
+poles and zeros near z = 1 the rounding of (R2) alone leaves ~1e-6 relative error.
 
 Constraints (``lo <= u_{k+1} <= hi``, ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew``, from rest
-``u(-1) = 0``) are handled by ADMM (Boyd et al. 2011, sec. 5; the OSQP form of Stellato et
-al. 2020, eq. 17-19): the splitting ``z = M u``, ``M u = [u; Delta u]``, the u-step is the
+``u(-1) = 0``) are handled by ADMM (Boyd et al. 2011, sec. 5; in the form of OSQP, Stellato et
+al. 2020): the splitting ``z = M u``, ``M u = [u; Delta u]``, the u-step is the
 O(N) solve above with the extra quadratic term ``rho/2 ||M u - z + w||^2`` (the slew row
 through one extra state holding ``u(t-1)``), the z-step a clip. The gains of (R1-R2) do not
-change between ADMM iterations, so each iteration costs two O(N n^2) sweeps. After ADMM the
-active set is read off (Stellato et al. 2020, sec. 4 "solution polishing") and the problem
-with those constraints as equalities is solved exactly by the same recursions, with the
-input fixed (``u_t = F x_t + c``) at the active samples; the polished solution is taken
-when it is feasible and no worse.
+change between ADMM iterations, so each iteration costs two O(N n^2) sweeps. Every 10 ADMM
+iterations the active set is read off (OSQP's "solution polishing", Stellato et al. 2020), the
+problem with those constraints as equalities is solved exactly by the same recursions, with the
+input fixed (``u_t = F x_t + c``) at the active samples, and the set is refined as in a
+primal-dual active-set method (violated bounds added, bounds whose multiplier has the wrong sign
+dropped) until the KKT conditions hold; the multipliers come from one backward O(N) recursion.
 
 A basis ``u = Psi theta`` (Aarnoudse 2019 ch. 3, eq. 3.4 and 3.10) restricts (1) to the span
 of ``M`` functions: ``theta`` solves the ``M x M`` normal equations of eq. 3.23, formed with
@@ -399,6 +403,31 @@ def _sweep_kernel(A, B, Co, Do, W, Y, K, G, H, mode, Ffix, c):
 
 
 @numba.njit(cache=True)
+def _outputs_kernel(A, B, Co, Do, u):
+    """The outputs ``Co x(t) + Do u(t)`` (N x p) of the input ``u`` from rest."""
+    n = A.shape[0]
+    N = u.size
+    p = Co.shape[0]
+    out = np.empty((N, p))
+    x = np.zeros(n)
+    xn = np.zeros(n)
+    for t in range(N):
+        for o in range(p):
+            acc = Do[o] * u[t]
+            for i in range(n):
+                acc += Co[o, i] * x[i]
+            out[t, o] = acc
+        for i in range(n):
+            s = B[i] * u[t]
+            for j in range(n):
+                s += A[i, j] * x[j]
+            xn[i] = s
+        for i in range(n):
+            x[i] = xn[i]
+    return out
+
+
+@numba.njit(cache=True)
 def _sequential_clip_kernel(u, lo, hi, step, u0):
     """The command within [lo, hi] and within ``step`` of the previous sample (from ``u0``),
     sample by sample: what the rig's limiter would apply."""
@@ -456,11 +485,21 @@ class _LQ:
         mode = np.zeros(self.N, np.int8) if mode is None else mode
         return _riccati_kernel(self.A, self.B, self.Co, self.Do, np.ascontiguousarray(W), mode, self.Ffix), mode
 
-    def solve(self, W, Y, gains, c=None):
+    def solve(self, W, Y, gains, c=None, refine: int = 1):
+        """The minimiser, then ``refine`` steps of iterative refinement (Wilkinson): the problem
+        solved again, with the same gains, for the correction of the residual targets
+        ``Y - outputs(u)``. The gains carry the rounding of (R2), which for a model with poles and
+        zeros near z = 1 (the Feng 2017 axis) leaves ~1e-6 relative error in one solve; each
+        refinement step multiplies it by about that much again (one more O(N n^2) sweep)."""
         (K, G, H), mode = gains
         c = np.zeros(self.N) if c is None else c
-        return _sweep_kernel(self.A, self.B, self.Co, self.Do, np.ascontiguousarray(W), np.ascontiguousarray(Y),
-                             K, G, H, mode, self.Ffix, c)
+        W = np.ascontiguousarray(W)
+        u = _sweep_kernel(self.A, self.B, self.Co, self.Do, W, np.ascontiguousarray(Y), K, G, H, mode, self.Ffix, c)
+        zero = np.zeros(self.N)
+        for _ in range(int(refine)):
+            res = np.ascontiguousarray(Y - _outputs_kernel(self.A, self.B, self.Co, self.Do, u))
+            u = u + _sweep_kernel(self.A, self.B, self.Co, self.Do, W, res, K, G, H, mode, self.Ffix, zero)
+        return u
 
 
 def _targets(sys, e, u, q, r, s, N):
@@ -509,8 +548,7 @@ def _peak_gain(sys) -> float:
 
 @numba.njit(cache=True)
 def _kkt_kernel(g, mode, cside, sside):
-    """The sign violations of the multipliers of a polished active set (Stellato et al. 2020,
-    sec. 4), per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
+    """The sign violations of the multipliers of a polished active set, per sample: stationarity ``g + lambda + D^T mu = 0``, ``(D^T mu)_t = mu_t - mu_{t+1}``,
     solved backward from ``mu_N = 0``, so ``lambda_t + mu_t = mu_{t+1} - g_t``. ``cside``/``sside``:
     where the solution is at a command / slew bound (+1 upper, -1 lower, 0 not); a multiplier may be
     non-zero only there and must push away from its bound. Where both bounds are tight the sum goes
@@ -544,7 +582,7 @@ def _gradient(sys, e_hat, u, u_next, q, r, s, N):
 
 
 def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, math.inf), slew_v_per_sample=None,
-                     warm=None, max_iter=500, rho=None, check_every=10, refine_rounds=40):
+                     warm=None, max_iter=500, rho=None, check_every=10, refine_rounds=40, kkt_tol=1e-8):
     """``u_{k+1}`` minimising (1)-(2) subject to ``command_v[0] <= u_{k+1} <= command_v[1]`` and
     ``|u_{k+1}(t) - u_{k+1}(t-1)| <= slew_v_per_sample`` (``u(-1) = 0``, the rig at rest):
     ADMM with the O(N) solve as its u-step; every ``check_every`` iterations the active set ADMM
@@ -634,13 +672,13 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
             else:
                 sside = np.zeros(N)
             viol = _kkt_kernel(_gradient(sys, e_hat, u, x, q, r, s, N), mode, cside, sside) / scale_g
-            wrong = (mode != 0) & (viol > 1e-9)
+            wrong = (mode != 0) & (viol > kkt_tol)
             # both at once, as the primal-dual active-set method does: violated bounds in, bounds
             # whose multipliers have the wrong sign out
             added = _add_violated(x, mode, side, c, lo, hi, step, use_slew, tol_x)
             if not added and not np.any(wrong):
                 worst = float(np.max(viol))
-                return (x, worst) if worst <= 1e-9 else (None, worst)
+                return (x, worst) if worst <= kkt_tol else (None, worst)
             mode[wrong] = 0
         return None, math.inf
 
@@ -663,7 +701,7 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
         w = w + mx_rel - z
         if it % check_every == 0:
             x_pol, viol = polished()
-            if x_pol is not None and viol <= 1e-9:
+            if x_pol is not None and viol <= kkt_tol:
                 info.update(iterations=it, kkt_violation=viol, rho=rho, warm={"z": z, "w": w, "rho": rho})
                 return finish(x_pol, "solved")
         # residual balancing, a few times early on (each costs one Riccati pass)
@@ -684,7 +722,7 @@ def constrained_step(sys, e, u, *, q=1.0, r=1.0, s=0.0, command_v=(-math.inf, ma
 
 
 def _active_set(z, w, rho, lo, hi, step, use_slew):
-    """The constraints ADMM's iterate holds active (OSQP's rule, Stellato et al. 2020, sec. 4:
+    """The constraints ADMM's iterate holds active (OSQP's rule, Stellato et al. 2020:
     lower if ``z - l < -y``, upper if ``u - z < y``, ``y = rho w``), as the recursions' modes: 1
     u(t) fixed at a command bound, 2 u(t) - u(t-1) fixed at the slew step; ``side`` -1 lower, +1
     upper; ``c`` the value."""
