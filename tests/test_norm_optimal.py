@@ -342,3 +342,53 @@ def test_config_errors_are_one_line(tmp_path, cli):
     (tmp_path / "nomodel.yaml").write_text(nomodel)
     code, out, err = cli("experiment", tmp_path / "nomodel.yaml", "--out", tmp_path / "y.h5", "-q")
     assert code == 2 and "controller.model" in err and len(err.strip().splitlines()) == 1, err
+
+
+def _feng():
+    import yaml
+
+    prof = yaml.safe_load((ROOT / "drivers" / "feng2017-p561-pci6289.yaml").read_text())
+    return process_model(prof["model"], prof["model"]["feedback"], 2500.0)
+
+
+def test_on_the_feng_axis_the_update_equals_the_dense_solution():
+    """S P of eq. 28-29 has poles near |z| = 0.996 and a zero at z = 1 (the integrator of C_fb):
+    the ill-conditioned case (dense system condition ~1e6), unconstrained and with command bounds."""
+    sys = _feng()
+    N = 1500
+    t = np.arange(N) / 2500.0
+    e, u = 0.8 * np.sin(2 * np.pi * 10 * t) - 0.2, np.zeros(N)
+    imp = np.zeros(N)
+    imp[0] = 1.0
+    G = toeplitz(lifted_apply(sys, imp), np.zeros(N))
+    r = 1e-4
+    dense = np.linalg.solve(G.T @ G + r * np.eye(N), G.T @ e)
+    free = norm_optimal_step(sys, e, u, q=1.0, r=r)
+    assert rel(free, dense) < 1e-9
+    lo, hi = np.quantile(free, [0.1, 0.9])
+    got, info = constrained_step(sys, e, u, q=1.0, r=r, command_v=(lo, hi))
+    assert info["status"] == "solved" and info["kkt_violation"] <= 1e-8
+
+
+def test_a_basis_run_on_the_feng_rig(tmp_path):
+    from ilcrun import load_config, open_run, run_experiment
+
+    (tmp_path / "b.yaml").write_text("""
+name: feng-no-basis
+seed: 2017
+rig: feng2017-p561-pci6289
+trajectory: {kind: triangle, frequency_hz: 20.0, stroke_um: 2.0, offset_um: 0.0, cycles: 4}
+iterations: 3
+controller:
+  law: norm_optimal
+  r: 0.0001
+  basis: {kind: fourier, n_functions: 41}
+  constraints: {enabled: false}
+""")
+    res = run_experiment(load_config(tmp_path / "b.yaml"), tmp_path / "b.h5")
+    run = open_run(res.path)
+    assert np.all(np.asarray(run.summary["solver_status"]) == 3)
+    rms = np.asarray(run.summary["rms_pct"])
+    assert rms[-1] < rms[0]
+    with h5py.File(f"{res.path}.d/00002.h5") as f:
+        assert f["state"]["theta"].shape == (41,)
