@@ -422,3 +422,22 @@ def test_run_figures_are_in_um(lee_runs):
     assert unit == "um" and scale == pytest.approx(1 / GAIN_V_PER_UM)
     assert wvd_report(run, 3, max_times=64, n_freq=64)["error_unit"] == "um"
     assert dwt_report(run, 3)["error_scale"] == pytest.approx(scale)
+
+
+def test_norm_optimal_margins_in_hz_with_their_units_and_legends_outside():
+    from ilcrun.controllers.norm_optimal import process_model
+    from ilcrun.design import plots
+    from ilcrun.design.norm_optimal import norm_optimal_design
+
+    fs = 1000.0
+    sys = process_model({"b": [0.0, 0.2], "a": [1.0, -0.8]}, None, fs)
+    designs = [norm_optimal_design(sys, fs, 200, 1.0, r, band_hz=(1.0, 200.0)) for r in (1e-3, 1e-2)]
+    fig = plots.plot_norm_optimal_margins(designs, fs, 200)
+    ax_f, ax_p, ax_m = fig.axes[:3]
+    assert ax_m.get_xlabel() == "frequency (Hz)" and ax_f.get_xscale() == "log"
+    assert [a.get_ylabel() for a in (ax_f, ax_p, ax_m)] == [
+        "error left per iteration (-)", "phase margin (deg)", "largest |Delta|, true/model gain (-)"]
+    assert ax_f.get_xlim() == pytest.approx((designs[0].f_hz[1], fs / 2)) and ax_f.get_ylim() == pytest.approx((0, 1.05))
+    for ax in (ax_f, ax_p, ax_m):
+        _legend_artists_have_data(ax)
+        assert ax.get_legend().get_bbox_to_anchor().x0 >= ax.get_window_extent().x1 - 1

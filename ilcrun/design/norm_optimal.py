@@ -415,9 +415,9 @@ def design_norm_optimal(rig=None, model=None, *, q: float = 1.0, r=(1e-3,), s: f
     if not no_plots:
         from ilcrun.design.plots import plot_norm_optimal_margins
 
-        plots.append(str(plot_norm_optimal_margins(
-            designs, fs, n, out / "norm-optimal-margins.png",
-            chain=None if chain is None else [c["curves"]["factor"] for c in chain])))
+        plot_norm_optimal_margins(designs, fs, n, out / "norm-optimal-margins.png",
+                                  chain=None if chain is None else [c["curves"]["factor"] for c in chain])
+        plots.append(str(out / "norm-optimal-margins.png"))
     spb, spa = learning_model_tf(sys)
     json_path = out / "norm-optimal.json"
     first = designs[0]

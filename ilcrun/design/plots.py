@@ -193,12 +193,12 @@ def plot_ltv_condition(profile_hz, cond, fs_hz: float, path=None):
     return _save(fig, path)
 
 
-def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path, chain=None):
+def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path=None, chain=None):
     """Long-trial factor ``r/(q|G|^2 + r + s)``, phase margin and |Delta| / gain margins vs frequency in Hz,
     one curve per weight set of :func:`~ilcrun.design.norm_optimal.norm_optimal_design`; with ``chain``
     (one ``|lambda|`` array per design, on the rig's simulated chain) the factor there too, dotted."""
-    plt = _plt()
-    fig, (ax_f, ax_p, ax_m) = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    fig = _figure((8, 9))
+    ax_f, ax_p, ax_m = fig.subplots(3, 1, sharex=True)
     for k, lam in enumerate(chain or []):
         f = designs[k].f_hz
         ax_f.semilogx(f[f > 0], np.minimum(np.asarray(lam)[f > 0], 1.05), color=f"C{k}", lw=1, ls=":",
@@ -218,7 +218,7 @@ def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path, chain
         if lo > 0 or hi < fs_hz / 2:
             ax.axvspan(max(lo, designs[0].f_hz[1]), hi, color="k", alpha=0.06)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        _legend(ax, outside=True)
     ax_f.axhline(1.0, ls="--", color="k", lw=1)
     ax_f.set_ylim(0, 1.05)
     ax_f.set_ylabel("error left per iteration (-)")
@@ -230,4 +230,6 @@ def plot_norm_optimal_margins(designs, fs_hz: float, n_samples: int, path, chain
     ax_m.set_ylim(0.5, 1e4)
     ax_m.set_ylabel("largest |Delta|, true/model gain (-)")
     ax_m.set_xlabel("frequency (Hz)")
+    f = designs[0].f_hz
+    ax_m.set_xlim(float(f[f > 0][0]), fs_hz / 2)       # shared: the lowest computed frequency to Nyquist
     return _save(fig, path)
