@@ -246,6 +246,7 @@ constrained_step(sys_, np.ones(50), np.zeros(50), command_v=(0, 0.1), slew_v_per
 N = 100_000
 t = np.arange(N) / 1000.0
 e, u = 0.8 * np.sin(2 * np.pi * 10 * t), np.zeros(N)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss     # after compiling: LLVM's own peak is not the law's
 tracemalloc.start()
 x = norm_optimal_step(sys_, e, u, r=1e-3)
 lo, hi = np.quantile(x, [0.1, 0.9])
@@ -253,19 +254,20 @@ step = float(np.quantile(np.abs(np.diff(x, prepend=0.0)), 0.8))
 y, info = constrained_step(sys_, e, u, r=1e-3, command_v=(lo, hi), slew_v_per_sample=step)
 peak = tracemalloc.get_traced_memory()[1]
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(peak, after * 1024, info["status"])
+print(peak, (after - before) * 1024, info["status"])
 """
 
 
 def test_peak_memory_at_1e5_samples_is_far_below_one_lifted_matrix():
     """N = 1e5: one N x N float64 matrix would be 80 GB. numpy's allocations during the updates
-    (tracemalloc) stay below 200 MB, and the whole process's peak (ru_maxrss, which also sees the
-    compiled kernels' arrays, and Python, numpy, scipy and numba themselves) below 600 MB."""
+    (tracemalloc) stay below 200 MB, and so does the growth of the process's peak over the two
+    updates (ru_maxrss, which also sees the compiled kernels' arrays), measured after the kernels
+    are compiled or loaded: a cold numba cache compiles them in LLVM, whose own peak is not the law's."""
     out = subprocess.run([sys.executable, "-c", _MEMORY], capture_output=True, text=True, cwd=ROOT,
                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=600)
     assert out.returncode == 0, out.stderr
-    traced, rss, status = out.stdout.split()
-    assert int(traced) < 200e6 and int(rss) < 600e6 and status == "solved", out.stdout
+    traced, rss_growth, status = out.stdout.split()
+    assert int(traced) < 200e6 and int(rss_growth) < 200e6 and status == "solved", out.stdout
 
 
 def test_the_law_is_registered_as_an_entry_point():

@@ -846,14 +846,14 @@ class NormOptimal(LearningLaw):
         "s": _Weight(0.0, "weight S of the input u_{k+1} (per DAC V^2): " + _WEIGHT_DOC),
         "model": Section({
             "b": Field("floats", None, "numerator of the plant P(z) in z^-1 (DAC V -> sensor V); null: the rig "
-                       "profile's model.plant", nullable=True, min_length=1, max_length=64),
+                       "profile's model.plant", nullable=True, min_length=1, max_length=64, min=-1e12, max=1e12),
             "a": Field("floats", None, "denominator of P(z) in z^-1, a[0] != 0 (with b)", nullable=True,
-                       min_length=1, max_length=64),
+                       min_length=1, max_length=64, min=-1e12, max=1e12),
         }, doc="the plant the law learns with (the rig's C_fb is closed around it)"),
         "constraints": Section({
             "enabled": Field("bool", True, "false: the unconstrained update (1) whatever the limits"),
             "command_v": Field("floats", None, "[lo, hi] of the feedforward in V; null: the rig's "
-                               "limits.command_v", nullable=True, length=2),
+                               "limits.command_v", nullable=True, length=2, min=-1e4, max=1e4),
             "slew_v_per_s": Field("float", None, "largest rate of change of the feedforward in V/s; null: the "
                                   "rig's limits.slew_v_per_s", nullable=True, min=0, exclusive_min=True, max=1e12),
         }, doc="bounds the constrained update keeps (ADMM with the O(N) solve, polished to the exact minimiser)"),
