@@ -1,7 +1,7 @@
 """The progress line of long commands, read from a pseudo-terminal as a person would see it.
 
 On a terminal (stderr a TTY) a command draws one line that tqdm redraws in place: carriage
-returns, no newline per iteration, a count like 1500/1500, a rate and elapsed<remaining.
+returns, no newline per iteration, a count like 400/400, a rate and elapsed<remaining.
 Off a terminal, and with --quiet, nothing but the summary is printed.
 """
 
@@ -20,8 +20,9 @@ import pytest
 
 from conftest import ROOT
 
-# A cheap 1,500-iteration run: one 50 ms cycle per trial on Lee's 12-bit rig, no divergence stop.
-LONG = ["--set", "iterations=1499", "--set", "trajectory.cycles=1", "--set", "trajectory.frequency_hz=20",
+# A cheap 400-iteration run: one 50 ms cycle per trial on Lee's 12-bit rig, no divergence stop
+# (the line is the same at 1,500 iterations, only longer to watch).
+LONG = ["--set", "iterations=399", "--set", "trajectory.cycles=1", "--set", "trajectory.frequency_hz=20",
         "--set", "watchdog.rise_over_best=null", "--set", "watchdog.rise_over_initial=null"]
 
 TINY_SWEEP = """\
@@ -99,17 +100,17 @@ def progress_part(text, first_summary_line):
     return head
 
 
-def test_a_1500_iteration_experiment_shows_one_updating_line_with_rate_and_eta(tmp_path):
+def test_a_400_iteration_experiment_shows_one_updating_line_with_rate_and_eta(tmp_path):
     code, text, _ = on_terminal(["experiment", "lee2008-scilc-bsn", *LONG, "--out", tmp_path / "long.h5"], tmp_path)
     assert code == 0, text[-2000:]
     bar = progress_part(text, "run      ")
     assert bar.count("\n") == 1 and bar.endswith("\n")      # one line, ended once before the summary
-    assert 2 <= redraws(bar) < 1500                           # redrawn in place, not once per iteration
+    assert 2 <= redraws(bar) < 400                            # redrawn in place, not once per iteration
     last = bar.rstrip("\n").split("\r")[-1]                  # what the line shows at the end
-    assert "1500/1500" in last and "100%" in last
+    assert "400/400" in last and "100%" in last
     assert RATE.search(last) and TIMES.search(last)
     assert re.search(r"RMS \d+\.\d{3} %", last)
-    assert "iterations 1500 of 1500" in text                  # the summary follows
+    assert "iterations 400 of 400" in text                    # the summary follows
 
 
 def test_off_a_terminal_and_with_quiet_only_the_summary_is_printed(tmp_path):

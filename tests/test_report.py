@@ -105,17 +105,32 @@ def runs(tmp_path_factory):
     }
 
 
+@pytest.fixture(scope="module")
+def pages(runs, tmp_path_factory):
+    """The page of one run, written once per run (``(ReportPage, path)``)."""
+    from ilcrun import lab_report
+
+    made = {}
+
+    def page(which):
+        if which not in made:
+            out = tmp_path_factory.mktemp("pages") / "sub" / "page.html"
+            made[which] = (lab_report(runs[which], out), out)
+        return made[which]
+
+    return page
+
+
 @pytest.mark.parametrize("which, checks", [
     ("lee", ["convergence bandwidth f_b(a)", "eq. (35)", "min f_b", "holds"]),
     ("feng", ["||Q (1 - L S P)||_inf", "eq. (5)", "LTI Q 120 Hz"]),
     ("feng-ltv", ["sigma_max(Q_LTV (I - L S P))", "eq. (27)", "whole record", "40 samples at each end left out"]),
     ("stepper", ["No design check of this tool applies to the law alpha_basis"]),
 ])
-def test_one_run_has_every_section_and_embedded_figures(runs, tmp_path, which, checks):
-    from ilcrun import lab_report, open_run
+def test_one_run_has_every_section_and_embedded_figures(runs, pages, which, checks):
+    from ilcrun import open_run
 
-    out = tmp_path / "sub" / "page.html"
-    rep = lab_report(runs[which], out)
+    rep, out = pages(which)
     text = out.read_text(encoding="utf-8")
     assert text == rep.html
     page = well_formed(text)
@@ -219,12 +234,12 @@ def test_unwritable_page_is_exit_3_before_the_work(sweep_dir, tmp_path, cli):
         lab_report(sweep_dir, tmp_path)
 
 
-def test_the_same_run_gives_the_same_page(runs, tmp_path):
+def test_the_same_run_gives_the_same_page(runs, pages):
     from ilcrun import lab_report
 
     def body(rep):
         return re.sub(r"<p>Written [^<]*</p>", "", rep.html)
 
-    one = lab_report(runs["stepper"], None)
-    assert one.path is None
-    assert body(lab_report(runs["stepper"], tmp_path / "p.html")) == body(one)
+    again = lab_report(runs["stepper"], None)
+    assert again.path is None
+    assert body(again) == body(pages("stepper")[0])
