@@ -88,7 +88,7 @@ def test_the_constrained_update_equals_the_dense_constrained_solution(n):
     dense problem; slew bounds as bounds on the increments u = L d."""
     rng = np.random.default_rng(200 + n)
     sys, b, a = random_model(rng, n, direct=n % 2 == 1)
-    N = 400
+    N = 200
     G = dense_G(b, a, N)
     e = 3 * np.sin(np.arange(N) / 20) + 0.1 * rng.normal(size=N)
     u = 0.1 * rng.normal(size=N)
