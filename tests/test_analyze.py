@@ -105,7 +105,11 @@ def test_wvd_reports_bands_and_matches_api(lee_runs, cli, tmp_path):
     _not_blank(tmp_path / "wvd-00002.png")
     npz = np.load(tmp_path / "wvd-00002.npz")
     np.testing.assert_allclose(npz["tfr"], api["tfr"])
-    assert json.loads((tmp_path / "wvd-00002.json").read_text())["bands"] == data["bands"]
+    beside = json.loads((tmp_path / "wvd-00002.json").read_text())
+    assert beside["bands"] == data["bands"]
+    # the numbers say how the figure's um come from the recorded volts (Lee's sensor gain is negative)
+    assert beside["error_unit"] == "um" and api["error_scale"] < 0
+    assert beside["error_scale"] == pytest.approx(api["error_scale"])
     assert _snapshot(run) == before
 
 
@@ -136,6 +140,9 @@ def test_dwt_single_iteration(lee_runs, cli, tmp_path):
     assert data["ranges_hz"]["cD2"] == [125.0, 250.0] and data["level"] == 2
     _not_blank(tmp_path / "dwt-00003.png")
     _not_blank(tmp_path / "dwt-00003-maxima.png")
+    beside = json.loads((tmp_path / "dwt-00003.json").read_text())
+    assert beside["error_unit"] == data["error_unit"] == "um"
+    assert beside["error_scale"] == pytest.approx(api["error_scale"])
     npz = np.load(tmp_path / "dwt-00003.npz")
     np.testing.assert_allclose(npz["cD2"], api["details"]["cD2"])
     # the check independent of the DWT: the envelope's peaks in cD2's band, and the offsets to them
@@ -160,6 +167,7 @@ def test_dwt_locations_across_iterations(lee_runs, cli, tmp_path):
     api = dwt_locations(run, range(2, 7))
     assert data["iterations"] == [2, 3, 4, 5, 6]
     assert data["locations"] == api["locations"].tolist()
+    assert data["error_unit"] == "um" and data["error_scale"] == pytest.approx(api["error_scale"])
     for row, i in enumerate(range(2, 7)):           # each row's check is the one-iteration report's
         one = dwt_report(run, i)
         assert data["max_offset"][row] == int(np.max(np.abs(one["offsets"])))

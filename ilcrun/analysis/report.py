@@ -531,9 +531,10 @@ def analyze_wvd(run, iteration=None, kind="spwvd", max_times=1024, n_freq=None, 
     k = _iteration_or_last(run, iteration)
     rep = wvd_report(run, k, kind=kind, max_times=max_times, n_freq=n_freq, time_window=time_window,
                      freq_window=freq_window, threshold=threshold, remove_mean=remove_mean, progress=progress)
-    numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "kind", "n_samples",
-                                         "n_freq", "max_times", "time_window", "freq_window", "threshold",
-                                         "remove_mean", "bands", "t_s", "f_hz", "if_hz", "eds")}
+    numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "kind", "error_unit",
+                                         "error_scale", "n_samples", "n_freq", "max_times", "time_window",
+                                         "freq_window", "threshold", "remove_mean", "bands", "t_s", "f_hz",
+                                         "if_hz", "eds")}
     arrays = {key: rep[key] for key in ("tfr", "t_s", "f_hz", "times", "if_hz", "eds", "t", "e_v")}
 
     def draw(p):
@@ -615,8 +616,9 @@ def _dwt_one(run, k, level, depth, count, wavelet, figure, out_dir, no_figure):
 
     rep = dwt_report(run, k, level=level, count=count, wavelet=wavelet, depth=depth)
     energy = detail_energies(rep["details"])
-    numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "wavelet", "depth",
-                                         "level", "count", "ranges_hz", "locations", "locations_s",
+    numbers = {key: rep[key] for key in ("name", "iteration", "reference_id", "fs_hz", "error_unit",
+                                         "error_scale", "wavelet", "depth", "level", "count", "ranges_hz",
+                                         "locations", "locations_s",
                                          "envelope_peaks", "envelope_peaks_half", "offsets", "offsets_half")}
     numbers["detail_sizes"] = {name: int(np.size(c)) for name, c in rep["details"].items()}
     numbers["detail_energy_v2"] = energy
@@ -661,7 +663,8 @@ def _dwt_many(run, its, level, depth, count, wavelet, figure, out_dir, no_figure
     from ilcrun.analysis.run import dwt_locations
 
     loc = dwt_locations(run, its, level=level, count=count, wavelet=wavelet, depth=depth, progress=progress)
-    numbers = {key: loc[key] for key in ("name", "fs_hz", "wavelet", "depth", "level", "count", "iterations",
+    numbers = {key: loc[key] for key in ("name", "fs_hz", "error_unit", "error_scale", "wavelet", "depth",
+                                         "level", "count", "iterations",
                                          "reference_id", "locations", "locations_s", "max_offset",
                                          "max_offset_half")}
     arrays = {"iterations": loc["iterations"], "locations": loc["locations"], "locations_s": loc["locations_s"]}
